@@ -1,0 +1,1 @@
+"""Subcommands of ``spatwin``; one module each (see :mod:`studies.cli`)."""
