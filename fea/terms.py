@@ -1,0 +1,150 @@
+"""Our sfepy term: the whole isochoric part of the 5-parameter Mooney-Rivlin energy.
+
+``dw_tl_he_mooney_rivlin5`` is a total-Lagrangian hyperelastic term (subclass of sfepy's
+``HyperElasticTLBase``) with a ``1 x 5`` material argument ``(c10, c01, c20, c11, c02)`` in Pa for
+``W_iso = c10 (Ī1-3) + c01 (Ī2-3) + c20 (Ī1-3)^2 + c11 (Ī1-3)(Ī2-3) + c02 (Ī2-3)^2``.
+It covers all five constants in one term, so the tangent is assembled once instead of three
+times (neo-Hooke + Mooney-Rivlin + a higher-order term); the volumetric part stays with the
+solver (``dw_tl_bulk_penalty`` with ``K`` or the mixed ``dw_tl_bulk_pressure`` form).
+
+How it is computed, vectorised over all cells and quadrature points: sfepy's compiled neo-Hooke
+and Mooney-Rivlin kernels with unit moduli give ``B1 = dĪ1/dC``, ``B2 = dĪ2/dC`` (stress kernels)
+and ``D1 = 2 dB1/dC``, ``D2 = 2 dB2/dC`` (tangent kernels); then, with ``W1, W2`` from
+`fea.material.invariant_derivatives`::
+
+    S = 2 W1 B1 + 2 W2 B2
+    D = 2 W1 D1 + 2 W2 D2 + 4 [2 c20 B1 B1^T + c11 (B1 B2^T + B2 B1^T) + 2 c02 B2 B2^T]
+
+Voigt order 11, 22, 33, 12, 13, 23 with plain tensor components (sfepy's convention; the weak
+form ``dw_he_rtm`` handles the shear factors). Supports the 'weak' mode (residual and tangent)
+and 'el_avg' / 'qp' evaluation with ``term_mode='stress'`` or ``'strain'`` (from the base class).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from sfepy.terms import register_term, term_table
+from sfepy.terms.terms import terms as _kernels
+from sfepy.terms.terms_hyperelastic_tl import HyperElasticTLBase
+
+from fea.material import MooneyRivlin, invariant_derivatives
+
+__all__ = [
+    "MR5_TERM",
+    "MR_HIGH_TERM",
+    "MooneyRivlin5TLTerm",
+    "register_terms",
+    "sfepy_isochoric_terms",
+]
+
+#: Name of our term in sfepy's term table.
+MR5_TERM = "dw_tl_he_mooney_rivlin5"
+#: The name the solver imports (the brief's name); the term covers all five constants.
+MR_HIGH_TERM = MR5_TERM
+
+
+def _unit_moduli(det_f: NDArray) -> NDArray:
+    return np.ones((1, det_f.shape[1], 1, 1))
+
+
+class MooneyRivlin5TLTerm(HyperElasticTLBase):
+    r"""Hyperelastic 5-parameter Mooney-Rivlin term (isochoric part), total Lagrangian.
+
+    :Definition:
+
+    .. math::
+        \int_{\Omega} S_{ij}(\ul{u}) \delta E_{ij}(\ul{u};\ul{v})
+
+    :Arguments:
+        - material : :math:`c_{10}, c_{01}, c_{20}, c_{11}, c_{02}` (1 x 5, Pa)
+        - virtual  : :math:`\ul{v}`
+        - state    : :math:`\ul{u}`
+    """
+
+    name = MR5_TERM
+    family_data_names = ["det_f", "tr_c", "sym_inv_c", "sym_c", "in2_c"]
+    arg_shapes = {"material": "1, 5", "virtual": ("D", "state"), "state": "D"}
+
+    @staticmethod
+    def _invariant_gradients(det_f, tr_c, sym_inv_c, sym_c, in2_c):
+        """B1, B2 (n_el, n_qp, 6, 1) and isochoric invariants (n_el, n_qp, 1, 1)."""
+        ones = _unit_moduli(det_f)
+        b1 = np.empty_like(sym_c)
+        b2 = np.empty_like(sym_c)
+        _kernels.dq_tl_he_stress_neohook(b1, ones, det_f, tr_c, sym_inv_c)
+        _kernels.dq_tl_he_stress_mooney_rivlin(b2, ones, det_f, tr_c, sym_inv_c, sym_c, in2_c)
+        i1b = det_f ** (-2.0 / 3.0) * tr_c
+        i2b = det_f ** (-4.0 / 3.0) * in2_c
+        return b1, b2, i1b, i2b
+
+    @staticmethod
+    def _constants(mat: NDArray) -> NDArray:
+        """(n_el|1, n_qp, 1, 1, 5) view of the material so it broadcasts against (…, 1, 1)."""
+        return np.asarray(mat)[..., 0, :][..., None, None, :]
+
+    def stress_function(self, out, mat, det_f, tr_c, sym_inv_c, sym_c, in2_c, **kwargs):
+        """Second Piola-Kirchhoff stress, out (n_el, n_qp, 6, 1), Pa."""
+        b1, b2, i1b, i2b = self._invariant_gradients(det_f, tr_c, sym_inv_c, sym_c, in2_c)
+        w1, w2 = invariant_derivatives(self._constants(mat), i1b, i2b)
+        out[...] = 2.0 * (w1 * b1 + w2 * b2)
+        return 0
+
+    def tan_mod_function(self, out, mat, det_f, tr_c, sym_inv_c, sym_c, in2_c, **kwargs):
+        """Material tangent dS/dE, out (n_el, n_qp, 6, 6), Pa."""
+        b1, b2, i1b, i2b = self._invariant_gradients(det_f, tr_c, sym_inv_c, sym_c, in2_c)
+        c = self._constants(mat)
+        w1, w2 = invariant_derivatives(c, i1b, i2b)
+        ones = _unit_moduli(det_f)
+        d1 = np.empty_like(out)
+        d2 = np.empty_like(out)
+        _kernels.dq_tl_he_tan_mod_neohook(d1, ones, det_f, tr_c, sym_inv_c)
+        _kernels.dq_tl_he_tan_mod_mooney_rivlin(d2, ones, det_f, tr_c, sym_inv_c, sym_c, in2_c)
+        b1t, b2t = np.swapaxes(b1, -1, -2), np.swapaxes(b2, -1, -2)
+        c20, c11, c02 = c[..., 2], c[..., 3], c[..., 4]
+        out[...] = (2.0 * (w1 * d1 + w2 * d2)
+                    + 4.0 * (2.0 * c20 * (b1 @ b1t) + c11 * (b1 @ b2t + b2 @ b1t)
+                             + 2.0 * c02 * (b2 @ b2t)))
+        return 0
+
+
+def register_terms() -> str:
+    """Register our term in ``sfepy.terms.term_table`` (idempotent); returns its name."""
+    if term_table.get(MR5_TERM) is not MooneyRivlin5TLTerm:
+        register_term(MooneyRivlin5TLTerm)
+    return MR5_TERM
+
+
+def sfepy_isochoric_terms(
+    material: MooneyRivlin,
+    integral: str = "i",
+    region: str = "Omega",
+    v: str = "v",
+    u: str = "u",
+    material_name: str = "solid",
+) -> tuple[list[str], dict[str, NDArray]]:
+    """sfepy term strings and material values for the isochoric part of ``material``.
+
+    Registers the term. The volumetric part ``K/2 (J-1)^2`` is not included (use
+    ``material.bulk_modulus_pa`` with ``dw_tl_bulk_penalty`` or the mixed u-p terms).
+
+    Parameters
+    ----------
+    material : MooneyRivlin
+    integral, region, v, u : str
+        Names of the sfepy integral, region, virtual and state variables.
+    material_name : str
+        Name of the sfepy ``Material`` that will hold the returned values.
+
+    Returns
+    -------
+    terms : list of str
+        e.g. ``["dw_tl_he_mooney_rivlin5.i.Omega(solid.mr5, v, u)"]`` (to be summed in the
+        equation, sign +).
+    values : dict
+        ``{"mr5": array (1, 5) of (c10, c01, c20, c11, c02) in Pa}`` for
+        ``Material(material_name, values=...)``.
+    """
+    name = register_terms()
+    term = f"{name}.{integral}.{region}({material_name}.mr5, {v}, {u})"
+    return [term], {"mr5": material.constants_pa[None, :].copy()}
