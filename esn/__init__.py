@@ -1,1 +1,33 @@
-"""placeholder"""
+"""Echo State Networks and the models they are judged against (arrays in, arrays out).
+
+>>> import numpy as np
+>>> from scipy.signal import lfilter
+>>> from esn import ESN, nrmse
+>>> rng = np.random.default_rng(0)
+>>> X = [rng.uniform(0.1, 0.6, (40, 2)) for _ in range(6)]          # e.g. pressure, theta
+>>> Y = [lfilter([0.3], [1, -0.7], x[:, :1], axis=0) * x[:, 1:] for x in X]   # with memory
+>>> model = ESN(n_reservoir=200, spectral_radius=0.9, ridge=1e-6).fit(X, Y)
+>>> pred = model.predict(X)                                         # list of (40, 1) arrays
+>>> bool(nrmse(Y, pred)[0] < 0.1)
+True
+>>> state = model.initial_state()
+>>> state, y = model.step(state, X[0][0])                           # online use
+>>> bool(np.allclose(model.readout_ @ model.features(state, X[0][0]), y))
+True
+
+The LSTM lives in :mod:`esn.lstm` (imports torch; not imported here).
+"""
+
+from esn.estimator import NotFittedError, clone
+from esn.metrics import max_abs_error, nrmse, rmse
+from esn.model import ESN, ESNState
+
+__all__ = [
+    "ESN",
+    "ESNState",
+    "NotFittedError",
+    "clone",
+    "max_abs_error",
+    "nrmse",
+    "rmse",
+]

@@ -1,0 +1,390 @@
+"""The Echo State Network estimator: a leaky tanh reservoir with a ridge readout.
+
+Update, for input u(n) (n_in,), reservoir state x(n) (N,) and output y(n) (n_out,)::
+
+    x~(n) = tanh(W_in [u(n); 1?] + W x(n-1) + W_fb y(n-1))
+    x(n)  = (1 - a) x(n-1) + a x~(n)
+    y(n)  = readout_ @ z(n),   z(n) = [1?; u(n); x(n)]
+
+Every sequence starts from :meth:`ESN.initial_state` (x = 0, y = 0). In :meth:`ESN.fit` the
+feedback y(n-1) is the true previous target (teacher forcing); in :meth:`ESN.predict` and
+:meth:`ESN.step` it is the model's own previous output (free running).
+
+The sequences of a call are run together as the columns of one (N, B) block, longest first, so
+the recurrent update is one sparse matrix times a dense block per time step (see
+:class:`esn.sequences.SequenceBatch`).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterator, Sequence
+from typing import NamedTuple, Self
+
+import numpy as np
+
+from esn.estimator import ParamsMixin, check_is_fitted
+from esn.metrics import nrmse
+from esn.reservoir import make_weights
+from esn.ridge import RidgeAccumulator
+from esn.sequences import SequenceBatch, as_sequences, check_pairs
+
+__all__ = ["ESN", "ESNState"]
+
+log = logging.getLogger(__name__)
+
+_CHUNK_ELEMENTS = 4_000_000  # feature rows materialised at once: T_chunk * B * F <= this
+_READOUTS = ("u_x", "1_u_x")
+_DTYPES = ("float64", "float32")
+
+
+class ESNState(NamedTuple):
+    """What one time step needs from the past.
+
+    Attributes
+    ----------
+    x : ndarray (N,)
+        Reservoir state x(n).
+    y : ndarray (n_out,)
+        Last output y(n), fed back at the next step when ``feedback_scaling != 0``.
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+
+
+class ESN(ParamsMixin):
+    """Echo State Network regressor for many sequences of different lengths.
+
+    Parameters
+    ----------
+    n_reservoir : int
+        Number of reservoir units N, >= 1.
+    spectral_radius : float
+        Spectral radius the random recurrent matrix is rescaled to, >= 0.
+    sparsity : float
+        Fraction of zero entries of W, in [0, 1) (0.97 keeps 3 % of the N^2 weights).
+    input_scaling : float
+        Input weights are uniform in [-input_scaling, input_scaling].
+    feedback_scaling : float
+        Feedback weights are uniform in [-feedback_scaling, feedback_scaling]; 0 disables
+        output feedback.
+    leak_rate : float
+        Leaking rate a, in (0, 1].
+    ridge : float
+        Ridge (Tikhonov) regularisation of the readout, >= 0.
+    bias : bool
+        Feed a constant 1 into the reservoir through its own input weight column.
+    readout : {"u_x", "1_u_x"}
+        Readout features: [u; x] (N + n_in weights per output) or [1; u; x].
+    washout : int
+        Time steps at the start of each sequence left out of the readout fit, >= 0.
+    seed : int
+        Seed of all random weights.
+    dtype : {"float64", "float32"}
+        Precision of the weights and states (the readout is solved in float64).
+
+    Attributes
+    ----------
+    readout_ : ndarray (n_out, n_features)
+        Trained readout; ``y = readout_ @ features(state, u)``. May be replaced (e.g. by an
+        online RLS update) as long as the shape is kept.
+    W_ : scipy.sparse.csr_array (N, N)
+        Recurrent weights.
+    W_in_ : ndarray (N, n_in + bias)
+        Input weights (last column for the bias input when ``bias``).
+    W_fb_ : ndarray (N, n_out) or None
+        Feedback weights, None without feedback.
+    raw_spectral_radius_ : float
+        Spectral radius of W before rescaling (0 means a nilpotent draw, left unscaled).
+    n_inputs_, n_outputs_, n_features_ : int
+
+    Examples
+    --------
+    Inverse use is the same estimator fitted the other way round (output -> input):
+
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> p = [rng.uniform(0.1, 0.6, (30, 1)) for _ in range(4)]      # pressure, MPa
+    >>> tip = [np.cumsum(q, axis=0) * 0.1 for q in p]               # a response with memory
+    >>> forward = ESN(n_reservoir=50, ridge=1e-6).fit(p, tip)
+    >>> inverse = ESN(n_reservoir=50, ridge=1e-6).fit(tip, p)       # tip -> pressure
+    >>> len(inverse.predict(tip)), inverse.predict(tip)[0].shape
+    (4, (30, 1))
+    """
+
+    def __init__(
+        self,
+        *,
+        n_reservoir: int = 100,
+        spectral_radius: float = 0.95,
+        sparsity: float = 0.97,
+        input_scaling: float = 1.0,
+        feedback_scaling: float = 0.0,
+        leak_rate: float = 1.0,
+        ridge: float = 0.1,
+        bias: bool = False,
+        readout: str = "u_x",
+        washout: int = 0,
+        seed: int = 42,
+        dtype: str = "float64",
+    ) -> None:
+        self.n_reservoir = n_reservoir
+        self.spectral_radius = spectral_radius
+        self.sparsity = sparsity
+        self.input_scaling = input_scaling
+        self.feedback_scaling = feedback_scaling
+        self.leak_rate = leak_rate
+        self.ridge = ridge
+        self.bias = bias
+        self.readout = readout
+        self.washout = washout
+        self.seed = seed
+        self.dtype = dtype
+
+    # ------------------------------------------------------------------ validation
+    def _check_params(self) -> np.dtype:
+        def bad(name: str, allowed: str) -> ValueError:
+            return ValueError(f"{name} must be {allowed}, got {getattr(self, name)!r}")
+
+        def is_int(v: object) -> bool:
+            return isinstance(v, int | np.integer) and not isinstance(v, bool)
+
+        if not is_int(self.n_reservoir) or self.n_reservoir < 1:
+            raise bad("n_reservoir", "an integer >= 1")
+        for name in ("spectral_radius", "input_scaling", "feedback_scaling", "ridge"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float | np.number) and np.isfinite(v) and v >= 0):
+                raise bad(name, "a finite number >= 0")
+        if not 0.0 <= self.sparsity < 1.0:
+            raise bad("sparsity", "in [0, 1)")
+        if not 0.0 < self.leak_rate <= 1.0:
+            raise bad("leak_rate", "in (0, 1]")
+        if self.readout not in _READOUTS:
+            raise bad("readout", f"one of {_READOUTS}")
+        if not is_int(self.washout) or self.washout < 0:
+            raise bad("washout", "an integer >= 0")
+        if not is_int(self.seed):
+            raise bad("seed", "an integer")
+        if str(np.dtype(self.dtype)) not in _DTYPES:
+            raise bad("dtype", f"one of {_DTYPES}")
+        return np.dtype(self.dtype)
+
+    @property
+    def _n_head(self) -> int:
+        """Features before the reservoir state: the optional constant and the inputs."""
+        return int(self.readout == "1_u_x") + self.n_inputs_
+
+    # ------------------------------------------------------------------ fitting
+    def fit(
+        self,
+        X_list: np.ndarray | Sequence[np.ndarray],
+        Y_list: np.ndarray | Sequence[np.ndarray],
+    ) -> Self:
+        """Draw the reservoir and train the readout by ridge regression.
+
+        Parameters
+        ----------
+        X_list : (T, n_in) array or list of (T_i, n_in) arrays
+            Input sequences (a single array is one sequence).
+        Y_list : (T, n_out) array or list of (T_i, n_out) arrays
+            Target sequences, the same lengths as the inputs.
+
+        Returns
+        -------
+        self
+        """
+        dtype = self._check_params()
+        X = as_sequences(X_list, "X_list", dtype)
+        Y = as_sequences(Y_list, "Y_list", dtype)
+        check_pairs(X, Y)
+        self.n_inputs_ = X[0].shape[1]
+        self.n_outputs_ = Y[0].shape[1]
+        w = make_weights(
+            n_reservoir=self.n_reservoir, n_inputs=self.n_inputs_, n_outputs=self.n_outputs_,
+            spectral_radius=self.spectral_radius, sparsity=self.sparsity,
+            input_scaling=self.input_scaling, feedback_scaling=self.feedback_scaling,
+            bias=self.bias, seed=self.seed, dtype=dtype,
+        )
+        self.W_, self.W_in_, self.W_fb_ = w.W, w.W_in, w.W_fb
+        self.raw_spectral_radius_ = w.raw_spectral_radius
+        self.n_features_ = self._n_head + self.n_reservoir
+
+        batch = SequenceBatch([len(x) for x in X])
+        targets = batch.pad(Y)
+        teacher = batch.pad(Y, shift=1) if self.W_fb_ is not None else None
+        acc = RidgeAccumulator(self.n_features_, self.n_outputs_)
+        for t0, t1, Z, _ in self._run(batch, batch.pad(X), teacher):
+            m = batch.mask(t0, t1, self.washout)
+            acc.add(Z[m], targets[t0:t1][m])
+        if acc.n_rows == 0:
+            raise ValueError(
+                f"washout={self.washout} leaves no training steps: the longest sequence has "
+                f"{batch.t_max} steps"
+            )
+        self.readout_ = acc.solve(self.ridge).astype(dtype)
+        log.debug("fitted ESN N=%d on %d rows", self.n_reservoir, acc.n_rows)
+        return self
+
+    # ------------------------------------------------------------------ batch running
+    def _run(
+        self, batch: SequenceBatch, U: np.ndarray, teacher: np.ndarray | None
+    ) -> Iterator[tuple[int, int, np.ndarray, np.ndarray | None]]:
+        """Run all sequences of ``batch`` through the reservoir, chunk by chunk in time.
+
+        Parameters
+        ----------
+        U : (T_max, B, n_in) padded inputs
+        teacher : (T_max, B, n_out) padded previous targets, or None. With feedback weights
+            and no teacher the model runs free (its own outputs are fed back).
+
+        Yields
+        ------
+        t0, t1 : time steps of the chunk
+        Z : (t1 - t0, B, n_features) features (rows of ended sequences are zero)
+        Y : (t1 - t0, B, n_out) free-running outputs, or None when not free running
+        """
+        dtype = self.W_in_.dtype
+        N, B, head, n_in = self.n_reservoir, U.shape[1], self._n_head, self.n_inputs_
+        free = self.W_fb_ is not None and teacher is None
+        W_u = self.W_in_[:, :n_in]
+        b_in = self.W_in_[:, n_in] if self.bias else None
+        X = np.zeros((N, B), dtype=dtype)  # columns = sequences; shrinks as they end
+        y_prev = np.zeros((self.n_outputs_, B), dtype=dtype)
+        t_chunk = max(1, _CHUNK_ELEMENTS // (B * self.n_features_))
+        for t0 in range(0, batch.t_max, t_chunk):
+            t1 = min(batch.t_max, t0 + t_chunk)
+            Z = np.zeros((t1 - t0, B, self.n_features_), dtype=dtype)
+            Z[..., head - n_in : head] = U[t0:t1]
+            if head > n_in:
+                Z[..., 0] = 1.0
+            drive = U[t0:t1] @ W_u.T  # (Tc, B, N)
+            if b_in is not None:
+                drive += b_in
+            if teacher is not None and self.W_fb_ is not None:
+                drive += teacher[t0:t1] @ self.W_fb_.T
+            Y = None
+            if free:
+                Y = np.zeros((t1 - t0, B, self.n_outputs_), dtype=dtype)
+                y_head = Z[..., :head] @ self.readout_[:, :head].T
+                R_x = self.readout_[:, head:]
+            for t in range(t0, t1):
+                b = batch.active[t]
+                if b < X.shape[1]:
+                    X = np.ascontiguousarray(X[:, :b])
+                    y_prev = np.ascontiguousarray(y_prev[:, :b])
+                pre = self.W_ @ X
+                pre += drive[t - t0, :b].T
+                if free:
+                    pre += self.W_fb_ @ y_prev
+                X = self._leak(X, pre)
+                Z[t - t0, :b, head:] = X.T
+                if free:
+                    y_prev = R_x @ X
+                    y_prev += y_head[t - t0, :b].T
+                    Y[t - t0, :b] = y_prev.T
+            yield t0, t1, Z, Y
+
+    def _leak(self, x: np.ndarray, pre: np.ndarray) -> np.ndarray:
+        """x(n) from x(n-1) and the tanh argument ``pre`` (overwritten)."""
+        np.tanh(pre, out=pre)
+        a = self.leak_rate
+        if a == 1.0:
+            return pre
+        pre *= a
+        pre += (1.0 - a) * x
+        return pre
+
+    # ------------------------------------------------------------------ prediction
+    def predict(self, X_list: np.ndarray | Sequence[np.ndarray]) -> list[np.ndarray]:
+        """Predicted outputs, free running, each sequence from :meth:`initial_state`.
+
+        Parameters
+        ----------
+        X_list : (T, n_in) array or list of (T_i, n_in) arrays
+
+        Returns
+        -------
+        list of (T_i, n_out) arrays (one per sequence, also for a single array input)
+        """
+        check_is_fitted(self, "readout_")
+        X = self._inputs(X_list)
+        batch = SequenceBatch([len(x) for x in X])
+        out = np.zeros((batch.t_max, len(X), self.n_outputs_), dtype=self.readout_.dtype)
+        for t0, t1, Z, Y in self._run(batch, batch.pad(X), None):
+            out[t0:t1] = Y if Y is not None else Z @ self.readout_.T
+        return batch.unpad(out)
+
+    def _inputs(self, X_list: np.ndarray | Sequence[np.ndarray]) -> list[np.ndarray]:
+        X = as_sequences(X_list, "X_list", self.W_in_.dtype)
+        if X[0].shape[1] != self.n_inputs_:
+            raise ValueError(
+                f"X_list has {X[0].shape[1]} features, the model was fitted with "
+                f"{self.n_inputs_}"
+            )
+        return X
+
+    def score(
+        self,
+        X_list: np.ndarray | Sequence[np.ndarray],
+        Y_list: np.ndarray | Sequence[np.ndarray],
+    ) -> float:
+        """Coefficient of determination R^2 = 1 - NRMSE^2, averaged over the outputs."""
+        return float(np.mean(1.0 - nrmse(Y_list, self.predict(X_list)) ** 2))
+
+    # ------------------------------------------------------------------ online use
+    def initial_state(self) -> ESNState:
+        """The state every sequence starts from: x = 0, y = 0 (a new object each call)."""
+        check_is_fitted(self, "readout_")
+        dtype = self.readout_.dtype
+        return ESNState(np.zeros(self.n_reservoir, dtype), np.zeros(self.n_outputs_, dtype))
+
+    def step(self, state: ESNState, u: np.ndarray) -> tuple[ESNState, np.ndarray]:
+        """One free-running time step; ``state`` is not modified.
+
+        Parameters
+        ----------
+        state : ESNState
+            State after the previous step (or :meth:`initial_state`).
+        u : array (n_in,)
+            Input u(n).
+
+        Returns
+        -------
+        state : ESNState
+            New state (x(n), y(n)).
+        y : ndarray (n_out,)
+            Output y(n) (the same array as ``state.y``).
+        """
+        check_is_fitted(self, "readout_")
+        u = np.asarray(u, dtype=self.W_in_.dtype)
+        n_in = self.n_inputs_
+        pre = self.W_ @ state.x
+        pre += self.W_in_[:, :n_in] @ u
+        if self.bias:
+            pre += self.W_in_[:, n_in]
+        if self.W_fb_ is not None:
+            pre += self.W_fb_ @ state.y
+        x = self._leak(state.x, pre)
+        head = self._n_head
+        R = self.readout_
+        y = R[:, head:] @ x
+        y += R[:, head - n_in : head] @ u
+        if head > n_in:
+            y += R[:, 0]
+        return ESNState(x, y), y
+
+    def features(self, state: ESNState, u: np.ndarray) -> np.ndarray:
+        """Readout input z = [1?; u; x] for the state returned by ``step(., u)``.
+
+        ``model.readout_ @ model.features(state, u)`` equals the ``y`` of that step.
+
+        Returns
+        -------
+        ndarray (n_features,)
+        """
+        check_is_fitted(self, "readout_")
+        parts = [np.ones(1)] if self.readout == "1_u_x" else []
+        parts += [np.asarray(u, dtype=self.readout_.dtype).ravel(), state.x]
+        return np.concatenate(parts).astype(self.readout_.dtype, copy=False)
+

@@ -1,0 +1,145 @@
+"""Random reservoir weights: a sparse recurrent matrix at a target spectral radius, input and
+feedback matrices.
+
+All weights are drawn uniformly from [-1, 1] (as in the source studies' ESN code) and scaled.
+One seed makes all of them: ``np.random.default_rng(seed).spawn(3)`` gives independent streams
+for the recurrent, input and feedback weights, so changing the feedback does not change the
+reservoir.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse
+import scipy.sparse.linalg
+
+__all__ = ["ReservoirWeights", "make_weights", "recurrent_matrix", "spectral_radius_of"]
+
+log = logging.getLogger(__name__)
+
+_DENSE_EIG_MAX_N = 300  # below this a dense eigenvalue solve is cheaper and always converges
+_NILPOTENT_TOL = 1e-12
+
+
+@dataclass(frozen=True)
+class ReservoirWeights:
+    """The fixed (untrained) weights of one reservoir.
+
+    Attributes
+    ----------
+    W : scipy.sparse.csr_array, shape (N, N)
+        Recurrent weights.
+    W_in : ndarray, shape (N, n_in + bias)
+        Input weights; with a bias input its last column multiplies the constant 1.
+    W_fb : ndarray, shape (N, n_out) or None
+        Output-feedback weights, ``None`` when the feedback scaling is 0.
+    raw_spectral_radius : float
+        Spectral radius of the random matrix before rescaling (0 for a nilpotent draw).
+    """
+
+    W: scipy.sparse.csr_array
+    W_in: np.ndarray
+    W_fb: np.ndarray | None
+    raw_spectral_radius: float
+
+
+def spectral_radius_of(W: scipy.sparse.sparray | np.ndarray, rng: np.random.Generator) -> float:
+    """Largest eigenvalue modulus of a square matrix (ARPACK, seeded start vector).
+
+    Small matrices (and ARPACK failures, e.g. on a nilpotent draw) use a dense solve.
+    """
+    n = W.shape[0]
+    if n > _DENSE_EIG_MAX_N and scipy.sparse.issparse(W) and W.nnz > 0:
+        v0 = rng.uniform(-1.0, 1.0, n)
+        try:
+            lam = scipy.sparse.linalg.eigs(
+                W.astype(np.float64), k=1, which="LM", v0=v0, return_eigenvectors=False
+            )
+            return float(np.abs(lam).max())
+        except scipy.sparse.linalg.ArpackNoConvergence:
+            log.debug("ARPACK did not converge for N=%d; using a dense eigenvalue solve", n)
+    dense = W.toarray() if scipy.sparse.issparse(W) else np.asarray(W)
+    return float(np.abs(scipy.linalg.eigvals(dense.astype(np.float64))).max()) if n else 0.0
+
+
+def _random_positions(n_cells: int, count: int, rng: np.random.Generator) -> np.ndarray:
+    """``count`` distinct sorted indices in ``range(n_cells)``, uniformly at random.
+
+    Draws with replacement and tops up until enough distinct indices exist, then keeps a random
+    subset of the right size: memory O(count) even when ``n_cells`` is 1e8.
+    """
+    idx = np.empty(0, dtype=np.int64)
+    while idx.size < count:
+        extra = rng.integers(0, n_cells, size=int(1.1 * (count - idx.size)) + 16)
+        idx = np.unique(np.concatenate([idx, extra]))
+    return np.sort(rng.choice(idx, size=count, replace=False))
+
+
+def recurrent_matrix(
+    n: int, *, sparsity: float, spectral_radius_target: float, rng: np.random.Generator,
+    dtype: np.dtype,
+) -> tuple[scipy.sparse.csr_array, float]:
+    """Sparse uniform(-1, 1) matrix with ``round((1 - sparsity) n^2)`` nonzeros, rescaled.
+
+    Parameters
+    ----------
+    n : int
+        Reservoir size N.
+    sparsity : float
+        Fraction of zero entries, in [0, 1).
+    spectral_radius_target : float
+        Spectral radius after rescaling.
+    rng : numpy.random.Generator
+        Stream for positions, values and the eigenvalue start vector.
+    dtype : numpy.dtype
+        float64 or float32.
+
+    Returns
+    -------
+    W : csr_array, shape (N, N)
+    raw_radius : float
+        Spectral radius before rescaling. A nilpotent draw (possible at very high sparsity and
+        small N, e.g. N = 100 at 0.999 keeps 10 nonzeros) has radius 0 and cannot be rescaled;
+        it is kept as drawn and a warning is logged.
+    """
+    nnz = max(1, round((1.0 - sparsity) * n * n))
+    pos = _random_positions(n * n, nnz, rng)
+    values = rng.uniform(-1.0, 1.0, nnz)
+    W = scipy.sparse.csr_array((values, (pos // n, pos % n)), shape=(n, n))
+    raw = spectral_radius_of(W, rng)
+    if raw > _NILPOTENT_TOL:
+        W = W * (spectral_radius_target / raw)
+    else:
+        log.warning(
+            "the random reservoir (N=%d, sparsity=%g) is nilpotent (spectral radius 0); it is "
+            "kept unscaled, so spectral_radius=%g has no effect; try another seed or a lower "
+            "sparsity", n, sparsity, spectral_radius_target,
+        )
+    W = W.astype(dtype)
+    W.sort_indices()
+    return W, raw
+
+
+def make_weights(
+    *, n_reservoir: int, n_inputs: int, n_outputs: int, spectral_radius: float,
+    sparsity: float, input_scaling: float, feedback_scaling: float, bias: bool, seed: int,
+    dtype: np.dtype,
+) -> ReservoirWeights:
+    """All fixed weights of a reservoir from one seed (see the module docstring)."""
+    rng_w, rng_in, rng_fb = np.random.default_rng(seed).spawn(3)
+    W, raw = recurrent_matrix(
+        n_reservoir, sparsity=sparsity, spectral_radius_target=spectral_radius, rng=rng_w,
+        dtype=dtype,
+    )
+    n_in = n_inputs + int(bias)
+    W_in = (input_scaling * rng_in.uniform(-1.0, 1.0, (n_reservoir, n_in))).astype(dtype)
+    W_fb = None
+    if feedback_scaling != 0.0:
+        W_fb = (feedback_scaling * rng_fb.uniform(-1.0, 1.0, (n_reservoir, n_outputs))).astype(
+            dtype
+        )
+    return ReservoirWeights(W=W, W_in=W_in, W_fb=W_fb, raw_spectral_radius=raw)
