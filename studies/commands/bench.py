@@ -1,0 +1,99 @@
+"""``spatwin bench``: the virtual bench's paper-shaped dataset (4 angles, 52 sequences)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import shlex
+from pathlib import Path
+
+NAME = "bench"
+HELP = ("virtual-bench recordings with ground truth at the printed angles "
+        "(synthetic; 52 sequences, 1128 steps, 36/16 split)")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from studies.bench_params import PRINTED_THETAS_DEG, BenchParams
+
+    parser.add_argument("--out", type=Path, required=True, help="output .parquet or .csv")
+    parser.add_argument("--plot", nargs="?", const="", default=None, metavar="PNG",
+                        help="also draw the recordings (default file: OUT with .png)")
+    parser.add_argument("--thetas", default=",".join(f"{t:g}" for t in PRINTED_THETAS_DEG),
+                        help="printed angles, deg (comma list or start:stop:step)")
+    parser.add_argument("--seed", type=int, default=0, help="camera noise, outliers, split")
+    parser.add_argument("--sequence-seed", type=int, default=0, help="pressure sequences")
+    parser.add_argument("--n-sequences", type=int, default=52)
+    parser.add_argument("--n-steps", type=int, default=1128)
+    parser.add_argument("--n-test", type=int, default=16, help="test sequences")
+    parser.add_argument("--n-test-steps", type=int, default=334,
+                        help="steps in the test sequences (-1: any)")
+    for f in dataclasses.fields(BenchParams):
+        parser.add_argument(f"--{f.name.replace('_', '-')}", type=type(f.default),
+                            default=f.default, help=f"bench parameter (default {f.default})")
+    parser.add_argument("--mesh-size", type=float, default=None, help="FEA element size, mm")
+    parser.add_argument("--order", type=int, choices=(1, 2), default=None,
+                        help="FEA element order (default: the FEA defaults)")
+    parser.add_argument("--cache-dir", type=Path, default=None,
+                        help="FEA curve cache (default .cache/fea-curves)")
+    parser.add_argument("--workers", type=int, default=1, help="local FEA worker processes")
+    parser.add_argument("--no-progress", action="store_true")
+
+
+_DATA_OPTIONS = ("thetas", "seed", "sequence_seed", "n_sequences", "n_steps", "n_test",
+                 "n_test_steps", "mesh_size", "order")
+
+
+def _command(args: argparse.Namespace) -> str:
+    """The command line that regenerates this dataset exactly (every data option spelled)."""
+    from studies.bench_params import BenchParams
+
+    names = [*_DATA_OPTIONS, *(f.name for f in dataclasses.fields(BenchParams))]
+    words = ["spatwin", "bench", "--out", str(args.out)]
+    for name in names:
+        value = getattr(args, name)
+        if value is not None:
+            words += [f"--{name.replace('_', '-')}", str(value)]
+    return shlex.join(words)
+
+
+def run(args: argparse.Namespace) -> int:
+    from studies.bench import BenchParams, bench_dataset
+    from studies.commands.fea_dataset import executor_for, fea_settings
+    from studies.curves import AngleInterpolatedCurves
+    from studies.schema import write_dataset
+    from studies.sequences import generate_sequences
+    from studies.sweep import DEFAULT_CACHE_DIR, parse_thetas, settings_hash, sweep_curves
+
+    params = BenchParams(**{f.name: getattr(args, f.name)
+                            for f in dataclasses.fields(BenchParams)})
+    thetas = parse_thetas(args.thetas)
+    seqs = generate_sequences(args.n_sequences, args.n_steps, seed=args.sequence_seed)
+    mesh, solver = fea_settings(args)
+    with executor_for(args.workers, None) as executor:
+        sweep = sweep_curves(thetas, mesh=mesh, solver=solver,
+                             cache_dir=args.cache_dir or DEFAULT_CACHE_DIR, executor=executor,
+                             progress=not args.no_progress)
+    if sweep.failures:
+        for failure in sweep.failures:
+            print(f"  FAILED theta {failure['theta_deg']:g} deg: {failure['reason']}")
+        raise ValueError("the FEA curves of the bench failed; nothing written")
+    interp = AngleInterpolatedCurves(sweep.curves)
+    design_ids = {t: settings_hash(d)[:16] for t, d in sweep.designs.items()}
+    df, meta = bench_dataset(interp, seqs, params, args.seed, thetas=thetas, n_test=args.n_test,
+                             n_test_steps=None if args.n_test_steps < 0 else args.n_test_steps,
+                             design_ids=design_ids)
+    meta["sequences"] = {"n_sequences": args.n_sequences, "n_steps": args.n_steps,
+                         "seed": args.sequence_seed}
+    meta["fea"] = {"mesh": dataclasses.asdict(mesh), "solver": dataclasses.asdict(solver),
+                   "curves": {f"{t:g}": getattr(c, "meta", {}) for t, c in sweep.curves.items()}}
+    meta["regenerate"] = _command(args)
+    write_dataset(df, args.out, meta)
+    print(f"wrote {len(df)} steps in {df['sequence_id'].nunique()} sequences at "
+          f"{', '.join(f'{t:g}' for t in thetas)} deg to {args.out} (synthetic bench data)")
+    if args.plot is not None:
+        from studies.plots_data import plot_bench
+
+        png = Path(args.plot) if args.plot else args.out.with_suffix(".png")
+        plot_bench(df, seqs, interp, params, png)
+        print(f"plot: {png}")
+    return 0

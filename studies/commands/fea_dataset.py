@@ -1,0 +1,86 @@
+"""``spatwin fea-dataset``: the FEA dataset over angles (cached per angle, resumable)."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+from pathlib import Path
+
+NAME = "fea-dataset"
+HELP = "FEA dataset over angles: a cached response curve per angle, every sequence evaluated"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--thetas", default="35:145:5",
+                        help="angles, deg: start:stop:step (stop included) or a comma list")
+    parser.add_argument("--sequences", type=Path, default=None,
+                        help="sequence table (.parquet/.csv, see `spatwin sequences`); "
+                             "default: the generator's defaults (52 sequences, seed 0)")
+    parser.add_argument("--out", type=Path, required=True, help="output .parquet or .csv")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="local worker processes (1: run in this process)")
+    parser.add_argument("--dask", metavar="ADDR", default=None,
+                        help="send each angle to this Dask scheduler, e.g. tcp://host:8786")
+    parser.add_argument("--mesh-size", type=float, default=None, help="element size, mm")
+    parser.add_argument("--order", type=int, choices=(1, 2), default=None,
+                        help="element order of mesh and solver (default: their defaults)")
+    parser.add_argument("--p-max", type=float, default=0.6, help="top of each curve, MPa")
+    parser.add_argument("--cache-dir", type=Path, default=None,
+                        help="per-angle curve cache (default .cache/fea-curves)")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def fea_settings(args: argparse.Namespace):
+    """``(mesh, solver)`` settings from ``--mesh-size`` and ``--order`` (None: defaults)."""
+    import dataclasses
+
+    from fea import SolverSettings
+    from geometry import MeshSettings
+
+    mesh, solver = MeshSettings(), SolverSettings()
+    if args.mesh_size is not None:
+        mesh = dataclasses.replace(mesh, size_mm=args.mesh_size)
+    if args.order is not None:
+        mesh = dataclasses.replace(mesh, order=args.order)
+        solver = dataclasses.replace(solver, order=args.order, mixed=args.order == 2)
+    return mesh, solver
+
+
+@contextlib.contextmanager
+def executor_for(workers: int, dask: str | None):
+    """The executor of ``--workers``/``--dask`` (None for one local worker), closed after."""
+    if dask:
+        from distributed import Client
+
+        with Client(dask) as client:
+            yield client.get_executor(pure=False)
+    elif workers > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as ex:
+            yield ex
+    elif workers == 1:
+        yield None
+    else:
+        raise ValueError(f"--workers must be >= 1, got {workers}")
+
+
+def run(args: argparse.Namespace) -> int:
+    from studies.sequences import generate_sequences, read_sequences
+    from studies.sweep import DEFAULT_CACHE_DIR, fea_dataset, parse_thetas
+
+    thetas = parse_thetas(args.thetas)
+    seqs = read_sequences(args.sequences) if args.sequences else generate_sequences()
+    mesh, solver = fea_settings(args)
+    with executor_for(args.workers, args.dask) as executor:
+        result = fea_dataset(thetas, seqs, mesh=mesh, solver=solver, p_max_mpa=args.p_max,
+                             cache_dir=args.cache_dir or DEFAULT_CACHE_DIR, executor=executor,
+                             out=args.out, progress=not args.no_progress)
+    done = len(result.meta["thetas_done_deg"])
+    print(f"{done}/{len(thetas)} angles done ({len(result.computed)} computed, "
+          f"{len(result.cached)} from the cache) in {result.wall_time_s:.1f} s; "
+          f"{len(result.data)} rows written to {args.out}")
+    for failure in result.failures:
+        print(f"  FAILED theta {failure['theta_deg']:g} deg: {failure['reason']}")
+    return 1 if result.failures else 0

@@ -1,0 +1,397 @@
+"""FEA datasets over angles: one response curve per angle (cached), every sequence evaluated.
+
+For each angle the sweep computes (or reuses) the tip response curve of the design at that
+angle, then evaluates every pressure sequence on it (quasi-static FEA: the tip position at a
+step is the curve at the commanded pressure) and returns one tidy table with
+``source = "fea"``.
+
+Cache: one file per angle in ``cache_dir``, named by a content hash of design (with its
+angle) + material + mesh settings + solver settings + top pressure + the curve function. A
+curve is written atomically as soon as it arrives, so an interrupted sweep (even ``kill -9``)
+keeps every finished angle and a rerun computes only the missing ones. An angle whose
+computation raises is listed with its reason in the result's ``failures`` and metadata —
+never silently dropped.
+
+Executors: ``None`` runs the angles one after another in this process; any
+:class:`concurrent.futures.Executor` works, e.g. a ``ProcessPoolExecutor`` (``--workers N``)
+or a Dask cluster's ``Client(address).get_executor()`` (``--dask tcp://host:port``). Curves
+travel back to this process (workers need no shared file system), and this process alone
+writes the cache.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import hashlib
+import json
+import logging
+import os
+import time
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from studies.atomic import atomic_path, remove_stale_temps
+from studies.schema import content_id, empty_table, validate, write_dataset
+from studies.sequences import SEQUENCE_COLUMNS
+
+__all__ = [
+    "CurveSweep",
+    "SweepResult",
+    "parse_thetas",
+    "settings_hash",
+    "curve_cache_key",
+    "sweep_curves",
+    "fea_dataset",
+]
+
+logger = logging.getLogger(__name__)
+
+CACHE_VERSION = "1"
+DEFAULT_CACHE_DIR = Path(".cache") / "fea-curves"
+
+
+@dataclass
+class SweepResult:
+    """What a sweep produced.
+
+    Attributes
+    ----------
+    data
+        The tidy table of the finished angles.
+    meta
+        Its metadata (also written with the file).
+    failures
+        ``{"theta_deg": ..., "reason": ...}`` per angle that failed.
+    computed, cached
+        Angles computed in this run and angles taken from the cache, degrees.
+    wall_time_s
+        Wall time of the sweep, s.
+    """
+
+    data: pd.DataFrame
+    meta: dict[str, Any]
+    failures: list[dict[str, Any]] = field(default_factory=list)
+    computed: list[float] = field(default_factory=list)
+    cached: list[float] = field(default_factory=list)
+    wall_time_s: float = 0.0
+
+
+def parse_thetas(spec: str) -> list[float]:
+    """Angles from ``"start:stop:step"`` (stop included) or a comma list ``"35,60,120"``.
+
+    >>> parse_thetas("35:145:5")[:3], len(parse_thetas("35:145:5"))
+    ([35.0, 40.0, 45.0], 23)
+    >>> parse_thetas("35, 60")
+    [35.0, 60.0]
+    """
+    text = spec.strip()
+    try:
+        if ":" in text:
+            start, stop, step = (float(v) for v in text.split(":"))
+            if step <= 0 or stop < start:
+                raise ValueError
+            n = int(np.floor((stop - start) / step + 1e-9)) + 1
+            return [float(round(start + i * step, 9)) for i in range(n)]
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        values = []
+    if not values:
+        raise ValueError(f"thetas must be 'start:stop:step' or a comma list, got {spec!r}")
+    return values
+
+
+def settings_hash(obj: Any) -> str:
+    """Content hash of a settings object: its ``content_hash()`` if it has one, else a
+    SHA-256 of its dataclass fields (or its ``repr``)."""
+    method = getattr(obj, "content_hash", None)
+    if callable(method):
+        return str(method())
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        text = type(obj).__qualname__ + json.dumps(dataclasses.asdict(obj), sort_keys=True,
+                                                   default=repr)
+    else:
+        text = repr(obj)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _callable_name(fn: Callable) -> str:
+    return f"{getattr(fn, '__module__', '?')}.{getattr(fn, '__qualname__', repr(fn))}"
+
+
+def curve_cache_key(design, material, mesh, solver, p_max_mpa: float, fn: Callable) -> str:
+    """The cache key of one angle's curve (hex)."""
+    parts = [settings_hash(x) for x in (design, material, mesh, solver)]
+    return content_id(*parts, repr(float(p_max_mpa)), _callable_name(fn), CACHE_VERSION)
+
+
+def _compute_one(fn: Callable, design, material, p_max_mpa: float, mesh, solver):
+    """Worker task: one angle's curve and its wall time (runs in a worker process)."""
+    start = time.perf_counter()
+    curve = fn(design, material=material, p_max_mpa=p_max_mpa, mesh=mesh, solver=solver)
+    return curve, time.perf_counter() - start
+
+
+def _run(executor: cf.Executor | None, tasks: list[tuple[float, tuple]]
+         ) -> Iterator[tuple[float, Any, BaseException | None]]:
+    """Yield ``(theta, result, error)`` as the tasks finish."""
+    if executor is None:
+        for theta, args in tasks:
+            try:
+                yield theta, _compute_one(*args), None
+            except Exception as exc:  # noqa: BLE001 - every failure is reported with its reason
+                yield theta, None, exc
+        return
+    futures = {executor.submit(_compute_one, *args): theta for theta, args in tasks}
+    try:
+        for fut in cf.as_completed(futures):
+            try:
+                yield futures[fut], fut.result(), None
+            except Exception as exc:  # noqa: BLE001
+                yield futures[fut], None, exc
+    finally:
+        for fut in futures:
+            fut.cancel()
+
+
+def _reason(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0] if text else ''}".rstrip(": ")
+
+
+def _asdict(obj: Any) -> Any:
+    to_dict = getattr(obj, "to_dict", None)
+    if callable(to_dict):
+        return to_dict()
+    return dataclasses.asdict(obj) if dataclasses.is_dataclass(obj) else repr(obj)
+
+
+def _jsonable(obj: Any) -> Any:
+    return json.loads(json.dumps(obj, default=str))
+
+
+def _sequences_hash(sequences: pd.DataFrame) -> str:
+    cols = [c for c in SEQUENCE_COLUMNS if c in sequences.columns]
+    return content_id(pd.util.hash_pandas_object(sequences[cols], index=False)
+                      .to_numpy().tobytes().hex())
+
+
+def _evaluate(curve, theta: float, design_id: str, sequences: pd.DataFrame) -> pd.DataFrame:
+    xyz = np.asarray(curve.tip_at(sequences["pressure_mpa"].to_numpy(dtype=float)), dtype=float)
+    return pd.DataFrame({
+        "source": "fea",
+        "design_id": design_id,
+        "theta_deg": float(theta),
+        "sequence_id": sequences["sequence_id"].to_numpy(dtype="int64"),
+        "step": sequences["step"].to_numpy(dtype="int64"),
+        "time_s": sequences["time_s"].to_numpy(dtype=float),
+        "pressure_mpa": sequences["pressure_mpa"].to_numpy(dtype=float),
+        "x_mm": xyz[:, 0], "y_mm": xyz[:, 1], "z_mm": xyz[:, 2],
+    })
+
+
+def _defaults(design, material, mesh, solver, compute_curve, load_curve):
+    if design is None:
+        from geometry import SPADesign
+        design = SPADesign()
+    if mesh is None:
+        from geometry import MeshSettings
+        mesh = MeshSettings()
+    if material is None or solver is None or compute_curve is None or load_curve is None:
+        import fea
+        material = fea.TPU_95A if material is None else material
+        solver = fea.SolverSettings() if solver is None else solver
+        compute_curve = fea.response_curve if compute_curve is None else compute_curve
+        load_curve = fea.ResponseCurve.load if load_curve is None else load_curve
+    return design, material, mesh, solver, compute_curve, load_curve
+
+
+@dataclass
+class CurveSweep:
+    """Curves of a sweep over angles.
+
+    Attributes
+    ----------
+    curves
+        Curve per finished angle (degrees).
+    designs
+        The design at every requested angle.
+    info
+        Per finished angle: ``computed`` (bool), ``wall_time_s`` if computed, ``cache_file``,
+        ``key``.
+    failures
+        ``{"theta_deg": ..., "reason": ...}`` per angle that failed, by angle.
+    computed, cached
+        Angles computed in this run and angles taken from the cache.
+    """
+
+    curves: dict[float, Any]
+    designs: dict[float, Any]
+    info: dict[float, dict[str, Any]]
+    failures: list[dict[str, Any]]
+    computed: list[float]
+    cached: list[float]
+
+
+def sweep_curves(
+    thetas: Iterable[float],
+    *,
+    design=None,
+    material=None,
+    mesh=None,
+    solver=None,
+    p_max_mpa: float = 0.6,
+    compute_curve: Callable | None = None,
+    load_curve: Callable[[Path], Any] | None = None,
+    cache_dir: str | os.PathLike = DEFAULT_CACHE_DIR,
+    executor: cf.Executor | None = None,
+    progress: bool = True,
+) -> CurveSweep:
+    """Response curves over angles, from the cache or computed (see :func:`fea_dataset` for
+    the parameters)."""
+    design, material, mesh, solver, compute_curve, load_curve = _defaults(
+        design, material, mesh, solver, compute_curve, load_curve)
+    thetas = sorted({float(t) for t in thetas})
+    if not thetas:
+        raise ValueError("thetas must name at least one angle, got none")
+    cache = Path(cache_dir)
+    cache.mkdir(parents=True, exist_ok=True)
+    for stale in remove_stale_temps(cache):
+        logger.info("removed a temporary file left by an interrupted run: %s", stale)
+    designs = {t: dataclasses.replace(design, theta_deg=t) for t in thetas}
+    keys = {t: curve_cache_key(designs[t], material, mesh, solver, p_max_mpa, compute_curve)
+            for t in thetas}
+    paths = {t: cache / f"curve-{t:g}deg-{keys[t]}.parquet" for t in thetas}
+    done = CurveSweep(curves={}, designs=designs, info={}, failures=[], computed=[], cached=[])
+    for t in thetas:
+        if paths[t].is_file():
+            try:
+                done.curves[t] = load_curve(paths[t])
+                done.cached.append(t)
+                done.info[t] = {"computed": False}
+            except Exception as exc:  # noqa: BLE001 - an unreadable entry is recomputed
+                logger.warning("cache entry %s unreadable (%s); recomputing", paths[t], exc)
+    todo = [(t, (compute_curve, designs[t], material, p_max_mpa, mesh, solver))
+            for t in thetas if t not in done.curves]
+    logger.info("%d angle(s): %d cached, %d to compute", len(thetas), len(done.cached), len(todo))
+
+    from tqdm.auto import tqdm
+
+    with tqdm(total=len(thetas), initial=len(done.cached), desc="FEA angles", unit="angle",
+              disable=not progress) as bar:
+        for t, result, error in _run(executor, todo):
+            if error is not None:
+                done.failures.append({"theta_deg": t, "reason": _reason(error)})
+                logger.error("theta %g deg failed: %s", t, done.failures[-1]["reason"])
+            else:
+                curve, wall_s = result
+                with atomic_path(paths[t]) as tmp:
+                    curve.save(tmp)
+                done.curves[t] = curve
+                done.computed.append(t)
+                done.info[t] = {"computed": True, "wall_time_s": wall_s}
+            bar.set_postfix_str(f"last {t:g} deg")
+            bar.update(1)
+    for t in done.curves:
+        done.info[t].update(cache_file=paths[t].name, key=keys[t])
+    done.failures.sort(key=lambda f: f["theta_deg"])
+    done.computed.sort()
+    return done
+
+
+def fea_dataset(
+    thetas: Iterable[float],
+    sequences: pd.DataFrame,
+    *,
+    design=None,
+    material=None,
+    mesh=None,
+    solver=None,
+    p_max_mpa: float = 0.6,
+    compute_curve: Callable | None = None,
+    load_curve: Callable[[Path], Any] | None = None,
+    cache_dir: str | os.PathLike = DEFAULT_CACHE_DIR,
+    executor: cf.Executor | None = None,
+    out: str | os.PathLike | None = None,
+    progress: bool = True,
+) -> SweepResult:
+    """The FEA dataset of a design over angles, every sequence evaluated at every angle.
+
+    Parameters
+    ----------
+    thetas
+        Angles, degrees.
+    sequences
+        Pressure sequences (``sequence_id, step, time_s, pressure_mpa`` ...).
+    design
+        Base :class:`geometry.SPADesign` (its angle is replaced); default ``SPADesign()``.
+    material, mesh, solver
+        FEA inputs; defaults ``fea.TPU_95A``, ``geometry.MeshSettings()``,
+        ``fea.SolverSettings()``.
+    p_max_mpa
+        Top of each response curve, MPa (>= the largest pressure in ``sequences``).
+    compute_curve
+        ``fn(design, material=, p_max_mpa=, mesh=, solver=) -> curve`` with ``tip_at`` and
+        ``save(path)``; default :func:`fea.response_curve`. Must be importable by the workers.
+    load_curve
+        ``fn(path) -> curve`` reading what ``curve.save`` wrote; default
+        ``fea.ResponseCurve.load``.
+    cache_dir
+        Folder of the per-angle curve cache.
+    executor
+        Where the angles run (see the module docstring); ``None``: serially, here.
+    out
+        If given, the dataset is written there (``.parquet`` or ``.csv``), atomically, even
+        when some angles failed (they are listed in its metadata).
+    progress
+        Show a progress bar over angles with ETA.
+
+    Returns
+    -------
+    SweepResult
+    """
+    start = time.perf_counter()
+    validate(sequences, required=tuple(c for c in SEQUENCE_COLUMNS if c != "hold_s"))
+    p_top = float(sequences["pressure_mpa"].max())
+    if p_top > p_max_mpa:
+        raise ValueError(f"p_max_mpa={p_max_mpa!r} is below the sequences' top {p_top!r} MPa")
+    design, material, mesh, solver, compute_curve, load_curve = _defaults(
+        design, material, mesh, solver, compute_curve, load_curve)
+    sweep = sweep_curves(thetas, design=design, material=material, mesh=mesh, solver=solver,
+                         p_max_mpa=p_max_mpa, compute_curve=compute_curve,
+                         load_curve=load_curve, cache_dir=cache_dir, executor=executor,
+                         progress=progress)
+    frames = []
+    for t in sorted(sweep.curves):
+        design_id = content_id(settings_hash(sweep.designs[t]), settings_hash(material))
+        frames.append(_evaluate(sweep.curves[t], t, design_id, sequences))
+        sweep.info[t].update(design_id=design_id,
+                             curve_meta=getattr(sweep.curves[t], "meta", {}))
+    data = pd.concat(frames, ignore_index=True) if frames else empty_table()
+    meta = _jsonable({
+        "source": "fea",
+        "thetas_requested_deg": sorted(sweep.designs),
+        "thetas_done_deg": sorted(sweep.curves),
+        "failures": sweep.failures,
+        "design": _asdict(design),
+        "material": _asdict(material),
+        "material_hash": settings_hash(material),
+        "mesh": _asdict(mesh),
+        "solver": _asdict(solver),
+        "p_max_mpa": p_max_mpa,
+        "curve_function": _callable_name(compute_curve),
+        "sequences": {"n_sequences": int(sequences["sequence_id"].nunique()),
+                      "n_steps": len(sequences), "hash": _sequences_hash(sequences)},
+        "angles": {f"{t:g}": sweep.info[t] for t in sorted(sweep.curves)},
+    })
+    result = SweepResult(data=data, meta=meta, failures=sweep.failures,
+                         computed=sweep.computed, cached=sweep.cached,
+                         wall_time_s=time.perf_counter() - start)
+    if out is not None:
+        write_dataset(data, out, meta)
+    return result
