@@ -1,1 +1,28 @@
-"""placeholder"""
+"""Parametric slanted-chamber soft pneumatic actuators: design, CAD, tetrahedral mesh.
+
+>>> from geometry import SPADesign, MeshSettings, mesh_design, cad_body_volume_mm3
+>>> d = SPADesign(theta_deg=60.0)
+>>> m = mesh_design(d, MeshSettings(size_mm=6.0, order=1))
+>>> sorted(m.facet_names)
+['cavity', 'clamp', 'outer', 'tip']
+>>> bool(abs(m.body_volume_mm3() / cad_body_volume_mm3(d) - 1.0) < 0.01)
+True
+>>> [round(float(v), 6) for v in m.tip_centroid_m()]
+[0.1, 0.0, 0.0]
+"""
+
+from geometry.design import THETA_RANGE_DEG, SPADesign
+from geometry.meshing import MeshSettings, cache_key, mesh_design
+from geometry.spamesh import SPAMesh
+from geometry.volumes import cad_body_volume_mm3, cad_cavity_volume_mm3
+
+__all__ = [
+    "THETA_RANGE_DEG",
+    "MeshSettings",
+    "SPADesign",
+    "SPAMesh",
+    "cad_body_volume_mm3",
+    "cache_key",
+    "cad_cavity_volume_mm3",
+    "mesh_design",
+]

@@ -1,0 +1,229 @@
+"""Tetrahedral meshing of an :class:`SPADesign` with gmsh, and the mesh cache."""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import logging
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import gmsh
+import meshio
+import numpy as np
+
+from geometry.cad import SolidTags, build_solid
+from geometry.design import SPADesign
+from geometry.hashing import content_hash
+from geometry.orientation import orient_facets_outward, orient_tets_positive
+from geometry.spamesh import SPAMesh
+from geometry.store import load_spamesh, save_spamesh
+
+logger = logging.getLogger(__name__)
+
+#: Bumped whenever the CAD or meshing procedure changes what a cached mesh holds.
+MESHER_VERSION = 1
+
+#: gmsh element type codes: (tetra, triangle) for order 1 and 2.
+_GMSH_TYPES = {1: (4, 2), 2: (11, 9)}
+#: gmsh tet10 node order -> VTK/meshio tetra10 (gmsh's last two edges are (3,2), (3,1)).
+_TET10_GMSH_TO_VTK = np.array([0, 1, 2, 3, 4, 5, 6, 7, 9, 8])
+_MM_TO_M = 1e-3
+#: Facet groups on the triangle block; together they are the whole boundary of the body.
+FACET_GROUPS = ("clamp", "tip", "cavity", "outer")
+
+
+@dataclass(frozen=True)
+class MeshSettings:
+    """How to mesh a design. Sizes in mm.
+
+    Parameters
+    ----------
+    size_mm : float
+        Target tetrahedron edge length away from the chamber walls.
+    order : int
+        1 (tetra/triangle) or 2 (tetra10/triangle6, mid-edge nodes on straight edges).
+    wall_size_mm : float or None
+        Element size on the cavity walls, growing to ``size_mm`` over a distance of
+        ``size_mm``. None: twice the design's wall thickness (2.4 mm by default). No
+        refinement when it is >= ``size_mm``.
+    seed : int
+        gmsh ``Mesh.RandomSeed``; equal settings give the same mesh.
+    """
+
+    size_mm: float = 3.0
+    order: int = 2
+    wall_size_mm: float | None = None
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.size_mm, bool) or not (0.0 < float(self.size_mm) < float("inf")):
+            raise ValueError(f"size_mm must be finite and > 0, got {self.size_mm!r}")
+        object.__setattr__(self, "size_mm", float(self.size_mm))
+        if self.order not in (1, 2) or isinstance(self.order, bool):
+            raise ValueError(f"order must be 1 or 2, got {self.order!r}")
+        object.__setattr__(self, "order", int(self.order))
+        if self.wall_size_mm is not None:
+            if isinstance(self.wall_size_mm, bool) or not (
+                0.0 < float(self.wall_size_mm) < float("inf")
+            ):
+                raise ValueError(
+                    f"wall_size_mm must be None or finite and > 0, got {self.wall_size_mm!r}"
+                )
+            object.__setattr__(self, "wall_size_mm", float(self.wall_size_mm))
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+
+    def wall_size_for(self, design: SPADesign) -> float:
+        """Effective wall element size (mm) for ``design``, at most ``size_mm``."""
+        ws = 2.0 * design.wall_thickness_mm if self.wall_size_mm is None else self.wall_size_mm
+        return min(ws, self.size_mm)
+
+    def content_hash(self) -> str:
+        """Stable SHA-256 hex digest of the settings."""
+        return content_hash(self)
+
+
+def cache_key(design: SPADesign, settings: MeshSettings) -> str:
+    """File stem of the cached mesh: design hash + settings hash + mesher version."""
+    text = f"{design.content_hash()}:{settings.content_hash()}:{MESHER_VERSION}"
+    return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+def mesh_design(
+    design: SPADesign,
+    settings: MeshSettings | None = None,
+    cache_dir: str | Path | None = None,
+) -> SPAMesh:
+    """Mesh ``design`` (or load the cached mesh).
+
+    Parameters
+    ----------
+    design : SPADesign
+    settings : MeshSettings, optional
+        Defaults to ``MeshSettings()``.
+    cache_dir : path, optional
+        Folder of cached meshes ``<cache_key>.npz``; written atomically. None: no cache.
+
+    Returns
+    -------
+    SPAMesh
+        Points in metres; ``meta["cache_hit"]`` tells whether it came from the cache.
+    """
+    settings = MeshSettings() if settings is None else settings
+    path = None if cache_dir is None else Path(cache_dir) / f"{cache_key(design, settings)}.npz"
+    if path is not None and path.exists():
+        logger.debug("mesh cache hit %s", path)
+        return load_spamesh(path, design, settings)
+    t0 = time.perf_counter()
+    with _gmsh_model("spa"):
+        tags = build_solid(design)
+        _set_options(design, settings, tags)
+        gmsh.model.mesh.generate(3)
+        if settings.order == 2:
+            gmsh.model.mesh.setOrder(2)
+        mesh, min_sicn = _extract(tags, settings.order)
+    meta = {
+        "n_nodes": int(len(mesh.points)),
+        "n_tets": int(len(mesh.cells[0].data)),
+        "n_facets": int(len(mesh.cells[1].data)),
+        "min_sicn": float(min_sicn),
+        "mesh_time_s": time.perf_counter() - t0,
+        "wall_size_mm": settings.wall_size_for(design),
+        "gmsh_version": gmsh.__version__,
+        "mesher_version": MESHER_VERSION,
+        "design_hash": design.content_hash(),
+        "settings_hash": settings.content_hash(),
+        "cache_hit": False,
+    }
+    logger.info(
+        "meshed theta=%g: %d nodes, %d tets, minSICN %.3f in %.1f s",
+        design.theta_deg,
+        meta["n_nodes"],
+        meta["n_tets"],
+        min_sicn,
+        meta["mesh_time_s"],
+    )
+    spa = SPAMesh(mesh=mesh, design=design, settings=settings, meta=meta)
+    if path is not None:
+        save_spamesh(spa, path)
+    return spa
+
+
+@contextlib.contextmanager
+def _gmsh_model(name: str) -> Iterator[None]:
+    """A fresh gmsh model; initialises and finalises gmsh unless it is already running."""
+    owner = not gmsh.isInitialized()
+    if owner:
+        gmsh.initialize(readConfigFiles=False, interruptible=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.model.add(name)
+        yield
+    finally:
+        gmsh.model.remove()
+        if owner:
+            gmsh.finalize()
+
+
+def _set_options(design: SPADesign, settings: MeshSettings, tags: SolidTags) -> None:
+    wall = settings.wall_size_for(design)
+    opt = gmsh.option.setNumber
+    opt("General.NumThreads", 1)
+    opt("Mesh.RandomSeed", settings.seed)
+    opt("Mesh.Algorithm", 6)  # Frontal-Delaunay surfaces
+    opt("Mesh.Algorithm3D", 1)  # Delaunay
+    opt("Mesh.OptimizeNetgen", 1)
+    opt("Mesh.MeshSizeMax", settings.size_mm)
+    opt("Mesh.MeshSizeMin", wall)
+    opt("Mesh.MeshSizeFromCurvature", 0)
+    opt("Mesh.SecondOrderLinear", 1)  # straight mid-edge nodes: P2 elements as valid as P1
+    opt("Mesh.ElementOrder", 1)
+    if wall < settings.size_mm:
+        field = gmsh.model.mesh.field
+        dist = field.add("Distance")
+        field.setNumbers(dist, "SurfacesList", list(tags.cavity))
+        field.setNumber(dist, "Sampling", 40)
+        thr = field.add("Threshold")
+        field.setNumber(thr, "InField", dist)
+        field.setNumber(thr, "SizeMin", wall)
+        field.setNumber(thr, "SizeMax", settings.size_mm)
+        field.setNumber(thr, "DistMin", 0.0)
+        field.setNumber(thr, "DistMax", settings.size_mm)
+        field.setAsBackgroundMesh(thr)
+
+
+def _extract(tags: SolidTags, order: int) -> tuple[meshio.Mesh, float]:
+    """Body tets and tagged boundary facets as a meshio mesh in metres; also min SICN."""
+    tet_type, tri_type = _GMSH_TYPES[order]
+    node_tags, coords, _ = gmsh.model.mesh.getNodes()
+    coords = coords.reshape(-1, 3)
+    el_tags, el_nodes = gmsh.model.mesh.getElementsByType(tet_type, tags.body)
+    tets = el_nodes.reshape(len(el_tags), -1).astype(np.int64)
+    min_sicn = float(np.min(gmsh.model.mesh.getElementQualities(el_tags, "minSICN")))
+    if order == 2:
+        tets = tets[:, _TET10_GMSH_TO_VTK]
+    used = np.unique(tets)
+    tag_to_coord = dict(zip(node_tags.tolist(), range(len(node_tags)), strict=True))
+    points = coords[[tag_to_coord[t] for t in used.tolist()]] * _MM_TO_M
+    tets = np.searchsorted(used, tets)
+    tri_blocks, sets = [], {}
+    start = 0
+    for name in FACET_GROUPS:
+        faces = [gmsh.model.mesh.getElementsByType(tri_type, s)[1] for s in getattr(tags, name)]
+        tri = np.concatenate(faces).reshape(-1, 3 * order).astype(np.int64)
+        if not np.isin(tri, used).all():
+            raise RuntimeError(f"facet group {name!r} has nodes outside the tetrahedra")
+        tri_blocks.append(np.searchsorted(used, tri))
+        sets[name] = np.arange(start, start + len(tri))
+        start += len(tri)
+    tets = orient_tets_positive(points, tets)
+    tris = orient_facets_outward(points, tets, np.concatenate(tri_blocks))
+    names = ("tetra", "triangle") if order == 1 else ("tetra10", "triangle6")
+    empty = np.zeros(0, dtype=np.int64)
+    cell_sets = {"body": [np.arange(len(tets)), empty]}
+    cell_sets.update({k: [empty, v] for k, v in sets.items()})
+    mesh = meshio.Mesh(points, [(names[0], tets), (names[1], tris)], cell_sets=cell_sets)
+    return mesh, min_sicn
