@@ -1,1 +1,45 @@
-"""placeholder"""
+"""The running twin: a fitted surrogate stepping online beside a simulator.
+
+A response table from FEA curves is the fast simulator; the twin steps the model and the table
+for every command and reports where they part:
+
+>>> import numpy as np
+>>> from twin import ResponseTableSimulator, Twin
+>>> p = np.linspace(0.0, 0.6, 7)
+>>> tip = np.stack([np.stack([100 - 5 * p, 0 * p, -40 * p], axis=1)] * 2)  # (angle, p, xyz)
+>>> table = ResponseTableSimulator([60.0, 90.0], p, tip)   # mirrored: covers 60..120 deg
+>>> table.theta_range_deg
+(60.0, 120.0)
+>>> [round(v, 6) for v in table.tip_scalar(0.3, 75.0)]
+[98.5, 0.0, -12.0]
+
+``Twin(model, table, theta_deg=60.0).step(0.3, measurement_mm=...)`` then returns a
+:class:`TwinStep` with the model's and the table's tip, both residuals and any alarms; with
+``adapt=True`` the model's readout follows the measurements (recursive least squares). A
+:class:`LiveFEASimulator` runs sfepy in a background process instead and answers late, with
+its lag reported. :func:`replay` streams a recorded run through a twin into a log table.
+"""
+
+from twin.adapt import ReadoutAdapter
+from twin.alarms import AlarmEvent, ResidualMonitor
+from twin.core import Twin, TwinStep
+from twin.drift import DriftingActuator
+from twin.live import LiveFEASimulator, fea_tip_mm
+from twin.rls import RecursiveLeastSquares
+from twin.simulator import Simulator, SimulatorReading
+from twin.table import ResponseTableSimulator
+
+__all__ = [
+    "AlarmEvent",
+    "DriftingActuator",
+    "LiveFEASimulator",
+    "ReadoutAdapter",
+    "RecursiveLeastSquares",
+    "ResidualMonitor",
+    "ResponseTableSimulator",
+    "Simulator",
+    "SimulatorReading",
+    "Twin",
+    "TwinStep",
+    "fea_tip_mm",
+]

@@ -1,0 +1,162 @@
+"""Residual alarms: a residual beyond k sigma of its own recent history raises an event.
+
+Each axis of a residual channel keeps a rolling window of its recent values. After a warm-up
+(at least ``warmup`` values in the window) a new value r raises an :class:`AlarmEvent` when
+``|r - mean| > k * max(std, min_sigma_mm)``. Every value then enters the history, alarmed or
+not, so sigma is an unbiased estimate of the recent spread: a step fault alarms at once and
+keeps alarming until it has filled a good part of the window, after which it is the new normal
+(the alarm count says how long it lasted); a slow drift is followed without alarms.
+
+The statistics are running sums over the window in plain floats (three axes: cheaper than numpy
+calls), recomputed exactly once per window length to keep round-off from accumulating.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections import deque
+from dataclasses import dataclass
+
+__all__ = ["AlarmEvent", "ResidualMonitor", "AXES"]
+
+log = logging.getLogger(__name__)
+
+AXES = ("x", "y", "z")
+
+
+@dataclass(frozen=True, slots=True)
+class AlarmEvent:
+    """One residual outside its k-sigma band.
+
+    Attributes
+    ----------
+    step : int
+        Twin step at which it happened.
+    channel : str
+        Which residual: ``"simulator"`` (model - simulator) or ``"measurement"``
+        (model - measurement).
+    axis : str
+        ``"x"``, ``"y"`` or ``"z"``.
+    residual_mm, mean_mm, sigma_mm : float
+        The residual, and the mean and standard deviation (after the floor) of its history, mm.
+    k : float
+        The threshold in sigmas.
+    """
+
+    step: int
+    channel: str
+    axis: str
+    residual_mm: float
+    mean_mm: float
+    sigma_mm: float
+    k: float
+
+
+class ResidualMonitor:
+    """Rolling per-axis k-sigma test on one 3-axis residual channel.
+
+    Parameters
+    ----------
+    channel : str
+        Name carried by the events.
+    k : float
+        Threshold in standard deviations (> 0).
+    window : int
+        Number of recent values kept per axis (>= 2).
+    warmup : int
+        Values needed in the window before anything can alarm (2 <= warmup <= window).
+    min_sigma_mm : float
+        Floor on the standard deviation, mm (>= 0), so a residual that has been exactly
+        constant does not alarm on round-off.
+
+    Attributes
+    ----------
+    counts : dict[str, int]
+        Alarms raised per axis since the last :meth:`reset`.
+    """
+
+    def __init__(
+        self,
+        channel: str,
+        *,
+        k: float = 4.0,
+        window: int = 200,
+        warmup: int = 50,
+        min_sigma_mm: float = 1e-3,
+    ) -> None:
+        if not k > 0.0:
+            raise ValueError(f"alarm k must be > 0, got {k!r}")
+        if window < 2:
+            raise ValueError(f"alarm window must be >= 2 samples, got {window!r}")
+        if not 2 <= warmup <= window:
+            raise ValueError(f"alarm warmup must be in [2, window={window}], got {warmup!r}")
+        if not min_sigma_mm >= 0.0:
+            raise ValueError(f"min_sigma_mm must be >= 0, got {min_sigma_mm!r}")
+        self.channel = channel
+        self.k = float(k)
+        self.window = int(window)
+        self.warmup = int(warmup)
+        self.min_sigma_mm = float(min_sigma_mm)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the history and the counts."""
+        self._history: deque[tuple[float, float, float]] = deque(maxlen=self.window)
+        self._sum = [0.0, 0.0, 0.0]
+        self._sumsq = [0.0, 0.0, 0.0]
+        self._pushes = 0
+        self.counts = dict.fromkeys(AXES, 0)
+
+    def _push(self, r: tuple[float, float, float]) -> None:
+        if len(self._history) == self.window:
+            old = self._history[0]
+            for a in range(3):
+                self._sum[a] -= old[a]
+                self._sumsq[a] -= old[a] * old[a]
+        self._history.append(r)
+        for a in range(3):
+            self._sum[a] += r[a]
+            self._sumsq[a] += r[a] * r[a]
+        self._pushes += 1
+        if self._pushes % self.window == 0:
+            for a in range(3):
+                col = [h[a] for h in self._history]
+                self._sum[a] = math.fsum(col)
+                self._sumsq[a] = math.fsum(v * v for v in col)
+
+    def check(self, step: int, residual_mm: tuple[float, float, float]) -> tuple[AlarmEvent, ...]:
+        """Test one residual against the history, then add it to the history.
+
+        Parameters
+        ----------
+        step : int
+            Twin step, for the events.
+        residual_mm : sequence of 3 floats
+            The residual (x, y, z) in mm; a NaN residual (no answer yet) is ignored.
+
+        Returns
+        -------
+        tuple of AlarmEvent
+            Empty when nothing alarmed (or still warming up).
+        """
+        r = (float(residual_mm[0]), float(residual_mm[1]), float(residual_mm[2]))
+        if math.isnan(r[0] + r[1] + r[2]):
+            return ()
+        n = len(self._history)
+        events: list[AlarmEvent] = []
+        if n >= self.warmup:
+            for a in range(3):
+                mean = self._sum[a] / n
+                var = max(self._sumsq[a] - n * mean * mean, 0.0) / (n - 1)
+                sigma = max(math.sqrt(var), self.min_sigma_mm)
+                if abs(r[a] - mean) > self.k * sigma:
+                    event = AlarmEvent(step, self.channel, AXES[a], r[a], mean, sigma, self.k)
+                    events.append(event)
+                    self.counts[AXES[a]] += 1
+                    log.warning(
+                        "alarm at step %d: %s residual %s = %.4g mm, outside %.4g +- %g x %.4g mm",
+                        step, self.channel, AXES[a], r[a], mean, self.k, sigma,
+                    )
+        self._push(r)
+        return tuple(events)
