@@ -8,6 +8,7 @@ import meshio
 import numpy as np
 import trimesh
 
+from geometry.plot import plot_design
 from geometry.spamesh import SPAMesh
 from geometry.store import atomic_write
 
@@ -61,3 +62,21 @@ def _region_ids(spa: SPAMesh) -> list[np.ndarray]:
     for name in spa.facet_names:
         tri[spa.mesh.cell_sets[name][1]] = REGION_IDS[name]
     return [np.full(len(spa.tetra), REGION_IDS["body"], dtype=np.int32), tri]
+
+
+def write_all(spa: SPAMesh, prefix: str | Path) -> dict[str, Path]:
+    """Write ``<prefix>.stl`` (mm), ``.vtu`` and ``.msh`` (m) and the ``.png`` drawing.
+
+    Returns
+    -------
+    dict
+        Kind (``"stl"``, ``"vtu"``, ``"msh"``, ``"png"``) to the written path.
+    """
+    prefix = Path(prefix)
+    paths = {kind: prefix.with_name(f"{prefix.name}.{kind}") for kind in ("stl", "vtu", "msh")}
+    write_stl(spa, paths["stl"])
+    write_volume_mesh(spa, paths["vtu"])
+    write_volume_mesh(spa, paths["msh"])
+    paths["png"] = prefix.with_name(f"{prefix.name}.png")
+    plot_design(spa.design, paths["png"])
+    return paths

@@ -1,0 +1,64 @@
+"""``spatwin geometry``: mesh one actuator design and write STL/VTU/MSH and a PNG."""
+
+from __future__ import annotations
+
+import argparse
+
+from geometry import (
+    MeshSettings,
+    SPADesign,
+    cad_body_volume_mm3,
+    cad_cavity_volume_mm3,
+    mesh_design,
+)
+from geometry.export import write_all
+
+NAME = "geometry"
+HELP = "Mesh an SPA design (theta in degrees) and write STL (mm), VTU/MSH (m) and a PNG."
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of ``spatwin geometry`` (lengths in mm, angles in degrees)."""
+    parser.add_argument("--theta", type=float, default=90.0, help="chamber angle, deg (90)")
+    parser.add_argument("--mesh-size", type=float, default=3.0, help="element size, mm (3)")
+    parser.add_argument("--order", type=int, default=2, choices=(1, 2), help="element order (2)")
+    parser.add_argument(
+        "--wall-size",
+        type=float,
+        default=None,
+        help="element size on the cavity walls, mm (default: 2 x wall thickness)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="gmsh random seed (0)")
+    parser.add_argument("--cache-dir", default=None, help="mesh cache folder (default: none)")
+    parser.add_argument(
+        "--out", default="out/spa", help="output prefix: writes OUT.stl/.vtu/.msh/.png (out/spa)"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Mesh, write the files, print volumes and counts; returns 0."""
+    design = SPADesign(theta_deg=args.theta)
+    settings = MeshSettings(
+        size_mm=args.mesh_size, order=args.order, wall_size_mm=args.wall_size, seed=args.seed
+    )
+    spa = mesh_design(design, settings, cache_dir=args.cache_dir)
+    paths = write_all(spa, args.out)
+    meta = spa.meta
+    how = "from cache" if meta["cache_hit"] else f"meshed in {meta['mesh_time_s']:.1f} s"
+    print(f"design {design.content_hash()[:12]}  theta {design.theta_deg:g} deg")
+    print(
+        f"body volume   {spa.body_volume_mm3():10.1f} mm^3 (CAD {cad_body_volume_mm3(design):.1f})"
+    )
+    print(
+        f"cavity volume {spa.cavity_volume_mm3():10.1f} mm^3 "
+        f"(CAD {cad_cavity_volume_mm3(design):.1f})"
+    )
+    print(
+        f"nodes {meta['n_nodes']}  tets {meta['n_tets']} ({spa.mesh.cells[0].type})  "
+        f"facets {meta['n_facets']}  min SICN {meta['min_sicn']:.3f}  {how}"
+    )
+    for name in spa.facet_names:
+        print(f"  {name:7s} {len(spa.facets(name))} facets")
+    for kind, path in paths.items():
+        print(f"wrote {kind}: {path}")
+    return 0
