@@ -137,6 +137,11 @@ def _where(df: pd.DataFrame, pos: int, col: str, source: str | None) -> str:
     return f"{prefix}{at}, column {col!r}"
 
 
+def _py(value: Any) -> Any:
+    """A numpy scalar as the Python value (for readable messages)."""
+    return value.item() if isinstance(value, np.generic) else value
+
+
 def _first(mask: np.ndarray) -> int | None:
     hits = np.flatnonzero(mask)
     return int(hits[0]) if hits.size else None
@@ -187,14 +192,14 @@ def validate(
                 pos = _first(~values.isin(col.choices).to_numpy())
                 if pos is not None:
                     problems.append((pos, order, col.name, (
-                        f"value {values.iloc[pos]!r} is not one of {list(col.choices)}")))
+                        f"value {_py(values.iloc[pos])!r} is not one of {list(col.choices)}")))
             continue
         if col.kind == "bool":
             continue
         arr = values.to_numpy(dtype=float)
         pos = _first(~np.isfinite(arr))
         if pos is not None:
-            problems.append((pos, order, col.name, f"value {arr[pos]!r} is not finite"))
+            problems.append((pos, order, col.name, f"value {_py(arr[pos])!r} is not finite"))
             continue
         lo = -math.inf if col.low is None else col.low
         hi = math.inf if col.high is None else col.high
@@ -202,7 +207,7 @@ def validate(
         if pos is not None:
             unit = f" {col.unit}" if col.unit else ""
             problems.append((pos, order, col.name, (
-                f"value {values.iloc[pos]!r}{unit} is outside the allowed range [{lo}, {hi}]")))
+                f"value {_py(values.iloc[pos])!r}{unit} is outside the allowed range [{lo}, {hi}]")))
     key = [c for c in _SEQUENCE_KEY if c in df.columns]
     groups = df.groupby(key, sort=False, dropna=False)
     for order, name in ((len(_ALL), "step"), (len(_ALL) + 1, "time_s")):
@@ -212,10 +217,10 @@ def validate(
         pos = _first(diff <= 0)
         if pos is not None:
             prev = df[name].iloc[pos] - diff[pos]
-            seq = ", ".join(f"{k}={df[k].iloc[pos]!r}" for k in key)
+            seq = ", ".join(f"{k}={_py(df[k].iloc[pos])!r}" for k in key)
             problems.append((pos, order, name, (
-                f"{name} {df[name].iloc[pos]!r} does not increase (the previous row of the "
-                f"sequence {seq} has {prev!r})")))
+                f"{name} {_py(df[name].iloc[pos])!r} does not increase (the previous row of "
+                f"the sequence {seq} has {_py(prev)!r})")))
     if problems:
         pos, _, col, message = min(problems)
         raise ValueError(f"{_where(df, pos, col, source)}: {message}")
@@ -239,7 +244,7 @@ def conform(df: pd.DataFrame) -> pd.DataFrame:
             continue
         s = df[col.name]
         if col.kind == "str":
-            out[col.name] = s.astype(object)
+            out[col.name] = s.astype(str)
         elif col.kind == "int" and not pd.api.types.is_integer_dtype(s.dtype):
             arr = s.to_numpy(dtype=float)
             if not np.all(np.isfinite(arr)) or np.any(arr != np.round(arr)):
@@ -364,8 +369,7 @@ def _read_csv(path: Path) -> pd.DataFrame:
         dtypes[name] = str if col.kind == "str" else _DTYPES[col.kind]
         if col.kind == "float":
             na_values[name] = ["", "nan", "NaN"]
-    return pd.read_csv(path, dtype=dtypes, keep_default_na=False, na_values=na_values,
-                       float_precision="round_trip")
+    return pd.read_csv(path, dtype=dtypes, keep_default_na=False, na_values=na_values)
 
 
 def read_dataset(
