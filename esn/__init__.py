@@ -18,16 +18,31 @@ True
 The LSTM lives in :mod:`esn.lstm` (imports torch; not imported here).
 """
 
+from esn.baseline import WindowedLinear
+from esn.cv import CVResult, cross_validate, kfold_sequences
 from esn.estimator import NotFittedError, clone
+from esn.io import load_model, save_model
 from esn.metrics import max_abs_error, nrmse, rmse
 from esn.model import ESN, ESNState
+from esn.per_axis import PerAxisESN
+from esn.tuning import SearchSpace, TuningResult, tune
 
 __all__ = [
+    "CVResult",
     "ESN",
     "ESNState",
     "NotFittedError",
+    "PerAxisESN",
+    "SearchSpace",
+    "TuningResult",
+    "WindowedLinear",
     "clone",
+    "cross_validate",
+    "kfold_sequences",
+    "load_model",
     "max_abs_error",
     "nrmse",
     "rmse",
+    "save_model",
+    "tune",
 ]

@@ -8,9 +8,14 @@ its keyword arguments, :meth:`get_params` reads them back from the signature, an
 from __future__ import annotations
 
 import inspect
+from collections.abc import Sequence
 from typing import Any, Self
 
-__all__ = ["NotFittedError", "ParamsMixin", "clone", "check_is_fitted"]
+import numpy as np
+
+from esn.metrics import nrmse
+
+__all__ = ["NotFittedError", "ParamsMixin", "RegressorMixin", "check_is_fitted", "clone"]
 
 
 class NotFittedError(ValueError, AttributeError):
@@ -52,6 +57,19 @@ class ParamsMixin:
             if defaults[k].default is inspect.Parameter.empty or defaults[k].default != v
         ]
         return f"{type(self).__name__}({', '.join(changed)})"
+
+
+class RegressorMixin:
+    """``score`` for models with ``predict(X_list) -> list``: R^2 = 1 - NRMSE^2 per output,
+    averaged over the outputs (scikit-learn's convention that higher is better)."""
+
+    def score(
+        self,
+        X_list: np.ndarray | Sequence[np.ndarray],
+        Y_list: np.ndarray | Sequence[np.ndarray],
+    ) -> float:
+        """Mean over the outputs of 1 - NRMSE^2 on the pooled sequences."""
+        return float(np.mean(1.0 - nrmse(Y_list, self.predict(X_list)) ** 2))
 
 
 def clone(model: ParamsMixin, **overrides: Any) -> ParamsMixin:

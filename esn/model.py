@@ -23,11 +23,11 @@ from typing import NamedTuple, Self
 
 import numpy as np
 
-from esn.estimator import ParamsMixin, check_is_fitted
-from esn.metrics import nrmse
+from esn.estimator import ParamsMixin, RegressorMixin, check_is_fitted
 from esn.reservoir import make_weights
 from esn.ridge import RidgeAccumulator
 from esn.sequences import SequenceBatch, as_sequences, check_pairs
+from esn.spmv import CSRKernel
 
 __all__ = ["ESN", "ESNState"]
 
@@ -53,7 +53,7 @@ class ESNState(NamedTuple):
     y: np.ndarray
 
 
-class ESN(ParamsMixin):
+class ESN(ParamsMixin, RegressorMixin):
     """Echo State Network regressor for many sequences of different lengths.
 
     Parameters
@@ -249,6 +249,7 @@ class ESN(ParamsMixin):
         free = self.W_fb_ is not None and teacher is None
         W_u = self.W_in_[:, :n_in]
         b_in = self.W_in_[:, n_in] if self.bias else None
+        kernel, active = self._kernel(), batch.active.tolist()
         X = np.zeros((N, B), dtype=dtype)  # columns = sequences; shrinks as they end
         y_prev = np.zeros((self.n_outputs_, B), dtype=dtype)
         t_chunk = max(1, _CHUNK_ELEMENTS // (B * self.n_features_))
@@ -258,23 +259,23 @@ class ESN(ParamsMixin):
             Z[..., head - n_in : head] = U[t0:t1]
             if head > n_in:
                 Z[..., 0] = 1.0
-            drive = U[t0:t1] @ W_u.T  # (Tc, B, N)
+            drive = W_u @ U[t0:t1].transpose(0, 2, 1)  # (Tc, N, B), C-contiguous
             if b_in is not None:
-                drive += b_in
+                drive += b_in[:, None]
             if teacher is not None and self.W_fb_ is not None:
-                drive += teacher[t0:t1] @ self.W_fb_.T
+                drive += self.W_fb_ @ teacher[t0:t1].transpose(0, 2, 1)
             Y = None
             if free:
                 Y = np.zeros((t1 - t0, B, self.n_outputs_), dtype=dtype)
                 y_head = Z[..., :head] @ self.readout_[:, :head].T
                 R_x = self.readout_[:, head:]
             for t in range(t0, t1):
-                b = batch.active[t]
+                b = active[t]
                 if b < X.shape[1]:
                     X = np.ascontiguousarray(X[:, :b])
                     y_prev = np.ascontiguousarray(y_prev[:, :b])
-                pre = self.W_ @ X
-                pre += drive[t - t0, :b].T
+                pre = drive[t - t0] if b == B else np.ascontiguousarray(drive[t - t0, :, :b])
+                kernel.add_matmat(X, pre)
                 if free:
                     pre += self.W_fb_ @ y_prev
                 X = self._leak(X, pre)
@@ -284,6 +285,13 @@ class ESN(ParamsMixin):
                     y_prev += y_head[t - t0, :b].T
                     Y[t - t0, :b] = y_prev.T
             yield t0, t1, Z, Y
+
+    def _kernel(self) -> CSRKernel:
+        """The product kernel of ``W_``, rebuilt if ``W_`` was replaced."""
+        kernel = self.__dict__.get("_csr_kernel")
+        if kernel is None or kernel.source is not self.W_:
+            kernel = self._csr_kernel = CSRKernel(self.W_)
+        return kernel
 
     def _leak(self, x: np.ndarray, pre: np.ndarray) -> np.ndarray:
         """x(n) from x(n-1) and the tanh argument ``pre`` (overwritten)."""
@@ -324,13 +332,6 @@ class ESN(ParamsMixin):
             )
         return X
 
-    def score(
-        self,
-        X_list: np.ndarray | Sequence[np.ndarray],
-        Y_list: np.ndarray | Sequence[np.ndarray],
-    ) -> float:
-        """Coefficient of determination R^2 = 1 - NRMSE^2, averaged over the outputs."""
-        return float(np.mean(1.0 - nrmse(Y_list, self.predict(X_list)) ** 2))
 
     # ------------------------------------------------------------------ online use
     def initial_state(self) -> ESNState:
@@ -359,8 +360,8 @@ class ESN(ParamsMixin):
         check_is_fitted(self, "readout_")
         u = np.asarray(u, dtype=self.W_in_.dtype)
         n_in = self.n_inputs_
-        pre = self.W_ @ state.x
-        pre += self.W_in_[:, :n_in] @ u
+        pre = self.W_in_[:, :n_in] @ u
+        self._kernel().add_matvec(state.x, pre)
         if self.bias:
             pre += self.W_in_[:, n_in]
         if self.W_fb_ is not None:

@@ -1,0 +1,174 @@
+"""Save and load fitted models as one ``.npz`` file: arrays plus a JSON header (no pickle).
+
+The header (array ``__meta__``, UTF-8 JSON) holds the format name and version, the model class,
+its constructor parameters and its fitted scalars; the arrays hold the weights. Files are
+written atomically (temporary file + ``os.replace``).
+
+>>> import numpy as np, tempfile, pathlib
+>>> from esn import ESN
+>>> X, Y = np.random.default_rng(0).normal(size=(2, 50, 1))
+>>> m = ESN(n_reservoir=20).fit(X, Y)
+>>> path = pathlib.Path(tempfile.mkdtemp()) / "m.npz"
+>>> save_model(m, path)
+>>> bool(np.array_equal(load_model(path).predict(X)[0], m.predict(X)[0]))
+True
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import scipy.sparse
+
+from esn.baseline import WindowedLinear
+from esn.estimator import check_is_fitted
+from esn.model import ESN
+from esn.per_axis import PerAxisESN
+
+__all__ = ["FORMAT_NAME", "FORMAT_VERSION", "load_model", "save_model"]
+
+FORMAT_NAME = "spa-twin.esn-model"
+FORMAT_VERSION = 1
+_META_KEY = "__meta__"
+
+Model = ESN | PerAxisESN | WindowedLinear
+
+
+# ---------------------------------------------------------------------- encoding
+def _encode(model: Model, prefix: str, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Header dict of ``model``; its arrays go into ``arrays`` under ``prefix``."""
+    if isinstance(model, PerAxisESN):
+        check_is_fitted(model, "estimators_")
+        return {
+            "class": "PerAxisESN",
+            "n_inputs": model.n_inputs_,
+            "n_outputs": model.n_outputs_,
+            "estimators": [
+                _encode(est, f"{prefix}axis{k}.", arrays)
+                for k, est in enumerate(model.estimators_)
+            ],
+        }
+    if isinstance(model, ESN):
+        check_is_fitted(model, "readout_")
+        arrays |= {
+            f"{prefix}W.data": model.W_.data,
+            f"{prefix}W.indices": model.W_.indices,
+            f"{prefix}W.indptr": model.W_.indptr,
+            f"{prefix}W_in": model.W_in_,
+            f"{prefix}readout": model.readout_,
+        }
+        if model.W_fb_ is not None:
+            arrays[f"{prefix}W_fb"] = model.W_fb_
+        return {
+            "class": "ESN",
+            "params": model.get_params(),
+            "n_inputs": model.n_inputs_,
+            "n_outputs": model.n_outputs_,
+            "raw_spectral_radius": model.raw_spectral_radius_,
+        }
+    if isinstance(model, WindowedLinear):
+        check_is_fitted(model, "coef_")
+        arrays[f"{prefix}coef"] = model.coef_
+        return {
+            "class": "WindowedLinear",
+            "params": model.get_params(),
+            "n_inputs": model.n_inputs_,
+            "n_outputs": model.n_outputs_,
+        }
+    raise TypeError(f"cannot save a {type(model).__name__}; expected ESN, PerAxisESN or "
+                    "WindowedLinear")
+
+
+def _decode(meta: dict[str, Any], prefix: str, arrays: Any) -> Model:
+    def arr(name: str) -> np.ndarray:
+        key = prefix + name
+        if key not in arrays:
+            raise KeyError(key)
+        return arrays[key]
+
+    kind = meta["class"]
+    if kind == "PerAxisESN":
+        est = [_decode(m, f"{prefix}axis{k}.", arrays) for k, m in enumerate(meta["estimators"])]
+        model = PerAxisESN([ESN(**e.get_params()) for e in est])
+        model.estimators_ = est
+    elif kind == "ESN":
+        model = ESN(**meta["params"])
+        n = model.n_reservoir
+        model.W_ = scipy.sparse.csr_array(
+            (arr("W.data"), arr("W.indices"), arr("W.indptr")), shape=(n, n)
+        )
+        model.W_in_ = arr("W_in")
+        model.W_fb_ = arr("W_fb") if prefix + "W_fb" in arrays else None
+        model.raw_spectral_radius_ = meta["raw_spectral_radius"]
+        model.n_features_ = int(model.readout == "1_u_x") + meta["n_inputs"] + n
+        model.readout_ = arr("readout")
+    elif kind == "WindowedLinear":
+        model = WindowedLinear(**meta["params"])
+        model.coef_ = arr("coef")
+    else:
+        raise KeyError(f"class {kind!r}")
+    model.n_inputs_, model.n_outputs_ = meta["n_inputs"], meta["n_outputs"]
+    return model
+
+
+# ---------------------------------------------------------------------- public
+def save_model(model: Model, path: str | os.PathLike) -> None:
+    """Write a fitted ESN, PerAxisESN or WindowedLinear to ``path`` (.npz), atomically."""
+    path = Path(path)
+    arrays: dict[str, np.ndarray] = {}
+    meta = {"format": FORMAT_NAME, "format_version": FORMAT_VERSION,
+            "model": _encode(model, "", arrays)}
+    arrays[_META_KEY] = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def load_model(path: str | os.PathLike) -> Model:
+    """Read a model written by :func:`save_model`.
+
+    Raises
+    ------
+    FileNotFoundError
+        No such file.
+    ValueError
+        The file is not a readable .npz (corrupt or truncated), is not a spa-twin model file,
+        was written in a newer format version, or lacks an array its header announces.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no model file at {path}")
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            arrays = {k: npz[k] for k in npz.files}
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+        raise ValueError(f"{path} is not a readable .npz model file (corrupt?): {exc}") from exc
+    if _META_KEY not in arrays:
+        raise ValueError(f"{path} is not a spa-twin model file (no {_META_KEY} header)")
+    try:
+        meta = json.loads(arrays.pop(_META_KEY).tobytes().decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path} has a corrupt header: {exc}") from exc
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
+        raise ValueError(f"{path} is not a spa-twin model file (format is not {FORMAT_NAME!r})")
+    version = meta.get("format_version")
+    if not isinstance(version, int) or version > FORMAT_VERSION:
+        raise ValueError(
+            f"{path} has format version {version!r}; this spa-twin reads versions up to "
+            f"{FORMAT_VERSION} (upgrade spa-twin)"
+        )
+    try:
+        return _decode(meta["model"], "", arrays)
+    except (KeyError, TypeError) as exc:
+        raise ValueError(f"{path} is corrupt: missing or bad entry {exc}") from exc
