@@ -1,0 +1,44 @@
+"""``spatwin compare``: one trained model against the simulator at one angle."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+NAME = "compare"
+HELP = "score a saved model against the FEA at one angle (numbers and a PNG)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--theta", type=float, required=True, help="angle, deg (35..145)")
+    parser.add_argument("--model", type=Path, required=True,
+                        help="saved ESN (.npz, e.g. out/generalisation/models/ESN-tuned.npz)")
+    parser.add_argument("--experiment", type=Path, default=None,
+                        help="dataset whose test pressure sequences are replayed "
+                             "(default: shipped bench data)")
+    parser.add_argument("--mesh-size", type=float, default=None, help="FEA element size, mm")
+    parser.add_argument("--order", type=int, choices=(1, 2), default=None)
+    parser.add_argument("--cache-dir", type=Path, default=None, help="FEA curve cache")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="PNG path (default out/compare-THETA.png)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from esn import load_model
+    from studies.generalisation import GeneralisationConfig, compare_at_theta
+
+    if not args.model.is_file():
+        raise FileNotFoundError(
+            f"{args.model}: no such model; `spatwin study generalisation` saves them under "
+            "out/generalisation/models/")
+    overrides = {k: v for k, v in (("experiment_path", args.experiment),
+                                   ("mesh_size_mm", args.mesh_size), ("order", args.order),
+                                   ("cache_dir", args.cache_dir)) if v is not None}
+    overrides = {k: str(v) if isinstance(v, Path) else v for k, v in overrides.items()}
+    cfg = GeneralisationConfig(thetas_deg=(args.theta,), **overrides)
+    out = args.out or Path("out") / f"compare-{args.theta:g}.png"
+    scores = compare_at_theta(load_model(args.model), args.model.stem, cfg, out)
+    print(f"{args.model.stem} vs FEA at theta = {args.theta:g} deg (test pressure sequences):")
+    print(scores[["axis", "rmse_mm", "nrmse", "max_abs_mm"]].round(3).to_string(index=False))
+    print(f"plot: {out}")
+    return 0

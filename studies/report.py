@@ -1,0 +1,223 @@
+"""The generalisation study's report: tables, figures and a Markdown summary.
+
+Everything a reader sees is also written as numbers: ``scores.{parquet,csv}``,
+``scores_by_theta.{parquet,csv}``, ``table3.csv`` and ``errors.parquet``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pandas as pd
+
+from studies.atomic import atomic_write_text
+from studies.schema import software_versions
+
+if TYPE_CHECKING:
+    from studies.generalisation import GeneralisationConfig, GeneralisationResult
+
+__all__ = ["PAPER_RMSE_MM", "table3", "write_report"]
+
+logger = logging.getLogger(__name__)
+
+#: The source study's RMSE (mm) per axis: (model, source) -> (x, y, z).
+PAPER_RMSE_MM = {
+    ("ESN-tuned", "experiment"): (5.72162, 4.63309, 15.74720),
+    ("LSTM-A", "experiment"): (1.66453, 0.83381, 0.83234),
+    ("ESN-tuned", "fea"): (8.76696, 8.25630, 11.69436),
+    ("LSTM-A", "fea"): (2.5964, 3.3739, 2.0618),
+}
+PRINTED_DEG = (35.0, 60.0, 120.0, 145.0)
+AXES = ("x", "y", "z")
+
+
+def table3(scores: pd.DataFrame) -> pd.DataFrame:
+    """RMSE x/y/z per model and source with the source study's numbers beside ours."""
+    wide = scores.pivot_table(index=["source", "model"], columns="axis",
+                              values=["rmse_mm", "nrmse", "max_abs_mm"])
+    wide.columns = [f"{metric}_{axis}" for metric, axis in wide.columns]
+    wide = wide.reset_index()
+    for i, a in enumerate(AXES):
+        wide[f"paper_rmse_{a}_mm"] = [PAPER_RMSE_MM.get((m, s), (np.nan,) * 3)[i]
+                                      for s, m in zip(wide["source"], wide["model"], strict=True)]
+    order = [c for a in AXES for c in (f"rmse_mm_{a}", f"paper_rmse_{a}_mm")]
+    order += [f"nrmse_{a}" for a in AXES] + [f"max_abs_mm_{a}" for a in AXES]
+    return wide[["source", "model", *order]]
+
+
+def _markdown_table(df: pd.DataFrame, digits: int = 3) -> str:
+    def cell(v) -> str:
+        if isinstance(v, float | np.floating):
+            return "–" if np.isnan(v) else f"{v:.{digits}f}"
+        return str(v)
+
+    head = "| " + " | ".join(df.columns) + " |"
+    rule = "|" + "---|" * len(df.columns)
+    rows = ["| " + " | ".join(cell(v) for v in row) + " |" for row in df.itertuples(index=False)]
+    return "\n".join([head, rule, *rows])
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_histograms(errors: pd.DataFrame, path: Path, source: str = "fea") -> Path:
+    """Fig. 9 analogue: histogram of per-step absolute errors per model and axis."""
+    plt = _plt()
+    sub = errors[errors["source"] == source]
+    models = list(dict.fromkeys(sub["model"]))
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8), sharey=True)
+    top = float(np.nanpercentile(sub[[f"abs_error_{a}_mm" for a in AXES]].to_numpy(), 99))
+    bins = np.linspace(0.0, max(top, 1e-6), 40)
+    for ax, a in zip(axes, AXES, strict=True):
+        for m in models:
+            ax.hist(sub.loc[sub["model"] == m, f"abs_error_{a}_mm"], bins=bins,
+                    histtype="step", lw=1.5, label=m, density=True)
+        ax.set_xlabel(f"|error {a}| (mm)")
+        ax.set_title(f"{a}: {source} data, all angles")
+    axes[0].set_ylabel("density")
+    axes[-1].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_rmse_vs_theta(by_theta: pd.DataFrame, path: Path) -> Path:
+    """RMSE per axis against theta, one line per model, printed angles marked."""
+    plt = _plt()
+    sources = list(dict.fromkeys(by_theta["source"]))
+    fig, axes = plt.subplots(len(sources), 3, figsize=(13, 3.4 * len(sources)), squeeze=False,
+                             sharex=True)
+    for r, s in enumerate(sources):
+        for c, a in enumerate(AXES):
+            ax = axes[r, c]
+            sub = by_theta[(by_theta["source"] == s) & (by_theta["axis"] == a)]
+            for m, g in sub.groupby("model", sort=False):
+                ax.plot(g["theta_deg"], g["rmse_mm"], marker=".", label=m)
+            for t in PRINTED_DEG:
+                ax.axvline(t, color="0.6", ls=":", lw=1)
+            ax.set_title(f"{s}: RMSE {a} (dotted: printed angles)", fontsize=9)
+            ax.set_ylabel("RMSE (mm)")
+            if r == len(sources) - 1:
+                ax.set_xlabel("theta (deg)")
+    axes[0, -1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_trajectories(traj: pd.DataFrame, thetas: tuple[float, ...], path: Path,
+                      source: str = "fea") -> Path | None:
+    """Predicted vs simulated tip over one test sequence for a few angles."""
+    plt = _plt()
+    sub = traj[traj["source"] == source]
+    if sub.empty:
+        return None
+    have = np.unique(sub["theta_deg"])
+    picks = [float(have[np.argmin(np.abs(have - t))]) for t in thetas]
+    picks = list(dict.fromkeys(picks))
+    sid = sub["sequence_id"].iloc[0]
+    fig, axes = plt.subplots(len(picks), 3, figsize=(13, 2.8 * len(picks)), squeeze=False)
+    for r, t in enumerate(picks):
+        seq = sub[(sub["theta_deg"] == t) & (sub["sequence_id"] == sid)]
+        for c, a in enumerate(AXES):
+            ax = axes[r, c]
+            first = seq[seq["model"] == seq["model"].iloc[0]]
+            ax.plot(first["time_s"], first[f"{a}_mm"], "k-", lw=2.2, label=f"{source} (target)")
+            for m, g in seq.groupby("model", sort=False):
+                ax.plot(g["time_s"], g[f"{a}_pred_mm"], lw=1, label=m)
+            ax.set_title(f"theta = {t:g} deg, sequence {sid}: {a}", fontsize=9)
+            ax.set_ylabel(f"{a} (mm)")
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    axes[0, -1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _write_frame(df: pd.DataFrame, stem: Path) -> None:
+    df.to_parquet(stem.with_suffix(".parquet"), index=False)
+    df.to_csv(stem.with_suffix(".csv"), index=False)
+
+
+def write_report(result: GeneralisationResult, cfg: GeneralisationConfig) -> Path:
+    """Write tables, figures and ``report.md`` into ``result.out_dir``; returns the report."""
+    out = result.out_dir
+    t3 = table3(result.scores)
+    _write_frame(result.scores, out / "scores")
+    _write_frame(result.scores_by_theta, out / "scores_by_theta")
+    t3.to_csv(out / "table3.csv", index=False)
+    result.errors.to_parquet(out / "errors.parquet", index=False)
+    figs = {
+        "histograms": plot_histograms(result.errors, out / "error_histograms.png"),
+        "rmse_vs_theta": plot_rmse_vs_theta(result.scores_by_theta, out / "rmse_vs_theta.png"),
+        "trajectories": plot_trajectories(result.trajectories, cfg.trajectory_thetas_deg,
+                                          out / "trajectories.png"),
+    }
+    models = "\n".join(
+        f"- **{m.name}**: trained in {m.train_time_s:.1f} s; "
+        f"{json.dumps(m.info, default=str)}" for m in result.models)
+    failures = ("none" if not result.fea_failures else
+                "; ".join(f"{f['theta_deg']:g}°: {f['reason']}" for f in result.fea_failures))
+    rmse_cols = ["source", "model"] + [c for c in t3.columns if "rmse" in c and "nrmse" not in c]
+    other_cols = ["source", "model"] + [c for c in t3.columns
+                                        if c.startswith(("nrmse", "max_abs"))]
+    traj_png = figs["trajectories"].name if figs["trajectories"] else "-"
+    text = f"""# Generalisation study
+
+Train on the printed angles, score on angles never seen. Experimental data:
+`{result.meta['experiment'].get('path')}` (source `{result.meta['experiment'].get('source')}`,
+synthetic: {result.meta['experiment'].get('synthetic')}).
+
+## Table 3 analogue: RMSE (mm) per axis, ours beside the source study's
+
+{_markdown_table(t3[rmse_cols])}
+
+Sources: `experiment` = the test split (noisy recordings); `fea` = FEA tip of every test
+pressure sequence at {len(cfg.thetas_deg)} angles; `bench-truth` = the bench actuator's
+noise-free truth at the same angles. `LSTM-A` sees the true past positions (one-step-ahead,
+as the source study's LSTM did); `LSTM-A-free` and the ESNs run free.
+
+## NRMSE and maximum error
+
+{_markdown_table(t3[other_cols])}
+
+## Figures
+
+- Error histograms (Fig. 9 analogue): `{figs['histograms'].name}`
+- RMSE against theta, printed angles dotted: `{figs['rmse_vs_theta'].name}`
+- Predicted vs simulated trajectories: `{traj_png}`
+
+## What was run
+
+Models:
+{models}
+
+FEA failures: {failures}.
+
+Timings (s): {json.dumps({k: round(v, 1) for k, v in result.timings_s.items()})}
+
+Configuration:
+```json
+{json.dumps(result.meta, indent=2, default=str)}
+```
+
+Software: `{json.dumps(software_versions())}`
+"""
+    path = out / "report.md"
+    atomic_write_text(path, text)
+    logger.info("report written to %s", path)
+    return path

@@ -1,0 +1,87 @@
+"""The data shipped in the package: the bench dataset and the nominal curves behind it.
+
+``studies/data/bench.parquet`` is the paper-shaped virtual-bench dataset (SYNTHETIC: four
+printed angles, 52 sequences, 1128 steps, the 36/16 split). ``studies/data/bench_curves.parquet``
+holds the nominal FEA tip curves at the 22 angles it was made from (one row per angle and
+pressure), so the bench's ground truth can be evaluated at any angle in 35°..145° without
+running the FEA again.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from importlib.resources import files
+from pathlib import Path
+
+import pandas as pd
+
+from studies.atomic import atomic_path
+from studies.curves import AngleInterpolatedCurves
+
+__all__ = ["bench_dataset_path", "bench_curves", "write_curves_table", "read_curves_table",
+           "BENCH_REGENERATE"]
+
+#: How the shipped bench dataset is made (also in its metadata).
+BENCH_REGENERATE = "spatwin bench --out studies/data/bench.parquet --curves-out " \
+                   "studies/data/bench_curves.parquet"
+_CURVE_COLUMNS = ("theta_deg", "pressure_mpa", "x_mm", "y_mm", "z_mm", "cavity_volume_mm3")
+
+
+def _data(name: str) -> Path:
+    return Path(str(files("studies") / "data" / name))
+
+
+def bench_dataset_path() -> Path:
+    """Path of the shipped bench dataset; FileNotFoundError says how to make it."""
+    path = _data("bench.parquet")
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: shipped bench dataset missing; make it with "
+                                f"`{BENCH_REGENERATE}`")
+    return path
+
+
+def write_curves_table(curves: Mapping[float, object], path: str | Path,
+                       meta: dict | None = None) -> Path:
+    """Write ResponseCurves keyed by angle as one long Parquet table (atomic)."""
+    rows = []
+    for theta, c in sorted(curves.items()):
+        frame = pd.DataFrame(c.tip_mm, columns=["x_mm", "y_mm", "z_mm"])
+        frame.insert(0, "pressure_mpa", c.pressures_mpa)
+        frame.insert(0, "theta_deg", float(theta))
+        frame["cavity_volume_mm3"] = c.cavity_volume_mm3
+        rows.append(frame)
+    table = pd.concat(rows, ignore_index=True)
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    arrow = pa.Table.from_pandas(table, preserve_index=False)
+    arrow = arrow.replace_schema_metadata(
+        {**(arrow.schema.metadata or {}), b"spa_twin.curves": json.dumps(meta or {},
+                                                                         default=str)})
+    with atomic_path(Path(path)) as tmp:
+        pq.write_table(arrow, tmp)
+    return Path(path)
+
+
+def read_curves_table(path: str | Path) -> dict[float, object]:
+    """ResponseCurves keyed by angle from :func:`write_curves_table`'s file."""
+    from fea import ResponseCurve
+
+    table = pd.read_parquet(path)
+    missing = set(_CURVE_COLUMNS) - set(table.columns)
+    if missing:
+        raise ValueError(f"{path}: not a curves table, missing columns {sorted(missing)}")
+    return {float(t): ResponseCurve(theta_deg=float(t), pressures_mpa=g["pressure_mpa"],
+                                    tip_mm=g[["x_mm", "y_mm", "z_mm"]].to_numpy(),
+                                    cavity_volume_mm3=g["cavity_volume_mm3"])
+            for t, g in table.sort_values(["theta_deg", "pressure_mpa"]).groupby("theta_deg")}
+
+
+def bench_curves(meta: dict) -> AngleInterpolatedCurves | None:
+    """The nominal curves behind a bench dataset: the path in its metadata
+    (``curves_path``), else the shipped table; None if neither exists."""
+    path = Path(meta["curves_path"]) if meta.get("curves_path") else _data("bench_curves.parquet")
+    if not path.is_file():
+        return None
+    return AngleInterpolatedCurves(read_curves_table(path))
