@@ -2,10 +2,11 @@
 
 Each axis of a residual channel keeps a rolling window of its recent values. After a warm-up
 (at least ``warmup`` values in the window) a new value r raises an :class:`AlarmEvent` when
-``|r - mean| > k * max(std, min_sigma_mm)``. Every value then enters the history, alarmed or
-not, so sigma is an unbiased estimate of the recent spread: a step fault alarms at once and
-keeps alarming until it has filled a good part of the window, after which it is the new normal
-(the alarm count says how long it lasted); a slow drift is followed without alarms.
+``|r - mean| > k * max(std, min_sigma_mm)``. A value that raised an alarm is kept out of its
+axis's history, so a lasting fault keeps alarming for as long as it lasts instead of
+inflating sigma and becoming the new normal within a few steps; a slow drift stays inside the
+band step by step, enters the history and is followed without alarms. (With heavy-tailed
+residuals the excluded tail makes sigma a little small: choose k accordingly.)
 
 The statistics are running sums over the window in plain floats (three axes: cheaper than numpy
 calls), recomputed exactly once per window length to keep round-off from accumulating.
@@ -102,31 +103,28 @@ class ResidualMonitor:
 
     def reset(self) -> None:
         """Forget the history and the counts."""
-        self._history: deque[tuple[float, float, float]] = deque(maxlen=self.window)
+        self._history: list[deque[float]] = [deque(maxlen=self.window) for _ in AXES]
         self._sum = [0.0, 0.0, 0.0]
         self._sumsq = [0.0, 0.0, 0.0]
-        self._pushes = 0
+        self._pushes = [0, 0, 0]
         self.counts = dict.fromkeys(AXES, 0)
 
-    def _push(self, r: tuple[float, float, float]) -> None:
-        if len(self._history) == self.window:
-            old = self._history[0]
-            for a in range(3):
-                self._sum[a] -= old[a]
-                self._sumsq[a] -= old[a] * old[a]
-        self._history.append(r)
-        for a in range(3):
-            self._sum[a] += r[a]
-            self._sumsq[a] += r[a] * r[a]
-        self._pushes += 1
-        if self._pushes % self.window == 0:
-            for a in range(3):
-                col = [h[a] for h in self._history]
-                self._sum[a] = math.fsum(col)
-                self._sumsq[a] = math.fsum(v * v for v in col)
+    def _push(self, a: int, v: float) -> None:
+        history = self._history[a]
+        if len(history) == self.window:
+            old = history[0]
+            self._sum[a] -= old
+            self._sumsq[a] -= old * old
+        history.append(v)
+        self._sum[a] += v
+        self._sumsq[a] += v * v
+        self._pushes[a] += 1
+        if self._pushes[a] % self.window == 0:
+            self._sum[a] = math.fsum(history)
+            self._sumsq[a] = math.fsum(h * h for h in history)
 
     def check(self, step: int, residual_mm: tuple[float, float, float]) -> tuple[AlarmEvent, ...]:
-        """Test one residual against the history, then add it to the history.
+        """Test one residual against the history, then (if it raised nothing) add it.
 
         Parameters
         ----------
@@ -143,10 +141,10 @@ class ResidualMonitor:
         r = (float(residual_mm[0]), float(residual_mm[1]), float(residual_mm[2]))
         if math.isnan(r[0] + r[1] + r[2]):
             return ()
-        n = len(self._history)
         events: list[AlarmEvent] = []
-        if n >= self.warmup:
-            for a in range(3):
+        for a in range(3):
+            n = len(self._history[a])
+            if n >= self.warmup:
                 mean = self._sum[a] / n
                 var = max(self._sumsq[a] - n * mean * mean, 0.0) / (n - 1)
                 sigma = max(math.sqrt(var), self.min_sigma_mm)
@@ -158,5 +156,6 @@ class ResidualMonitor:
                         "alarm at step %d: %s residual %s = %.4g mm, outside %.4g +- %g x %.4g mm",
                         step, self.channel, AXES[a], r[a], mean, self.k, sigma,
                     )
-        self._push(r)
+                    continue
+            self._push(a, r[a])
         return tuple(events)

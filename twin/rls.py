@@ -1,19 +1,23 @@
-"""Recursive least squares with exponential forgetting, for adapting a linear readout online.
+"""Recursive least squares with directional forgetting, for adapting a linear readout online.
 
-After samples (z_1, y_1) .. (z_n, y_n) the weights minimise
+With ``forgetting`` lambda = 1, a prior ``W_0`` and prior precision ``delta`` the weights after
+samples (z_1, y_1) .. (z_n, y_n) are exactly the ridge solution
 
-    sum_i lambda^(n - i) |y_i - W z_i|^2  +  lambda^n delta |W - W_0|_F^2,
+    W = (Y^T Z + delta W_0^T)^T (Z^T Z + delta I)^-1,
 
-so with ``forgetting`` lambda = 1, a prior ``W_0 = 0`` and ``delta`` equal to a ridge parameter
-they are exactly the batch ridge solution ``Y^T Z (Z^T Z + delta I)^-1``. With lambda < 1 old
-samples fade with a memory of about 1 / (1 - lambda) samples.
+so from ``W_0 = 0`` they equal the batch readout fit ``Y^T Z (Z^T Z + delta I)^-1``.
 
-Forgetting inflates the inverse information matrix P in every direction, also in those the data
-never excites (a reservoir driven by one pressure signal spans few directions), where it would
-grow without bound ("covariance wind-up") and make later updates explode. The inflation is
-therefore capped: P is never inflated beyond the trace it started with, i.e. the twin never
-becomes less certain than its prior. One update costs one symmetric matrix-vector product and
-one symmetric rank-1 update (BLAS ``dsymv`` / ``dsyr`` on the lower triangle), O(n_features^2).
+With lambda < 1, plain exponential forgetting would inflate the inverse information matrix P
+in *every* direction, also in those the data never excites (a reservoir driven by one pressure
+signal spans few directions), where P would grow without bound ("covariance wind-up") and make
+later updates explode. The forgetting is therefore *directional* (Kulhavy 1987; Bittanti,
+Bolzern & Campi 1990): old information is discounted only along the direction of the new
+sample, information update ``P^-1 <- P^-1 + beta z z^T`` with
+``beta = lambda - (1 - lambda) / (z^T P z)``. A direction that is excited again and again has a
+memory of about 1 / (1 - lambda) samples; a direction never excited keeps its prior.
+
+One update costs one symmetric matrix-vector product and one symmetric rank-1 update (BLAS
+``dsymv`` / ``dsyr`` on the lower triangle), O(n_features^2).
 """
 
 from __future__ import annotations
@@ -23,17 +27,15 @@ from scipy.linalg import blas
 
 __all__ = ["RecursiveLeastSquares"]
 
-_RESCALE_AT = 1e8  # fold the scalar factor of P back into the matrix beyond this
-
 
 class RecursiveLeastSquares:
-    """Exponentially weighted RLS for ``y = W z`` (several outputs share one P).
+    """RLS with directional forgetting for ``y = W z`` (several outputs share one P).
 
     Parameters
     ----------
     weights : ndarray, shape (n_out, n_features)
-        Initial weights W_0 (the prior). Updated **in place**, so passing a model's readout
-        array adapts that model.
+        Initial weights W_0 (the prior), float64. Updated **in place**, so passing a model's
+        readout array adapts that model.
     forgetting : float
         lambda in (0, 1]; 1 keeps every sample with equal weight.
     delta : float
@@ -58,18 +60,14 @@ class RecursiveLeastSquares:
         self.weights = weights
         self.forgetting = float(forgetting)
         self.delta = float(delta)
-        n = weights.shape[1]
-        self._P = np.asfortranarray(np.eye(n) / delta)  # lower triangle is authoritative
-        self._scale = 1.0  # P = _scale * _P
-        self._trace = n / delta  # trace of _P
-        self._trace_cap = n / delta
+        self._P = np.asfortranarray(np.eye(weights.shape[1]) / delta)  # lower triangle used
         self.n_updates = 0
 
     @property
     def P(self) -> np.ndarray:
-        """The current inverse information matrix, shape (n_features, n_features) (a copy)."""
+        """The inverse information matrix, shape (n_features, n_features) (a full copy)."""
         lower = np.tril(self._P)
-        return self._scale * (lower + np.tril(lower, -1).T)
+        return lower + np.tril(lower, -1).T
 
     def update(self, z: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Take one sample; return the a-priori error ``y - W z`` (before the update).
@@ -83,19 +81,13 @@ class RecursiveLeastSquares:
         """
         z = np.asarray(z, dtype=np.float64)
         error = np.asarray(y, dtype=np.float64) - self.weights @ z
-        inflate = min(1.0 / self.forgetting, self._trace_cap / (self._scale * self._trace))
-        if inflate > 1.0:
-            self._scale *= inflate
-        pz_tilde = blas.dsymv(1.0, self._P, z, lower=1)
-        pz = self._scale * pz_tilde
-        denom = 1.0 + float(z @ pz)
-        self.weights += np.outer(error, pz / denom)
-        coef = -self._scale / denom
-        self._P = blas.dsyr(coef, pz_tilde, lower=1, a=self._P, overwrite_a=1)
-        self._trace += coef * float(pz_tilde @ pz_tilde)
-        if self._scale > _RESCALE_AT:
-            self._P *= self._scale
-            self._trace = float(np.trace(self._P))
-            self._scale = 1.0
+        pz = blas.dsymv(1.0, self._P, z, lower=1)
+        r = float(z @ pz)
         self.n_updates += 1
+        if r <= 0.0:  # z = 0: nothing to learn
+            return error
+        beta = self.forgetting - (1.0 - self.forgetting) / r
+        gain = 1.0 + beta * r  # = lambda (1 + r) > 0
+        self.weights += np.outer(error, pz / gain)
+        self._P = blas.dsyr(-beta / gain, pz, lower=1, a=self._P, overwrite_a=1)
         return error

@@ -18,8 +18,8 @@ __all__ = ["FastRunner", "GenericRunner", "make_runner", "model_parts"]
 
 
 def model_parts(model: Any) -> list[Any]:
-    """The single-readout models inside ``model``: its per-axis ``models``, or itself."""
-    parts = getattr(model, "models", None)
+    """The single-readout models inside ``model``: a PerAxisESN's ``estimators_``, or itself."""
+    parts = getattr(model, "estimators_", None)
     return list(parts) if parts is not None else [model]
 
 
