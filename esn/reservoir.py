@@ -22,7 +22,10 @@ __all__ = ["ReservoirWeights", "make_weights", "recurrent_matrix", "spectral_rad
 log = logging.getLogger(__name__)
 
 _DENSE_EIG_MAX_N = 300  # below this a dense eigenvalue solve is cheaper and always converges
+_DENSE_FALLBACK_MAX_N = 3000  # a dense eigenvalue solve beyond this takes minutes
 _NILPOTENT_TOL = 1e-12
+_ARPACK_NCV = 40  # Krylov basis size; ARPACK's default (20) for k=1 sometimes returns a
+# smaller-modulus eigenvalue on these random matrices (seen: 0.9926 for 1.0 at N=1000)
 
 
 @dataclass(frozen=True)
@@ -57,10 +60,16 @@ def spectral_radius_of(W: scipy.sparse.sparray | np.ndarray, rng: np.random.Gene
         v0 = rng.uniform(-1.0, 1.0, n)
         try:
             lam = scipy.sparse.linalg.eigs(
-                W.astype(np.float64), k=1, which="LM", v0=v0, return_eigenvectors=False
+                W.astype(np.float64), k=1, ncv=min(n - 1, _ARPACK_NCV), which="LM", v0=v0,
+                return_eigenvectors=False,
             )
             return float(np.abs(lam).max())
-        except scipy.sparse.linalg.ArpackNoConvergence:
+        except scipy.sparse.linalg.ArpackNoConvergence as exc:
+            if n > _DENSE_FALLBACK_MAX_N:
+                raise RuntimeError(
+                    f"ARPACK found no spectral radius for the N={n} reservoir ({exc}); try "
+                    "another seed"
+                ) from exc
             log.debug("ARPACK did not converge for N=%d; using a dense eigenvalue solve", n)
     dense = W.toarray() if scipy.sparse.issparse(W) else np.asarray(W)
     return float(np.abs(scipy.linalg.eigvals(dense.astype(np.float64))).max()) if n else 0.0
