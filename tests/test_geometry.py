@@ -24,7 +24,7 @@ from geometry.orientation import tet_signed_volumes
 
 #: Stated mesh-quality bound: gmsh minSICN (1 = regular tet, <= 0 = inverted) of every tet.
 MIN_SICN = 0.1
-COARSE = MeshSettings(size_mm=6.0, order=1)
+COARSE = MeshSettings(size_mm=6.0, order=1, wall_size_mm=6.0)  # no wall field: fast
 VTK_TET10_EDGES = [(0, 1), (1, 2), (0, 2), (0, 3), (1, 3), (2, 3)]
 VTK_TRI6_EDGES = [(0, 1), (1, 2), (2, 0)]
 
@@ -37,6 +37,7 @@ def meshes():
 
 @pytest.fixture(scope="module")
 def quadratic():
+    """Quadratic mesh with the default wall refinement (2.4 mm on the cavity walls)."""
     return mesh_design(SPADesign(theta_deg=35.0), MeshSettings(size_mm=6.0, order=2))
 
 
@@ -174,9 +175,22 @@ def test_stl_watertight_and_volume_mesh_files(meshes, tmp_path):
 def test_no_inverted_or_degenerate_tets(meshes, quadratic):
     for m in [*meshes.values(), quadratic]:
         assert m.meta["min_sicn"] > MIN_SICN
-        vol = tet_signed_volumes(m.points_m, m.tetra)
-        h_m = m.settings.size_mm * 1e-3
-        assert vol.min() > 1e-4 * h_m**3
+        p = m.points_m[m.tetra[:, :4]]
+        edges = np.linalg.norm(p[:, [1, 2, 3, 2, 3, 3]] - p[:, [0, 0, 0, 1, 1, 2]], axis=2)
+        shape = tet_signed_volumes(m.points_m, m.tetra) / edges.max(axis=1) ** 3
+        assert shape.min() > 0.01 * (1 / (6 * np.sqrt(2)))  # > 1 % of a regular tet's
+
+
+def _median_edge_mm(m, name: str) -> float:
+    p = m.points_m[m.facets(name)[:, :3]] * 1e3
+    return float(np.median(np.linalg.norm(p - np.roll(p, 1, axis=1), axis=2)))
+
+
+def test_wall_field_refines_the_cavity_walls(meshes, quadratic):
+    assert quadratic.meta["wall_size_mm"] == pytest.approx(2.4)
+    refined, plain = _median_edge_mm(quadratic, "cavity"), _median_edge_mm(meshes[60.0], "cavity")
+    assert refined < 0.75 * plain
+    assert refined < 1.5 * quadratic.meta["wall_size_mm"]
 
 
 def test_theta_and_180_minus_theta_are_mirror_images(meshes):
