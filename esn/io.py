@@ -154,6 +154,9 @@ def load_model(path: str | os.PathLike) -> Model:
             arrays = {k: npz[k] for k in npz.files}
     except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
         raise ValueError(f"{path} is not a readable .npz model file (corrupt?): {exc}") from exc
+    not_arrays = [k for k, v in arrays.items() if not isinstance(v, np.ndarray)]
+    if not_arrays:
+        raise ValueError(f"{path} is not a readable .npz model file: {not_arrays} are not arrays")
     if _META_KEY not in arrays:
         raise ValueError(f"{path} is not a spa-twin model file (no {_META_KEY} header)")
     try:
