@@ -34,6 +34,8 @@ __all__ = [
     "MR5_TERM",
     "MR_HIGH_TERM",
     "MooneyRivlin5TLTerm",
+    "mr5_stress",
+    "mr5_tan_mod",
     "register_terms",
     "sfepy_isochoric_terms",
 ]
@@ -46,6 +48,47 @@ MR_HIGH_TERM = MR5_TERM
 
 def _unit_moduli(det_f: NDArray) -> NDArray:
     return np.ones((1, det_f.shape[1], 1, 1))
+
+
+def _invariant_gradients(det_f, tr_c, sym_inv_c, sym_c, in2_c):
+    """B1, B2 (n_el, n_qp, 6, 1) and isochoric invariants Ī1, Ī2 (n_el, n_qp, 1, 1)."""
+    ones = _unit_moduli(det_f)
+    b1 = np.empty_like(sym_c)
+    b2 = np.empty_like(sym_c)
+    _kernels.dq_tl_he_stress_neohook(b1, ones, det_f, tr_c, sym_inv_c)
+    _kernels.dq_tl_he_stress_mooney_rivlin(b2, ones, det_f, tr_c, sym_inv_c, sym_c, in2_c)
+    return b1, b2, det_f ** (-2.0 / 3.0) * tr_c, det_f ** (-4.0 / 3.0) * in2_c
+
+
+def _constants(mat: NDArray) -> NDArray:
+    """(n_el|1, n_qp, 1, 1, 5) view of the (n_el|1, n_qp, 1, 5) material for broadcasting."""
+    return np.asarray(mat)[..., 0, :][..., None, None, :]
+
+
+def mr5_stress(out, mat, det_f, tr_c, sym_inv_c, sym_c, in2_c, **kwargs):
+    """Second Piola-Kirchhoff stress into out (n_el, n_qp, 6, 1), Pa; mat (…, n_qp, 1, 5)."""
+    b1, b2, i1b, i2b = _invariant_gradients(det_f, tr_c, sym_inv_c, sym_c, in2_c)
+    w1, w2 = invariant_derivatives(_constants(mat), i1b, i2b)
+    out[...] = 2.0 * (w1 * b1 + w2 * b2)
+    return 0
+
+
+def mr5_tan_mod(out, mat, det_f, tr_c, sym_inv_c, sym_c, in2_c, **kwargs):
+    """Material tangent dS/dE into out (n_el, n_qp, 6, 6), Pa; mat (…, n_qp, 1, 5)."""
+    b1, b2, i1b, i2b = _invariant_gradients(det_f, tr_c, sym_inv_c, sym_c, in2_c)
+    c = _constants(mat)
+    w1, w2 = invariant_derivatives(c, i1b, i2b)
+    ones = _unit_moduli(det_f)
+    d1 = np.empty_like(out)
+    d2 = np.empty_like(out)
+    _kernels.dq_tl_he_tan_mod_neohook(d1, ones, det_f, tr_c, sym_inv_c)
+    _kernels.dq_tl_he_tan_mod_mooney_rivlin(d2, ones, det_f, tr_c, sym_inv_c, sym_c, in2_c)
+    b1t, b2t = np.swapaxes(b1, -1, -2), np.swapaxes(b2, -1, -2)
+    c20, c11, c02 = c[..., 2], c[..., 3], c[..., 4]
+    out[...] = (2.0 * (w1 * d1 + w2 * d2)
+                + 4.0 * (2.0 * c20 * (b1 @ b1t) + c11 * (b1 @ b2t + b2 @ b1t)
+                         + 2.0 * c02 * (b2 @ b2t)))
+    return 0
 
 
 class MooneyRivlin5TLTerm(HyperElasticTLBase):
@@ -66,46 +109,8 @@ class MooneyRivlin5TLTerm(HyperElasticTLBase):
     family_data_names = ["det_f", "tr_c", "sym_inv_c", "sym_c", "in2_c"]
     arg_shapes = {"material": "1, 5", "virtual": ("D", "state"), "state": "D"}
 
-    @staticmethod
-    def _invariant_gradients(det_f, tr_c, sym_inv_c, sym_c, in2_c):
-        """B1, B2 (n_el, n_qp, 6, 1) and isochoric invariants (n_el, n_qp, 1, 1)."""
-        ones = _unit_moduli(det_f)
-        b1 = np.empty_like(sym_c)
-        b2 = np.empty_like(sym_c)
-        _kernels.dq_tl_he_stress_neohook(b1, ones, det_f, tr_c, sym_inv_c)
-        _kernels.dq_tl_he_stress_mooney_rivlin(b2, ones, det_f, tr_c, sym_inv_c, sym_c, in2_c)
-        i1b = det_f ** (-2.0 / 3.0) * tr_c
-        i2b = det_f ** (-4.0 / 3.0) * in2_c
-        return b1, b2, i1b, i2b
-
-    @staticmethod
-    def _constants(mat: NDArray) -> NDArray:
-        """(n_el|1, n_qp, 1, 1, 5) view of the material so it broadcasts against (…, 1, 1)."""
-        return np.asarray(mat)[..., 0, :][..., None, None, :]
-
-    def stress_function(self, out, mat, det_f, tr_c, sym_inv_c, sym_c, in2_c, **kwargs):
-        """Second Piola-Kirchhoff stress, out (n_el, n_qp, 6, 1), Pa."""
-        b1, b2, i1b, i2b = self._invariant_gradients(det_f, tr_c, sym_inv_c, sym_c, in2_c)
-        w1, w2 = invariant_derivatives(self._constants(mat), i1b, i2b)
-        out[...] = 2.0 * (w1 * b1 + w2 * b2)
-        return 0
-
-    def tan_mod_function(self, out, mat, det_f, tr_c, sym_inv_c, sym_c, in2_c, **kwargs):
-        """Material tangent dS/dE, out (n_el, n_qp, 6, 6), Pa."""
-        b1, b2, i1b, i2b = self._invariant_gradients(det_f, tr_c, sym_inv_c, sym_c, in2_c)
-        c = self._constants(mat)
-        w1, w2 = invariant_derivatives(c, i1b, i2b)
-        ones = _unit_moduli(det_f)
-        d1 = np.empty_like(out)
-        d2 = np.empty_like(out)
-        _kernels.dq_tl_he_tan_mod_neohook(d1, ones, det_f, tr_c, sym_inv_c)
-        _kernels.dq_tl_he_tan_mod_mooney_rivlin(d2, ones, det_f, tr_c, sym_inv_c, sym_c, in2_c)
-        b1t, b2t = np.swapaxes(b1, -1, -2), np.swapaxes(b2, -1, -2)
-        c20, c11, c02 = c[..., 2], c[..., 3], c[..., 4]
-        out[...] = (2.0 * (w1 * d1 + w2 * d2)
-                    + 4.0 * (2.0 * c20 * (b1 @ b1t) + c11 * (b1 @ b2t + b2 @ b1t)
-                             + 2.0 * c02 * (b2 @ b2t)))
-        return 0
+    stress_function = staticmethod(mr5_stress)
+    tan_mod_function = staticmethod(mr5_tan_mod)
 
 
 def register_terms() -> str:

@@ -1,0 +1,72 @@
+"""``spatwin fit-material``: fit 5-parameter Mooney-Rivlin constants to uniaxial CSV curves.
+
+Example (the command that produced ``fea/tpu_fits.json`` and ``docs/tpu_fit.png``)::
+
+    spatwin fit-material fea/data/sainsmart-tpu-95a.csv fea/data/overture-tpu-95a.csv \\
+        fea/data/ninjatek-ninjaflex-85a.csv --json fea/tpu_fits.json --plot docs/tpu_fit.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+from pathlib import Path
+
+NAME = "fit-material"
+HELP = "fit Mooney-Rivlin constants to uniaxial tension CSVs (stretch, true_stress_mpa)"
+
+_SOURCE = ("SoRoForge (MacCurdy Lab), repository MacCurdyLab/SoRoForge, folder "
+           "'TPU Data/allData_n20/' (8 replicates averaged, 20 points), doi "
+           "10.1089/3dp.2023.0010; columns read as true stress in MPa (an assumption, see "
+           "fea/data/README.md)")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of the subcommand."""
+    parser.add_argument("csv", nargs="+", type=Path, help="CSV file(s) with stretch, "
+                        "true_stress_mpa; the label is the file stem")
+    parser.add_argument("--max-stretch", type=float, default=2.0,
+                        help="fit points up to this stretch (default 2.0)")
+    parser.add_argument("--stable-range", type=float, nargs=2, default=(0.7, 2.0),
+                        metavar=("LO", "HI"), help="stretch range that must stay stable")
+    parser.add_argument("--regularization", type=float, default=1e-3,
+                        help="ridge weight on c20, c11, c02 (default 1e-3)")
+    parser.add_argument("--bulk-modulus-mpa", type=float, default=None,
+                        help="bulk modulus (default 100 x fitted shear modulus)")
+    parser.add_argument("--json", type=Path, default=None, help="write the fit records here")
+    parser.add_argument("--plot", type=Path, default=None, help="write a PNG of fit vs data")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Fit every CSV, print a summary, write the JSON and PNG if asked."""
+    from fea.fit import fit_mooney_rivlin, fit_record, plot_fit, read_uniaxial_csv
+
+    records, plotted = {}, {}
+    for path in args.csv:
+        lam, sig = read_uniaxial_csv(path)
+        res = fit_mooney_rivlin(lam, sig, max_stretch=args.max_stretch,
+                                bulk_modulus=args.bulk_modulus_mpa,
+                                stable_range=tuple(args.stable_range),
+                                regularization=args.regularization)
+        label = path.stem
+        records[label] = fit_record(res, lam, sig, source=f"{path.name}: {_SOURCE}")
+        plotted[label] = (res, lam, sig)
+        c = records[label]["constants_mpa"]
+        print(f"{label}: c10={c['c10']:.6g} c01={c['c01']:.6g} c20={c['c20']:.6g} "
+              f"c11={c['c11']:.6g} c02={c['c02']:.6g} K={c['bulk_modulus']:.6g} MPa; "
+              f"mu0={records[label]['shear_modulus_mpa']:.4g} MPa; rmse={res.rmse_mpa:.3g} MPa "
+              f"max rel err={res.max_rel_error:.3g} on {res.n_points} points in "
+              f"[{res.stretch_range[0]:.3f}, {res.stretch_range[1]:.3f}]")
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(suffix=".json", dir=args.json.parent)
+        with os.fdopen(fd, "w") as fh:
+            json.dump(records, fh, indent=2)
+            fh.write("\n")
+        os.replace(tmp, args.json)
+        print(f"wrote {args.json}")
+    if args.plot is not None:
+        print(f"wrote {plot_fit(plotted, args.plot)}")
+    return 0
