@@ -2,7 +2,7 @@
 
 >>> from geometry import SPADesign, MeshSettings, mesh_design, cad_body_volume_mm3
 >>> d = SPADesign(theta_deg=60.0)
->>> m = mesh_design(d, MeshSettings(size_mm=6.0, order=1))
+>>> m = mesh_design(d, MeshSettings(size_mm=6.0, order=1, wall_size_mm=6.0))
 >>> sorted(m.facet_names)
 ['cavity', 'clamp', 'outer', 'tip']
 >>> bool(abs(m.body_volume_mm3() / cad_body_volume_mm3(d) - 1.0) < 0.01)

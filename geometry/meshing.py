@@ -111,6 +111,11 @@ def mesh_design(
     -------
     SPAMesh
         Points in metres; ``meta["cache_hit"]`` tells whether it came from the cache.
+
+    Notes
+    -----
+    gmsh is a process-wide singleton: mesh in parallel with processes, not threads. Equal
+    design, settings and gmsh version give the identical mesh (seeded, one thread).
     """
     settings = MeshSettings() if settings is None else settings
     path = None if cache_dir is None else Path(cache_dir) / f"{cache_key(design, settings)}.npz"

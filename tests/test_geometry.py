@@ -281,3 +281,27 @@ def test_cache_second_call_reads_the_file_and_write_is_atomic(tmp_path, monkeypa
 def test_invalid_mesh_settings_raise(kwargs, match):
     with pytest.raises(ValueError, match=match):
         MeshSettings(**kwargs)
+
+
+def test_cli_writes_files_and_prints_volumes(tmp_path, capsys):
+    from studies.cli import main
+
+    out = tmp_path / "spa60"
+    argv = ["geometry", "--theta", "60", "--mesh-size", "6", "--order", "1", "--wall-size", "6"]
+    assert main([*argv, "--out", str(out), "--cache-dir", str(tmp_path / "cache")]) == 0
+    text = capsys.readouterr().out
+    assert "body volume" in text and "cavity volume" in text and "tets" in text
+    for kind in ("stl", "vtu", "msh", "png"):
+        assert out.with_name(f"spa60.{kind}").stat().st_size > 0
+    assert out.with_name("spa60.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert trimesh.load(out.with_name("spa60.stl"), force="mesh").is_watertight
+
+
+def test_docstring_examples():
+    import doctest
+
+    import geometry
+    import geometry.design
+
+    for module in (geometry, geometry.design):
+        assert doctest.testmod(module).failed == 0
