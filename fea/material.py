@@ -137,6 +137,10 @@ def path_derivatives(
     return dw, ddw
 
 
+def _is_finite_number(value: object) -> bool:
+    return isinstance(value, int | float | np.integer | np.floating) and math.isfinite(value)
+
+
 def _dyad(a: NDArray, b: NDArray) -> NDArray:
     return a[..., :, :, None, None] * b[..., None, None, :, :]
 
@@ -187,9 +191,7 @@ class MooneyRivlin:
     def __post_init__(self) -> None:
         for name in _CONSTANT_NAMES:
             value = getattr(self, name)
-            if not isinstance(value, int | float | np.floating | np.integer) or not math.isfinite(
-                value
-            ):
+            if not _is_finite_number(value):
                 raise ValueError(f"{name} must be a finite number in Pa, got {value!r}")
             object.__setattr__(self, name, float(value))
         mu0 = 2.0 * (self.c10_pa + self.c01_pa)
@@ -201,9 +203,7 @@ class MooneyRivlin:
         bulk = self.bulk_modulus_pa
         if bulk is None:
             bulk = DEFAULT_BULK_TO_SHEAR * mu0
-        if not isinstance(bulk, int | float | np.floating | np.integer) or not (
-            math.isfinite(bulk) and bulk > 0.0
-        ):
+        if not (_is_finite_number(bulk) and bulk > 0.0):
             raise ValueError(f"bulk_modulus_pa must be finite and > 0 Pa, got {bulk!r}")
         object.__setattr__(self, "bulk_modulus_pa", float(bulk))
 
@@ -254,7 +254,7 @@ class MooneyRivlin:
         return hashlib.sha256(f"MooneyRivlin:{payload}".encode()).hexdigest()
 
     # ------------------------------------------------------------------ invariants
-    def W_derivatives(self, i1: ArrayLike, i2: ArrayLike) -> tuple[NDArray, NDArray]:  # noqa: N802
+    def W_derivatives(self, i1: ArrayLike, i2: ArrayLike) -> tuple[NDArray, NDArray]:
         """``(dW/dĪ1, dW/dĪ2)`` in Pa at (isochoric) invariants; see `invariant_derivatives`."""
         return invariant_derivatives(self.constants_pa, i1, i2)
 
