@@ -27,7 +27,7 @@ Protocols (``protocol=``)
     sequence; the input at step ``n`` is ``[u(n), t(n) - t(n-1)]`` (the hold time in s, 0 at the
     first step), min-max scaled like A.
 
-Both as in the study, ``per_axis=True`` trains one independent network per output column;
+As in the study, ``per_axis=True`` trains one independent network per output column;
 the window of axis ``j`` then holds only the past of ``y_j``. With ``u = [pressure, theta]``
 this gives 5 * (2 + 1) + 2 = 17 features and 4*512*(17+512+1) + 513 = 1,085,953 trainable
 weights per axis, the study's count (see :mod:`esn.lstm_net` for the bias convention). Note
@@ -43,10 +43,8 @@ that with one time step per sample the recurrent kernel of protocol A multiplies
 
 from __future__ import annotations
 
-import json
 import logging
 import os
-import tempfile
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -57,7 +55,15 @@ import torch
 from tqdm.auto import tqdm
 
 from esn.estimator import ParamsMixin, check_is_fitted
-from esn.lstm_data import MinMaxScaler, interpolate, lagged_features, uniform_grid
+from esn.lstm_data import (
+    MinMaxScaler,
+    Seq,
+    as_sequences,
+    interpolate,
+    lagged_features,
+    uniform_grid,
+)
+from esn.lstm_io import read_lstm, save_lstm
 from esn.lstm_net import GroupedNetworks, LSTMStack, n_trainable
 
 __all__ = ["LSTMRegressor", "PROTOCOLS"]
@@ -67,51 +73,12 @@ logger = logging.getLogger(__name__)
 PROTOCOLS = ("A", "A-free", "B")
 _DEFAULT_HIDDEN = {"window": (512,), "sequence": (512, 256, 128, 64, 32, 8)}
 _ADAM_EPS = 1e-7  # Keras's default (torch's is 1e-8)
-_CONFIG, _WEIGHTS = "config.json", "weights.pt"
-
-Seq = tuple[np.ndarray, np.ndarray, np.ndarray | None]  # times (T,), inputs (T, n_in), outputs
 
 
 def _architecture(protocol: str) -> str:
     if protocol not in PROTOCOLS:
         raise ValueError(f"protocol must be one of {PROTOCOLS}, got {protocol!r}")
     return "sequence" if protocol == "B" else "window"
-
-
-def _as_list(arrays: Any, name: str) -> list[np.ndarray]:
-    items = [arrays] if isinstance(arrays, np.ndarray) and arrays.ndim <= 2 else list(arrays)
-    out = []
-    for i, a in enumerate(items):
-        a = np.asarray(a, dtype=float)
-        a = a[:, None] if a.ndim == 1 else a
-        if a.ndim != 2 or len(a) == 0 or not np.all(np.isfinite(a)):
-            raise ValueError(f"{name}[{i}] must be a finite, non-empty 2-D array, got {a.shape}")
-        out.append(a)
-    return out
-
-
-def _sequences(X_list: Any, Y_list: Any, times: Any) -> list[Seq]:
-    xs = _as_list(X_list, "X_list")
-    ys = _as_list(Y_list, "Y_list") if Y_list is not None else [None] * len(xs)
-    ts = (
-        [np.arange(len(x), dtype=float) for x in xs]
-        if times is None
-        else [a.ravel() for a in _as_list(times, "times")]
-    )
-    if not len(xs) == len(ys) == len(ts):
-        raise ValueError(
-            f"X_list, Y_list and times must hold as many sequences, got "
-            f"{len(xs)}, {len(ys)}, {len(ts)}"
-        )
-    for i, (t, x, y) in enumerate(zip(ts, xs, ys, strict=True)):
-        if len(t) != len(x) or (y is not None and len(y) != len(x)):
-            raise ValueError(
-                f"sequence {i}: X has {len(x)} steps, times {len(t)}, "
-                f"Y {None if y is None else len(y)}; they must be equal"
-            )
-        if np.any(np.diff(t) <= 0):
-            raise ValueError(f"times[{i}] must be strictly increasing (s)")
-    return list(zip(ts, xs, ys, strict=True))
 
 
 @contextmanager
@@ -306,7 +273,7 @@ class LSTMRegressor(ParamsMixin):
         self
         """
         self._check_params()
-        seqs = _sequences(X_list, Y_list, times)
+        seqs = as_sequences(X_list, Y_list, times)
         self.architecture_ = _architecture(self.protocol)
         self.validation_sequences_ = self._split(len(seqs))
         train = [s for i, s in enumerate(seqs) if i not in self.validation_sequences_]
@@ -445,7 +412,7 @@ class LSTMRegressor(ParamsMixin):
                 f"{'given' if y_true_past is not None else 'None'}"
                 + ("" if self.protocol == "A" else " but feeds back its own predictions")
             )
-        seqs = _sequences(X_list, y_true_past, times)
+        seqs = as_sequences(X_list, y_true_past, times)
         for i, (_, u, _) in enumerate(seqs):
             if u.shape[1] != self.n_in_:
                 raise ValueError(f"X_list[{i}] has {u.shape[1]} columns, expected {self.n_in_}")
@@ -496,74 +463,22 @@ class LSTMRegressor(ParamsMixin):
         Parameters
         ----------
         path : path-like
-            Directory, created if missing; both files are written atomically.
+            Folder, created if missing; both files are written atomically.
         """
         check_is_fitted(self, "net_")
-        path = Path(path)
-        path.mkdir(parents=True, exist_ok=True)
-        params = self.get_params()
-        params["hidden_sizes"] = None if self.hidden_sizes is None else list(self.hidden_sizes)
-        config = {
-            "model": "LSTMRegressor",
-            "params": params,
-            "fitted": {
-                "architecture": self.architecture_,
-                "n_in": self.n_in_,
-                "n_out": self.n_out_,
-                "n_features": self.n_features_,
-                "groups": self.groups_,
-                "hidden_sizes": list(self.hidden_sizes_),
-                "dt_s": self.dt_s_,
-                "y_start": self.y_start_.tolist(),
-                "x_scaler": self.x_scaler_.to_dict(),
-                "y_scaler": self.y_scaler_.to_dict(),
-                "validation_sequences": self.validation_sequences_,
-                "best_epoch": self.best_epoch_,
-                "history": self.history_,
-            },
-        }
-        _atomic_write(path / _CONFIG, lambda f: f.write(json.dumps(config, indent=2).encode()))
-        _atomic_write(path / _WEIGHTS, lambda f: torch.save(self.net_.state_dict(), f))
-        return path
+        return save_lstm(self, path)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> LSTMRegressor:
         """Rebuild a model written by :meth:`save` (weights read with ``weights_only=True``)."""
-        path = Path(path)
-        config = json.loads((path / _CONFIG).read_text())
-        params = config["params"]
-        if params["hidden_sizes"] is not None:
-            params["hidden_sizes"] = tuple(params["hidden_sizes"])
+        params, fitted, state = read_lstm(path)
         model = cls(**params)
-        fit = config["fitted"]
-        model.architecture_ = fit["architecture"]
-        model.n_in_, model.n_out_ = fit["n_in"], fit["n_out"]
-        model.n_features_, model.groups_ = fit["n_features"], fit["groups"]
-        model.hidden_sizes_, model.dt_s_ = tuple(fit["hidden_sizes"]), fit["dt_s"]
-        model.y_start_ = np.asarray(fit["y_start"])
-        model.x_scaler_ = MinMaxScaler.from_dict(fit["x_scaler"])
-        model.y_scaler_ = MinMaxScaler.from_dict(fit["y_scaler"])
-        model.validation_sequences_, model.best_epoch_ = (
-            fit["validation_sequences"],
-            fit["best_epoch"],
-        )
-        model.history_ = fit["history"]
-        model.net_ = model._build_net(torch.Generator().manual_seed(0))  # weights replaced:
-        model.net_.load_state_dict(torch.load(path / _WEIGHTS, weights_only=True))
+        vars(model).update(fitted)
+        model.net_ = model._build_net(torch.Generator().manual_seed(0))
+        model.net_.load_state_dict(state)
         model.net_.eval()
         return model
 
 
 def _f32(a: np.ndarray) -> torch.Tensor:
     return torch.as_tensor(np.ascontiguousarray(a), dtype=torch.float32)
-
-
-def _atomic_write(target: Path, write: Callable[[Any], Any]) -> None:
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-        os.replace(tmp, target)
-    except BaseException:
-        os.unlink(tmp)
-        raise

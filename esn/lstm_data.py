@@ -19,12 +19,22 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-__all__ = ["MinMaxScaler", "interpolate", "lagged_features", "uniform_grid"]
+__all__ = [
+    "MinMaxScaler",
+    "Seq",
+    "as_sequences",
+    "interpolate",
+    "lagged_features",
+    "uniform_grid",
+]
 
 _GRID_TOL = 1e-9  # relative slack so that times already on the grid do not add a point
+
+Seq = tuple[np.ndarray, np.ndarray, np.ndarray | None]  # times (T,) s, inputs, outputs | None
 
 
 def uniform_grid(times_s: np.ndarray, dt_s: float) -> np.ndarray:
@@ -146,3 +156,50 @@ class MinMaxScaler:
     def from_dict(cls, d: dict[str, list[float]]) -> MinMaxScaler:
         """Inverse of :meth:`to_dict`."""
         return cls(data_min=np.asarray(d["data_min"]), data_max=np.asarray(d["data_max"]))
+
+
+def _as_list(arrays: Any, name: str) -> list[np.ndarray]:
+    items = [arrays] if isinstance(arrays, np.ndarray) and arrays.ndim <= 2 else list(arrays)
+    out = []
+    for i, a in enumerate(items):
+        a = np.asarray(a, dtype=float)
+        a = a[:, None] if a.ndim == 1 else a
+        if a.ndim != 2 or len(a) == 0 or not np.all(np.isfinite(a)):
+            raise ValueError(f"{name}[{i}] must be a finite, non-empty 2-D array, got {a.shape}")
+        out.append(a)
+    return out
+
+
+def as_sequences(X_list: Any, Y_list: Any, times: Any) -> list[Seq]:
+    """Validated ``(times_s, inputs, outputs)`` per sequence.
+
+    Parameters
+    ----------
+    X_list : (T, n_in) array or list of them
+        Inputs.
+    Y_list : (T, n_out) array or list of them, or None
+        Outputs (None: every sequence gets ``None``).
+    times : (T,) array or list of them, or None
+        Strictly increasing step times in s; default the step index.
+    """
+    xs = _as_list(X_list, "X_list")
+    ys = _as_list(Y_list, "Y_list") if Y_list is not None else [None] * len(xs)
+    ts = (
+        [np.arange(len(x), dtype=float) for x in xs]
+        if times is None
+        else [a.ravel() for a in _as_list(times, "times")]
+    )
+    if not len(xs) == len(ys) == len(ts):
+        raise ValueError(
+            f"X_list, Y_list and times must hold as many sequences, got "
+            f"{len(xs)}, {len(ys)}, {len(ts)}"
+        )
+    for i, (t, x, y) in enumerate(zip(ts, xs, ys, strict=True)):
+        if len(t) != len(x) or (y is not None and len(y) != len(x)):
+            raise ValueError(
+                f"sequence {i}: X has {len(x)} steps, times {len(t)}, "
+                f"Y {None if y is None else len(y)}; they must be equal"
+            )
+        if np.any(np.diff(t) <= 0):
+            raise ValueError(f"times[{i}] must be strictly increasing (s)")
+    return list(zip(ts, xs, ys, strict=True))
