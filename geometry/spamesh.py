@@ -20,7 +20,7 @@ if TYPE_CHECKING:
 _TRI6_SPLIT = np.array([[0, 3, 5], [3, 1, 4], [5, 4, 2], [3, 4, 5]])
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SPAMesh:
     """A tetrahedral mesh of an :class:`SPADesign`, with named facet groups.
 

@@ -305,3 +305,14 @@ def test_docstring_examples():
 
     for module in (geometry, geometry.design):
         assert doctest.testmod(module).failed == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("theta", np.arange(35.0, 145.1, 5.0))
+def test_every_study_angle_meshes_cleanly_at_default_size(theta):
+    d = SPADesign(theta_deg=float(theta))
+    m = mesh_design(d, MeshSettings(order=1))
+    assert m.meta["min_sicn"] > MIN_SICN
+    assert m.body_volume_mm3() == pytest.approx(cad_body_volume_mm3(d), rel=0.01)
+    assert m.cavity_volume_mm3() == pytest.approx(cad_cavity_volume_mm3(d), rel=0.01)
+    assert trimesh.Trimesh(*m.cavity_surface_m(), process=False).is_watertight
