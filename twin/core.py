@@ -158,6 +158,14 @@ class Twin:
         self._history.fill(np.nan)
         self.n_steps = 0
 
+    def start_sequence(self) -> None:
+        """The actuator is back at rest: the model restarts from its initial state.
+
+        Step count, alarm histories and any adaptation carry on (unlike :meth:`reset`), so
+        short sequences share one alarm warm-up.
+        """
+        self._runner.reset()
+
     @property
     def alarm_counts(self) -> dict[str, dict[str, int]]:
         """Alarms per channel and axis since the last reset."""

@@ -44,10 +44,15 @@ def fea_tip_mm(
 ) -> np.ndarray:
     """Tip position (3,) in mm of ``design`` at one pressure: a direct quasi-static FEA solve.
 
-    The solver ramps the pressure from 0 with its own load stepping; the mesh is built once per
-    process (and read from ``cache_dir`` when given).
+    :func:`fea.solver.solve` ramps the pressure from rest with its own load stepping; the mesh
+    is built once per process (and read from ``cache_dir`` when given).
+
+    Raises
+    ------
+    RuntimeError
+        If the solver does not reach ``pressure_mpa`` (the solver's summary says why).
     """
-    from fea import solve_tip_mm
+    from fea.solver import solve
     from geometry import mesh_design
 
     key = (design.content_hash(), mesh_settings.content_hash())
@@ -55,7 +60,10 @@ def fea_tip_mm(
     if mesh is None:
         mesh = mesh_design(design, mesh_settings, cache_dir=cache_dir)
         _WORKER_MESHES[key] = mesh
-    return np.asarray(solve_tip_mm(mesh, material, pressure_mpa, settings=solver_settings))
+    result = solve(mesh, material, [pressure_mpa * 1e6], settings=solver_settings)
+    if not result.converged:
+        raise RuntimeError(f"FEA at {pressure_mpa:g} MPa did not converge: {result.summary()}")
+    return result.tip_m[-1] * 1e3
 
 
 class LiveFEASimulator:

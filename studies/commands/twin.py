@@ -1,0 +1,224 @@
+"""``spatwin twin``: replay a recorded or bench run through the digital twin.
+
+The model (a saved ESN/PerAxisESN) steps beside the simulator (the FEA response table, or live
+FEA with ``--live-fea``) for every recorded command; the log (Parquet) and a PNG of model vs
+simulator vs measurement over time go to ``--out``. ``--make-table`` builds the response table
+from FEA response curves (cached; shared with ``spatwin fea-dataset``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+NAME = "twin"
+HELP = "replay a run through the digital twin (model beside FEA table or live FEA), log + PNG"
+
+DEFAULT_TABLE = Path(".cache/twin/response-table.npz")
+_THETA_TOL_DEG = 1e-6
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--theta", type=float, help="actuator angle, deg (35..145)")
+    parser.add_argument("--model", type=Path, help="saved ESN/PerAxisESN (.npz)")
+    parser.add_argument("--replay", type=Path, help="run to replay: tidy table (.parquet/.csv)")
+    parser.add_argument("--table", type=Path, default=DEFAULT_TABLE,
+                        help=f"response table (.npz) (default {DEFAULT_TABLE})")
+    parser.add_argument("--make-table", action="store_true",
+                        help="build --table from FEA response curves over --thetas and exit")
+    parser.add_argument("--thetas", default="35:90:5",
+                        help="angles for --make-table (mirrored to 180 - theta), deg")
+    parser.add_argument("--p-max", type=float, default=0.6, help="table top pressure, MPa")
+    parser.add_argument("--mesh-size", type=float, default=None, help="FEA element size, mm")
+    parser.add_argument("--order", type=int, choices=(1, 2), default=None,
+                        help="FEA element order (default: the FEA defaults)")
+    parser.add_argument("--cache-dir", type=Path, default=None,
+                        help="FEA curve cache (default: the one of `spatwin fea-dataset`)")
+    parser.add_argument("--live-fea", action="store_true",
+                        help="simulator: sfepy in a background process instead of the table")
+    parser.add_argument("--realtime", action="store_true", help="keep the recorded pace")
+    parser.add_argument("--speed", type=float, default=1.0, help="pace factor for --realtime")
+    parser.add_argument("--adapt", action="store_true",
+                        help="adapt the readout to the measurements (RLS)")
+    parser.add_argument("--forgetting", type=float, default=0.999, help="RLS forgetting factor")
+    parser.add_argument("--alarm-k", type=float, default=4.0, help="alarm threshold, sigmas")
+    parser.add_argument("--window", type=int, default=200, help="alarm history, steps")
+    parser.add_argument("--sequences", default=None,
+                        help="replay only these sequence ids (comma list)")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output folder (default out/twin-THETA)")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def _make_table(args: argparse.Namespace) -> int:
+    from tqdm.auto import tqdm
+
+    from fea.curve import response_curve
+    from geometry import SPADesign
+    from studies.commands.fea_dataset import fea_settings
+    from studies.sweep import DEFAULT_CACHE_DIR, parse_thetas
+    from twin import ResponseTableSimulator
+
+    mesh, solver = fea_settings(args)
+    cache = args.cache_dir or DEFAULT_CACHE_DIR
+    curves = [
+        response_curve(SPADesign(theta_deg=t), None, args.p_max, mesh, solver, cache)
+        for t in tqdm(parse_thetas(args.thetas), desc="FEA curves", disable=args.no_progress)
+    ]
+    table = ResponseTableSimulator.from_curves(curves)
+    table.save(args.table)
+    lo, hi = table.theta_range_deg
+    print(f"response table: {table.theta_deg.size} angles ({lo:g}..{hi:g} deg), "
+          f"{table.pressures_mpa.size} pressures (0..{table.pressure_range_mpa[1]:g} MPa) "
+          f"-> {args.table}")
+    return 0
+
+
+def _missing(args: argparse.Namespace) -> None:
+    """Refuse missing inputs, saying what makes them."""
+    for flag in ("theta", "model", "replay"):
+        if getattr(args, flag) is None:
+            raise ValueError(f"--{flag} is required (or use --make-table)")
+    if not args.model.is_file():
+        raise FileNotFoundError(
+            f"{args.model}: no such model; `spatwin study generalisation` saves fitted models "
+            "under out/generalisation/models/ (e.g. ESN-tuned.npz)")
+    if not args.replay.is_file():
+        raise FileNotFoundError(
+            f"{args.replay}: no such run; record one, or make a bench run with "
+            f"`spatwin bench --out {args.replay}`")
+    if not args.live_fea and not args.table.is_file():
+        raise FileNotFoundError(
+            f"{args.table}: no response table; build it with `spatwin twin --make-table "
+            f"--table {args.table}` (FEA curves over 35..90 deg, mirrored; cached), "
+            "or use --live-fea")
+
+
+def _select(run, theta: float, sequences: str | None):
+    available = sorted(float(t) for t in run["theta_deg"].unique())
+    rows = run[(run["theta_deg"] - theta).abs() < _THETA_TOL_DEG]
+    if rows.empty:
+        raise ValueError(f"--theta {theta:g}: the run has no rows at that angle; it has "
+                         f"{available} deg")
+    if sequences:
+        wanted = [int(s) for s in sequences.split(",")]
+        rows = rows[rows["sequence_id"].isin(wanted)]
+        if rows.empty:
+            raise ValueError(f"--sequences {sequences}: none of them is in the run at "
+                             f"{theta:g} deg")
+    return rows
+
+
+def _simulator(args: argparse.Namespace):
+    from twin import LiveFEASimulator, ResponseTableSimulator
+
+    if args.live_fea:
+        from fea.presets import TPU_95A
+        from geometry import SPADesign
+        from studies.commands.fea_dataset import fea_settings
+
+        mesh, solver = fea_settings(args)
+        return LiveFEASimulator.for_design(SPADesign(theta_deg=args.theta), TPU_95A,
+                                           mesh_settings=mesh, solver_settings=solver)
+    return ResponseTableSimulator.load(args.table)
+
+
+def plot_log(log, path: Path, title: str) -> Path:
+    """PNG of model vs simulator vs measurement over the replay, alarms marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from studies.atomic import atomic_path
+
+    # one continuous time axis: sequences laid end to end
+    t = log["time_s"].to_numpy()
+    seq = log["sequence_id"].to_numpy()
+    new = np.r_[True, seq[1:] != seq[:-1]]
+    step = np.where(new, 0.0, np.diff(t, prepend=t[0]))
+    clock = np.cumsum(np.maximum(step, 0.0))
+    fig, axes = plt.subplots(4, 1, figsize=(11, 9), sharex=True)
+    for ax, axis in zip(axes[:3], "xyz", strict=True):
+        ax.plot(clock, log[f"meas_{axis}_mm"], ".", ms=3, color="0.45", label="measurement")
+        ax.plot(clock, log[f"sim_{axis}_mm"], "-", lw=1.2, color="tab:blue", label="simulator")
+        ax.plot(clock, log[f"model_{axis}_mm"], "-", lw=1.0, color="tab:orange", label="model")
+        hit = log["alarms"].str.contains(f":{axis}", regex=False).to_numpy()
+        if hit.any():
+            ax.plot(clock[hit], log[f"model_{axis}_mm"].to_numpy()[hit], "v", color="red",
+                    ms=6, label="alarm")
+        ax.set_ylabel(f"{axis} (mm)")
+    axes[0].legend(loc="upper right", ncol=4, fontsize=8)
+    axes[3].step(clock, log["pressure_mpa"], where="post", color="k", lw=0.8)
+    axes[3].set_ylabel("pressure (MPa)")
+    axes[3].set_xlabel("time (s, sequences end to end)")
+    for x in clock[new][1:]:
+        for ax in axes:
+            ax.axvline(x, color="0.85", lw=0.5, zorder=0)
+    fig.suptitle(title)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _rms(values) -> str:
+    import numpy as np
+
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v).all(axis=1)]
+    if v.size == 0:
+        return "n/a"
+    return " / ".join(f"{x:.3f}" for x in np.sqrt(np.mean(v**2, axis=0)))
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.make_table:
+        return _make_table(args)
+    _missing(args)
+    from esn import load_model
+    from studies.atomic import atomic_path
+    from studies.schema import read_dataset
+    from twin import Twin
+    from twin.replay import replay
+
+    if not math.isfinite(args.theta):
+        raise ValueError(f"--theta must be finite, got {args.theta!r}")
+    model = load_model(args.model)
+    run_table, _ = read_dataset(args.replay)
+    rows = _select(run_table, args.theta, args.sequences)
+    out = args.out or Path("out") / f"twin-{args.theta:g}"
+    simulator = _simulator(args)
+    try:
+        twin = Twin(model, simulator, args.theta, adapt=args.adapt, forgetting=args.forgetting,
+                    alarm_k=args.alarm_k, window=args.window)
+        log = replay(twin, rows, realtime=args.realtime, speed=args.speed,
+                     progress=not args.no_progress)
+    finally:
+        close = getattr(simulator, "close", None)
+        if close is not None:
+            close()
+    log_path = out / "twin-log.parquet"
+    with atomic_path(log_path) as tmp:
+        log.to_parquet(tmp, index=False)
+    source = "live FEA" if args.live_fea else "FEA table"
+    png = plot_log(log, out / "twin.png",
+                   f"twin at theta = {args.theta:g} deg: {args.model.stem} vs {source} vs "
+                   f"{args.replay.name}" + (" (adapting)" if args.adapt else ""))
+    counts = twin.alarm_counts
+    lat = log["step_latency_us"]
+    print(f"replayed {len(log)} steps ({log['sequence_id'].nunique()} sequences) at "
+          f"theta = {args.theta:g} deg")
+    print(f"  rms model - simulator   x / y / z: "
+          f"{_rms(log[[f'res_sim_{a}_mm' for a in 'xyz']])} mm")
+    print(f"  rms model - measurement x / y / z: "
+          f"{_rms(log[[f'res_meas_{a}_mm' for a in 'xyz']])} mm")
+    print(f"  alarms: simulator {sum(counts['simulator'].values())}, "
+          f"measurement {sum(counts['measurement'].values())}")
+    print(f"  step latency p50 / p99: {lat.quantile(0.5):.1f} / {lat.quantile(0.99):.1f} us; "
+          f"simulator lag max {int(log['lag_steps'].max())} steps")
+    print(f"log: {log_path}\nplot: {png}")
+    return 0
