@@ -31,8 +31,11 @@ As in the study, ``per_axis=True`` trains one independent network per output col
 the window of axis ``j`` then holds only the past of ``y_j``. With ``u = [pressure, theta]``
 this gives 5 * (2 + 1) + 2 = 17 features and 4*512*(17+512+1) + 513 = 1,085,953 trainable
 weights per axis, the study's count (see :mod:`esn.lstm_net` for the bias convention). Note
-that with one time step per sample the recurrent kernel of protocol A multiplies a zero state:
-1,048,576 of those weights never influence the output.
+that with one time step per sample the LSTM of protocol A starts every sample from zero
+states: the recurrent kernel (4*512*512 = 1,048,576 weights) multiplies zeros and the forget
+gate (512*17 + 512 = 9,216) multiplies a zero cell, so only 28,161 of the 1,085,953 weights
+(input, cell and output gates + dense) influence the output — a gated one-hidden-layer
+network on the window.
 
 >>> import numpy as np
 >>> t = np.arange(30.0); u = np.sin(t / 3)[:, None]; y = np.cos(t / 3)[:, None]

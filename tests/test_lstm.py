@@ -151,6 +151,12 @@ def test_paper_configuration_has_the_studys_1085953_weights():
     assert sum(p.numel() for p in stack.parameters()) == 4 * h * (f + h) + 8 * h + h + 1
     assert sum(p.numel() for p in stack.parameters()) == 1_088_001
 
+    # one time step from zero states: only the input, cell and output gates and the dense layer
+    # get a gradient, 3 * 512 * (17 + 1) + 513 = 28,161 weights; the rest never matter
+    stack(torch.rand(8, 1, f, generator=torch.Generator().manual_seed(1))).square().sum().backward()
+    live = sum(int((p.grad != 0).sum()) for p in stack.parameters() if p.grad is not None)
+    assert live == 3 * h * (f + 1) + h + 1 == 28_161
+
     rng = np.random.default_rng(0)
     xs = [rng.uniform(size=(4, 2)) for _ in range(2)]  # u = [pressure, theta]
     ys = [rng.uniform(size=(4, 3)) for _ in range(2)]  # y = [x, y, z]
