@@ -1,0 +1,273 @@
+"""Newton with backtracking line search, and load stepping with extrapolation and cut-back.
+
+The load path runs piecewise linearly through the requested levels (pressure and prescribed
+displacements together), starting from rest. Each segment is crossed in increments whose size
+is controlled in pressure units: ``first_step_pa`` from rest, growing by ``growth`` up to
+``max_step_pa`` after easy increments, halved on failure (no convergence in ``max_newton``
+iterations, or inverted elements) down to ``min_step_pa``; below that the march stops and
+reports why. Each increment starts from the linear extrapolation of the two previous converged
+states (measured 2.5-3x fewer iterations than restarting from the last state).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fea.linsolvers import make_linear_solver
+from fea.problem import InvertedElementsError, TLModel
+from fea.result import LevelStatus
+from fea.settings import SolverSettings
+
+__all__ = ["Jacobian", "Load", "march", "newton"]
+
+log = logging.getLogger(__name__)
+
+#: Line-search step lengths tried in order.
+_ALPHAS = (1.0, 0.5, 0.25, 0.125, 0.0625)
+#: An increment that converged in at most this many iterations lets the next one grow.
+_EASY_ITERATIONS = 5
+#: Broyden corrections kept before the tangent is re-assembled.
+_BROYDEN_MEMORY = 12
+#: A quasi-Newton step that leaves more than this fraction of |R| triggers a new tangent.
+_REFRESH_RATIO = 0.5
+
+
+@dataclass(frozen=True)
+class Load:
+    """One load state: cavity pressure (Pa) and prescribed displacements (m) by group."""
+
+    pressure_pa: float
+    prescribed_m: tuple[tuple[str, float], ...] = ()
+
+    def lerp(self, other: Load, t: float) -> Load:
+        """The load a fraction ``t`` of the way from ``self`` to ``other``."""
+        pre = tuple((name, a + t * (b - a))
+                    for (name, a), (_, b) in zip(self.prescribed_m, other.prescribed_m,
+                                                 strict=True))
+        return Load(self.pressure_pa + t * (other.pressure_pa - self.pressure_pa), pre)
+
+
+@dataclass
+class _NewtonOutcome:
+    x: NDArray
+    iterations: int
+    residual: float
+    converged: bool
+    cause: str
+
+
+class Jacobian:
+    """The factorised tangent used by `newton`, kept across iterations and increments.
+
+    Attributes
+    ----------
+    factorisations : int
+        Tangent assemblies + factorisations so far.
+    """
+
+    def __init__(self, model: TLModel, settings: SolverSettings) -> None:
+        self.model = model
+        self.solver = make_linear_solver(settings.linear_solver, settings.reuse_factorisation)
+        self.ready = False
+        self.factorisations = 0
+
+    def refresh(self, x: NDArray) -> None:
+        """Assemble and factorise the tangent at ``x`` (may raise InvertedElementsError)."""
+        k = self.model.tangent(x)
+        t0 = time.perf_counter()
+        self.solver.factorize(k)
+        self.model.timings["factorize_s"] = (self.model.timings.get("factorize_s", 0.0)
+                                             + time.perf_counter() - t0)
+        self.ready = True
+        self.factorisations += 1
+
+    def solve(self, r: NDArray) -> NDArray:
+        """``K^-1 r`` with the last factorised tangent."""
+        t0 = time.perf_counter()
+        out = self.solver.solve(r)
+        self.model.timings["solve_s"] = (self.model.timings.get("solve_s", 0.0)
+                                         + time.perf_counter() - t0)
+        return out
+
+    def release(self) -> None:
+        """Free the factors."""
+        self.solver.release()
+        self.ready = False
+
+
+def _scaled_norm(model: TLModel, r: NDArray) -> float:
+    return float(np.linalg.norm(r * model.residual_scale))
+
+
+def _try(model: TLModel, x: NDArray) -> tuple[NDArray | None, float]:
+    try:
+        r = model.residual(x)
+    except InvertedElementsError:
+        return None, np.inf
+    return r, _scaled_norm(model, r)
+
+
+def newton(model: TLModel, x0: NDArray, ref: float, settings: SolverSettings,
+           jac: Jacobian) -> _NewtonOutcome:
+    """Solve ``R(x) = 0`` at the model's current load from ``x0``.
+
+    Quasi-Newton: steps use the factorised tangent held by ``jac`` (possibly from an earlier
+    state) with Broyden's "good" rank-one corrections (Kelley's limited-memory recursion),
+    so most iterations cost one residual and one triangular solve. The tangent is
+    re-assembled when a step fails to lower ``|R|`` or contracts it by less than
+    ``_REFRESH_RATIO``; a step from a fresh tangent uses a backtracking line search.
+    Converged when ``|R| <= rtol * ref`` (scaled norm, see ``TLModel.residual_scale``).
+    """
+    x = x0
+    r, err = _try(model, x)
+    if r is None:
+        return _NewtonOutcome(x0, 0, np.inf, False, "inverted elements at the initial guess")
+    tol = settings.rtol * ref
+    steps: list[NDArray] = []
+    norms: list[float] = []
+    fresh = False
+    it = 0
+    while err > tol:
+        if it == settings.max_newton:
+            return _NewtonOutcome(x, it, err / ref, False,
+                                  f"no convergence in {it} Newton iterations")
+        if not jac.ready or len(steps) >= _BROYDEN_MEMORY:
+            try:
+                jac.refresh(x)
+            except InvertedElementsError:
+                return _NewtonOutcome(x, it, err / ref, False, "inverted elements")
+            steps, norms, fresh = [], [], True
+        z = -jac.solve(r)
+        for j in range(len(steps) - 1):
+            z += steps[j + 1] * (steps[j] @ z) / norms[j]
+        if steps:
+            z /= 1.0 - (steps[-1] @ z) / norms[-1]
+        if not np.all(np.isfinite(z)):
+            return _NewtonOutcome(x, it, err / ref, False, "singular tangent")
+        it += 1
+        r_t, e_t = _try(model, x + z)
+        if e_t < err:
+            x, r = x + z, r_t
+            steps.append(z)
+            norms.append(float(z @ z))
+            if e_t > _REFRESH_RATIO * err:
+                jac.ready = False
+            err, fresh = e_t, False
+        elif not fresh:
+            jac.ready = False  # stale tangent: refresh and retry from x
+            continue
+        else:
+            best = (x + z, r_t, e_t)
+            for alpha in _ALPHAS[1:]:
+                r_a, e_a = _try(model, x + alpha * z)
+                if e_a < best[2]:
+                    best = (x + alpha * z, r_a, e_a)
+                if e_a < err:
+                    break
+            if best[1] is None:
+                return _NewtonOutcome(x, it, err / ref, False, "inverted elements")
+            x, r, err = best
+            steps, norms, fresh = [], [], False
+        log.debug("  iteration %d: |R|/ref = %.3e", it, err / ref)
+    return _NewtonOutcome(x, it, err / ref, True, "")
+
+
+def march(model: TLModel, levels: list[Load], settings: SolverSettings,
+          callback=None) -> tuple[list[LevelStatus], list[NDArray]]:
+    """Follow the load path through ``levels`` from rest.
+
+    Parameters
+    ----------
+    model : TLModel
+    levels : list of Load
+        Requested load levels, in order.
+    settings : SolverSettings
+    callback : callable, optional
+        ``callback(index, status)`` after each requested level.
+
+    Returns
+    -------
+    statuses : list of LevelStatus
+        One per requested level; levels after a failure have ``converged=False`` and a cause.
+    states : list of ndarray
+        Full DOF vectors (`TLModel.full`) of the converged levels (the first ones, in order).
+    """
+    jac = Jacobian(model, settings)
+    names = tuple(model.prescribed_names)
+    current = Load(0.0, tuple((n, 0.0) for n in names))
+    x = model.zero_state()
+    history: list[tuple[float, NDArray]] = [(0.0, x)]  # (path parameter, state)
+    s_path = 0.0
+    step_pa = settings.first_step_pa
+    statuses: list[LevelStatus] = []
+    states: list[NDArray] = []
+    failure = ""
+    try:
+        for index, target in enumerate(levels):
+            if failure:
+                statuses.append(LevelStatus(target.pressure_pa, False, 0, np.nan, 0.0, 0,
+                                            f"not attempted: {failure}"))
+                continue
+            t0 = time.perf_counter()
+            start, frac, n_it, n_inc, rel = current, 0.0, 0, 0, 0.0
+            dp = abs(target.pressure_pa - start.pressure_pa)
+            span = max(dp / settings.max_step_pa,
+                       1.0 if target.prescribed_m != start.prescribed_m else 0.0)
+            cause = ""
+            while frac < 1.0 and span > 0.0:
+                dfrac = min(1.0 - frac, step_pa / settings.max_step_pa / span)
+                trial_load = start.lerp(target, frac + dfrac)
+                model.set_load(trial_load.pressure_pa, dict(trial_load.prescribed_m))
+                s_new = s_path + dfrac * span
+                guess = x
+                if settings.extrapolate and len(history) >= 2:
+                    (s1, x1), (s2, x2) = history[-2], history[-1]
+                    guess = x2 + (s_new - s2) / (s2 - s1) * (x2 - x1)
+                try:
+                    ref = _scaled_norm(model, model.residual(x))
+                except InvertedElementsError:
+                    ref = np.inf
+                ref = max(ref, 1e-300)
+                out = newton(model, guess, ref, settings, jac)
+                if not out.converged and guess is not x:
+                    out = newton(model, x, ref, settings, jac)
+                n_it += out.iterations
+                if out.converged:
+                    x, frac, s_path, rel = out.x, frac + dfrac, s_new, out.residual
+                    history = [history[-1], (s_path, x)]
+                    current, n_inc = trial_load, n_inc + 1
+                    if out.iterations <= _EASY_ITERATIONS:
+                        step_pa = min(step_pa * settings.growth, settings.max_step_pa)
+                    continue
+                step_pa *= 0.5
+                log.info("increment to %.4g MPa failed (%s); cutting back to %.4g MPa",
+                         trial_load.pressure_pa / 1e6, out.cause, step_pa / 1e6)
+                if step_pa < settings.min_step_pa:
+                    cause = (f"{out.cause}; step fell below min_step_pa at "
+                             f"{trial_load.pressure_pa / 1e6:.4g} MPa (last converged "
+                             f"{current.pressure_pa / 1e6:.4g} MPa, residual {out.residual:.3g})")
+                    break
+            wall = time.perf_counter() - t0
+            if cause:
+                failure = cause
+                model.set_load(current.pressure_pa, dict(current.prescribed_m))
+                statuses.append(LevelStatus(target.pressure_pa, False, n_it, rel, wall, n_inc,
+                                            cause))
+                log.warning("level %d (%.4g MPa) failed: %s", index, target.pressure_pa / 1e6,
+                            cause)
+            else:
+                statuses.append(LevelStatus(target.pressure_pa, True, n_it, rel, wall, n_inc))
+                states.append(model.full(x))
+                log.info("level %d: %.4g MPa in %d increments, %d Newton iterations, %.1f s",
+                         index, target.pressure_pa / 1e6, n_inc, n_it, wall)
+            if callback is not None:
+                callback(index, statuses[-1])
+    finally:
+        log.debug("%d tangent factorisations", jac.factorisations)
+        jac.release()
+    return statuses, states

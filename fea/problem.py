@@ -1,0 +1,427 @@
+"""The sfepy total-Lagrangian problem behind `fea.solve`, built once and evaluated many times.
+
+Equations (reference configuration Ω, virtual fields v, q)::
+
+    ∫ S_iso(u) : δE(v)  [+ ∫ -p J C^-1 : δE(v)  |  + ∫ K (J-1) J C^-1 : δE(v)]
+        + π ∫_cavity J ν·F^-1·v dA = 0                      (follower pressure π)
+    [ ∫ q (J - 1) + ∫ q p / K = 0 ]                          (mixed u-p only)
+
+``S_iso`` comes from the material's sfepy term (`fea.terms.sfepy_isochoric_terms`). The cavity
+term is sfepy's ``dw_tl_surface_traction`` with the identity as traction, scaled by the current
+pressure through the term sign, so changing the load rebuilds nothing.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from fea.material import MooneyRivlin
+from fea.meshdata import MeshData
+from fea.settings import SolverSettings
+from fea.terms import sfepy_isochoric_terms
+
+__all__ = ["COMPONENTS", "InvertedElementsError", "TLModel"]
+
+log = logging.getLogger(__name__)
+
+#: Displacement component letters and their sfepy indices.
+COMPONENTS = {"x": 0, "y": 1, "z": 2}
+
+#: Dunavant degree-4 rule on the unit triangle: (xi, eta), weights summing to 1/2.
+_A, _B = 0.445948490915965, 0.091576213509771
+_TRI_QP = np.array([[_A, _A], [1 - 2 * _A, _A], [_A, 1 - 2 * _A],
+                    [_B, _B], [1 - 2 * _B, _B], [_B, 1 - 2 * _B]])
+_TRI_W = 0.5 * np.array([0.223381589678011] * 3 + [0.109951743655322] * 3)
+
+
+class InvertedElementsError(ValueError):
+    """An element has ``det F <= 0`` at a quadrature point (sfepy's warp violation)."""
+
+
+def _components(spec: str, where: str) -> list[int]:
+    if not spec or any(c not in COMPONENTS for c in spec) or len(set(spec)) != len(spec):
+        raise ValueError(f"{where} must be a non-empty string of distinct letters from 'xyz', "
+                         f"got {spec!r}")
+    return [COMPONENTS[c] for c in spec]
+
+
+def _p2_shape(xi: NDArray, eta: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    """6-node triangle shape functions and derivatives at points (n_qp,), vertex nodes first,
+    then mid-edges (01, 12, 20). Returns N, dN/dxi, dN/deta, each (n_qp, 6)."""
+    l0 = 1 - xi - eta
+    n = np.stack([l0 * (2 * l0 - 1), xi * (2 * xi - 1), eta * (2 * eta - 1),
+                  4 * l0 * xi, 4 * xi * eta, 4 * eta * l0], axis=1)
+    dxi = np.stack([1 - 4 * l0, 4 * xi - 1, 0 * xi, 4 * (l0 - xi), 4 * eta, -4 * eta], axis=1)
+    deta = np.stack([1 - 4 * l0, 0 * xi, 4 * eta - 1, -4 * xi, 4 * xi, 4 * (l0 - eta)], axis=1)
+    return n, dxi, deta
+
+
+@dataclass(frozen=True)
+class _Load:
+    pressure_pa: float
+    prescribed_m: tuple[float, ...]
+
+
+class TLModel:
+    """A built sfepy problem with the residual and tangent as functions of the free DOFs.
+
+    Parameters
+    ----------
+    data : MeshData
+        The mesh.
+    material : MooneyRivlin
+    pressure_on : str or None
+        Facet group loaded by the follower pressure (its facets must be on the boundary).
+    fixed : dict of str to str
+        Facet group -> constrained components (``"xyz"``, ``"x"``, ...), held at zero.
+    prescribed : dict of str to str
+        Facet group -> components with a prescribed displacement set per load (`set_load`).
+    settings : SolverSettings
+    """
+
+    def __init__(self, data: MeshData, material: MooneyRivlin, pressure_on: str | None,
+                 fixed: dict[str, str], prescribed: dict[str, str],
+                 settings: SolverSettings) -> None:
+        from sfepy.base.base import output
+
+        output.set_output(quiet=True)
+        self.data = data
+        self.material = material
+        self.settings = settings
+        self.pressure_on = pressure_on
+        self.prescribed_names = tuple(prescribed)
+        self._prescribed_values = dict.fromkeys(prescribed, 0.0)
+        self._fixed = dict(fixed)
+        self._companion: TLModel | None = None
+        self._pressure = 0.0
+        t0 = time.perf_counter()
+        self._build(fixed, prescribed)
+        #: Accumulated wall times (s) and counts of the expensive operations.
+        self.timings = {"build_s": time.perf_counter() - t0, "residual_s": 0.0, "residuals": 0,
+                        "tangent_s": 0.0, "tangents": 0}
+
+    # ------------------------------------------------------------------ construction
+    def _facet_ids(self, tris: NDArray) -> NDArray:
+        key = np.sort(tris, axis=1) @ self._key_base
+        pos = np.searchsorted(self._facet_keys_sorted, key)
+        pos = np.minimum(pos, len(self._facet_keys_sorted) - 1)
+        ok = self._facet_keys_sorted[pos] == key
+        if not np.all(ok):
+            raise ValueError(f"{int(np.sum(~ok))} facets of a group are not faces of the mesh")
+        return self._facet_order[pos]
+
+    def _region(self, name: str):
+        from sfepy.discrete.common.region import Region
+
+        if name in self._regions:
+            return self._regions[name]
+        facets = np.unique(self._facet_ids(self.data.facet_group(name)))
+        region = Region.from_facets(facets, self.domain, name=f"g_{name}", kind="facet")
+        region.finalize()
+        self.domain.regions.append(region)
+        self._regions[name] = region
+        return region
+
+    def _build(self, fixed: dict[str, str], prescribed: dict[str, str]) -> None:
+        from sfepy.discrete import (
+            Equation,
+            Equations,
+            FieldVariable,
+            Function,
+            Integral,
+            Material,
+            Problem,
+        )
+        from sfepy.discrete.conditions import Conditions, EssentialBC
+        from sfepy.discrete.fem import FEDomain, Field, Mesh
+        from sfepy.terms import Term
+
+        s, d, mat = self.settings, self.data, self.material
+        n_v = len(d.points_m)
+        mesh = Mesh.from_data("spa", d.points_m, None, [d.tets], [np.zeros(len(d.tets), int)],
+                              ["3_4"])
+        self.domain = domain = FEDomain("domain", mesh)
+        omega = domain.create_region("Omega", "all")
+        cmesh = domain.cmesh
+        cmesh.setup_connectivity(2, 0)
+        conn = cmesh.get_conn(2, 0)
+        facet_nodes = np.asarray(conn.indices).reshape(-1, 3)
+        self._key_base = np.array([n_v * n_v, n_v, 1], dtype=np.int64)
+        keys = np.sort(facet_nodes, axis=1).astype(np.int64) @ self._key_base
+        self._facet_order = np.argsort(keys)
+        self._facet_keys_sorted = keys[self._facet_order]
+        self._regions: dict = {}
+
+        field_u = Field.from_args("displacement", np.float64, "vector", omega,
+                                  approx_order=s.order)
+        u = FieldVariable("u", "unknown", field_u)
+        v = FieldVariable("v", "test", field_u, primary_var_name="u")
+        integral = Integral("i", order=s.quadrature_order)
+        iso_strings, iso_values = sfepy_isochoric_terms(mat, integral="i", region="Omega",
+                                                        v="v", u="u", material_name="solid")
+        k = mat.bulk_modulus_pa
+        solid = Material("solid", values={**iso_values, "K": k, "inv_k": 1.0 / k})
+        terms = [Term.new(re.sub(r"\.i\.Omega\(", "(", t), integral, omega, solid=solid, v=v, u=u)
+                 for t in iso_strings]
+        equations = []
+        if s.mixed:
+            field_p = Field.from_args("pressure", np.float64, "scalar", omega, approx_order=1)
+            p = FieldVariable("p", "unknown", field_p)
+            q = FieldVariable("q", "test", field_p, primary_var_name="p")
+            terms.append(Term.new("dw_tl_bulk_pressure(v, u, p)", integral, omega, v=v, u=u, p=p))
+            vol = (Term.new("dw_tl_volume(q, u)", integral, omega, q=q, u=u)
+                   - Term.new("dw_integrate(q)", integral, omega, q=q)
+                   + Term.new("dw_dot(solid.inv_k, q, p)", integral, omega, solid=solid, q=q,
+                              p=p))
+        else:
+            terms.append(Term.new("dw_tl_bulk_penalty(solid.K, v, u)", integral, omega,
+                                  solid=solid, v=v, u=u))
+        self._traction = None
+        if self.pressure_on is not None:
+            surf_integral = Integral("is", order=max(2, 2 * s.order))
+            self._traction = Term.new("dw_tl_surface_traction(v, u)", surf_integral,
+                                      self._region(self.pressure_on), v=v, u=u)
+            self._traction.sign = 0.0
+            terms.append(self._traction)
+        balance = terms[0]
+        for t in terms[1:]:
+            balance = balance + t
+        equations.append(Equation("balance", balance))
+        if s.mixed:
+            equations.append(Equation("volume", vol))
+
+        ebcs = []
+        for name, spec in fixed.items():
+            comps = _components(spec, f"fixed[{name!r}]")
+            ebcs.append(EssentialBC(f"fix_{name}", self._region(name),
+                                    {f"u.{c}": 0.0 for c in comps}))
+        for name, spec in prescribed.items():
+            comps = _components(spec, f"prescribed[{name!r}]")
+
+            def value(ts, coors, bc=None, problem=None, _name=name):
+                return np.full(len(coors), self._prescribed_values[_name])
+
+            fun = Function(f"disp_{name}", value)
+            ebcs.append(EssentialBC(f"pre_{name}", self._region(name),
+                                    {f"u.{c}": fun for c in comps}))
+
+        self.problem = pb = Problem("tl", equations=Equations(equations), active_only=True)
+        pb.set_bcs(ebcs=Conditions(ebcs))
+        pb.time_update()
+        pb.update_materials()
+        self.evaluator = pb.get_evaluator()
+        variables = pb.get_variables()
+        variables.init_state()
+        self._full0 = variables().copy()
+        self.n_free = len(pb.equations.reduce_vec(self._full0))
+        self.n_dofs_total = len(self._full0)
+        self._u_slice = variables.di.indx["u"]
+        self.residual_scale = np.ones(self.n_free)
+        if s.mixed:
+            # volume rows (m^3) -> force: times mu / h with h the typical element size (a volume
+            # error dJ is undone by a displacement ~dJ h, costing a force ~mu dJ h^2; weighting
+            # by K instead would let the harmless O(strain^2) constraint error of a Newton
+            # step from rest dominate the norm and stall the line search)
+            p_rows = pb.equations.variables.adi.indx["p"]
+            pts = d.points_m[d.tets]
+            vol = np.abs(np.einsum("ij,ij->i", np.cross(pts[:, 1] - pts[:, 0],
+                                                        pts[:, 2] - pts[:, 0]),
+                                   pts[:, 3] - pts[:, 0])).sum() / 6.0
+            self.residual_scale[p_rows] = (mat.shear_modulus_pa
+                                           / (vol / len(d.tets)) ** (1.0 / 3.0))
+        self._field_u = field_u
+        self._node_tree = cKDTree(field_u.get_coor())
+        self._tip = None
+        self._cavity = None
+        log.debug("built TL problem: %d free DOFs (%d total)", self.n_free, self.n_dofs_total)
+
+    # ------------------------------------------------------------------ load and state
+    def set_load(self, pressure_pa: float, prescribed_m: dict[str, float] | None = None) -> None:
+        """Set the cavity pressure (Pa) and the prescribed displacements (m) of the next solves."""
+        self._pressure = float(pressure_pa)
+        if self._traction is not None:
+            self._traction.sign = self._pressure
+        if prescribed_m:
+            changed = False
+            for name, val in prescribed_m.items():
+                if name not in self._prescribed_values:
+                    raise ValueError(f"prescribed group {name!r} was not declared; declared: "
+                                     f"{sorted(self._prescribed_values)}")
+                changed |= self._prescribed_values[name] != float(val)
+                self._prescribed_values[name] = float(val)
+            if changed:
+                self.problem.time_update()
+
+    def zero_state(self) -> NDArray:
+        """Free-DOF vector (n_free,) of the undeformed state."""
+        return np.zeros(self.n_free)
+
+    def full(self, x: NDArray) -> NDArray:
+        """Full DOF vector with the current essential boundary values."""
+        return self.problem.equations.make_full_vec(x)
+
+    def residual(self, x: NDArray) -> NDArray:
+        """Residual (n_free,) in N (displacement rows) and m^3 (pressure rows).
+
+        Raises
+        ------
+        InvertedElementsError
+            If an element is inverted at ``x``.
+        """
+        t0 = time.perf_counter()
+        try:
+            return self.evaluator.eval_residual(x)
+        except ValueError as exc:
+            if "warp" in str(exc):
+                raise InvertedElementsError("inverted elements (det F <= 0)") from exc
+            raise
+        finally:
+            self.timings["residual_s"] += time.perf_counter() - t0
+            self.timings["residuals"] += 1
+
+    def tangent(self, x: NDArray) -> sp.csr_matrix:
+        """Tangent matrix (n_free, n_free) at ``x`` (CSR)."""
+        t0 = time.perf_counter()
+        try:
+            return self.evaluator.eval_tangent_matrix(x)
+        except ValueError as exc:
+            if "warp" in str(exc):
+                raise InvertedElementsError("inverted elements (det F <= 0)") from exc
+            raise
+        finally:
+            self.timings["tangent_s"] += time.perf_counter() - t0
+            self.timings["tangents"] += 1
+
+    # ------------------------------------------------------------------ outputs
+    def nodal_displacement(self, full: NDArray) -> NDArray:
+        """Displacement (n_field_nodes, 3) in m at the field's nodes, from a full DOF vector."""
+        return full[self._u_slice].reshape(-1, 3)
+
+    def edge_operator(self, edges: NDArray) -> sp.csr_matrix:
+        """Sparse map (n_edges, n_field_nodes) from field nodes to values at edge midpoints.
+
+        ``edges`` (n, 2) holds solver vertex pairs; equal pairs mean the vertex itself.
+        """
+        edges = np.asarray(edges, dtype=np.int64)
+        pts = self.data.points_m
+        n = len(edges)
+        same = edges[:, 0] == edges[:, 1]
+        rows, cols, vals = [np.flatnonzero(same)], [edges[same, 0]], [np.ones(int(same.sum()))]
+        mid = np.flatnonzero(~same)
+        if self.settings.order == 2:
+            dist, idx = self._node_tree.query(0.5 * (pts[edges[mid, 0]] + pts[edges[mid, 1]]))
+            scale = np.ptp(pts, axis=0).max()
+            if len(mid) and dist.max() > 1e-9 * scale:
+                raise ValueError("an input mid-side node matches no quadratic field node")
+            rows.append(mid), cols.append(idx), vals.append(np.ones(len(mid)))
+        else:
+            rows += [mid, mid]
+            cols += [edges[mid, 0], edges[mid, 1]]
+            vals += [np.full(len(mid), 0.5)] * 2
+        n_nodes = self._field_u.n_nod
+        return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                             shape=(n, n_nodes))
+
+    def _six_node_operator(self, tris: NDArray) -> sp.csr_matrix:
+        edges = np.concatenate([tris[:, [0, 0]], tris[:, [1, 1]], tris[:, [2, 2]],
+                                tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+        return self.edge_operator(edges)
+
+    def tip_position(self, full: NDArray, group: str = "tip") -> NDArray:
+        """Reference-area-weighted mean of the deformed positions over a facet group (m, (3,)).
+
+        ``full`` is a full DOF vector (`full`).
+
+        Exact for the quadratic field (the mean of a quadratic over a triangle is the mean of its
+        mid-edge values)."""
+        if self._tip is None or self._tip[0] != group:
+            tris = self.data.facet_group(group)
+            p = self.data.points_m[tris]
+            area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+            ops = self._six_node_operator(tris)
+            nf = len(tris)
+            if self.settings.order == 2:
+                w = np.concatenate([np.zeros(3 * nf), np.tile(area / 3, 3)])
+            else:
+                w = np.concatenate([np.tile(area / 3, 3), np.zeros(3 * nf)])
+            weights = (sp.csr_matrix(w[None, :]) @ ops) / area.sum()
+            centroid = (area[:, None] * p.mean(axis=1)).sum(axis=0) / area.sum()
+            self._tip = (group, weights, centroid)
+        _, weights, centroid = self._tip
+        return centroid + np.asarray(weights @ self.nodal_displacement(full)).ravel()
+
+    def cavity_volume(self, full: NDArray | None, group: str | None = None) -> float:
+        """Volume (m^3) enclosed by a facet group, deformed by the full DOF vector ``full``
+        (``None``: reference). Default group: the pressure group.
+
+        ``V = -1/3 ∮ x·n da`` over the (quadratic, for P2) deformed facets with the body's
+        outward normal. Exact for a closed surface; an opening that lies in a plane through the
+        origin (the inlet on the clamped face x = 0) contributes nothing.
+        """
+        group = group or self.pressure_on
+        if self._cavity is None or self._cavity[0] != group:
+            tris = self._outward(self.data.facet_group(group))
+            self._cavity = (group, tris, self._six_node_operator(tris))
+        _, tris, ops = self._cavity
+        nf = len(tris)
+        pts = self.data.points_m
+        edges_x = np.concatenate([pts[tris[:, i]] for i in range(3)]
+                                 + [0.5 * (pts[tris[:, i]] + pts[tris[:, (i + 1) % 3]])
+                                    for i in range(3)])
+        if full is not None:
+            edges_x = edges_x + ops @ self.nodal_displacement(full)
+        nodes = edges_x.reshape(6, nf, 3).transpose(1, 0, 2)  # (nf, 6, 3)
+        n, dxi, deta = _p2_shape(_TRI_QP[:, 0], _TRI_QP[:, 1])
+        pos = np.einsum("qa,fai->fqi", n, nodes)
+        t1 = np.einsum("qa,fai->fqi", dxi, nodes)
+        t2 = np.einsum("qa,fai->fqi", deta, nodes)
+        flux = np.einsum("fqi,fqi->fq", pos, np.cross(t1, t2))
+        return float(-(flux @ _TRI_W).sum() / 3.0)
+
+    def _outward(self, tris: NDArray) -> NDArray:
+        """Reorder triangles so their normals point out of the body."""
+        tets = self.data.tets
+        faces = tets[:, [[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]]].reshape(-1, 3)
+        key = np.sort(faces, axis=1).astype(np.int64) @ self._key_base
+        order = np.argsort(key)
+        tkey = np.sort(tris, axis=1).astype(np.int64) @ self._key_base
+        pos = order[np.searchsorted(key[order], tkey)]
+        owner = faces[pos]  # outward-numbered face of the owning tet
+        pts = self.data.points_m
+        n_owner = np.cross(pts[owner[:, 1]] - pts[owner[:, 0]], pts[owner[:, 2]] - pts[owner[:, 0]])
+        n_tri = np.cross(pts[tris[:, 1]] - pts[tris[:, 0]], pts[tris[:, 2]] - pts[tris[:, 0]])
+        flip = np.einsum("ij,ij->i", n_owner, n_tri) < 0
+        out = tris.copy()
+        out[flip, 1], out[flip, 2] = tris[flip, 2], tris[flip, 1]
+        return out
+
+    def reaction_force(self, full: NDArray, group: str) -> NDArray:
+        """Sum of the internal nodal forces (N, (3,)) on the nodes of a facet group, at the
+        full DOF vector ``full``.
+
+        For a group with prescribed or fixed displacements this is the reaction force. It is
+        the residual of a companion problem in which the group is not constrained (built on
+        first use). A component that another group constrains on some of these nodes is NaN.
+        """
+        if self._companion is None:
+            free_fixed = {k: v for k, v in self._fixed.items() if k != group}
+            self._companion = TLModel(self.data, self.material, self.pressure_on, free_fixed,
+                                      {}, self.settings)
+        comp = self._companion
+        comp.set_load(self._pressure)
+        r = comp.residual(comp.problem.equations.reduce_vec(full))
+        var = comp.problem.get_variables()["u"]
+        nodes = comp._field_u.get_dofs_in_region(comp._region(group), merge=True)
+        dofs = (3 * nodes[:, None] + np.arange(3)).ravel()
+        rows = var.eq_map.eq[dofs].reshape(-1, 3)
+        start = comp.problem.equations.variables.adi.indx["u"].start
+        forces = np.where(rows >= 0, r[start + np.maximum(rows, 0)], 0.0).sum(axis=0)
+        return np.where((rows >= 0).all(axis=0), forces, np.nan)
