@@ -143,8 +143,10 @@ def plot_log(log, path: Path, title: str) -> Path:
     fig, axes = plt.subplots(4, 1, figsize=(11, 9), sharex=True)
     for ax, axis in zip(axes[:3], "xyz", strict=True):
         ax.plot(clock, log[f"meas_{axis}_mm"], ".", ms=3, color="0.45", label="measurement")
-        ax.plot(clock, log[f"sim_{axis}_mm"], "-", lw=1.2, color="tab:blue", label="simulator")
-        ax.plot(clock, log[f"model_{axis}_mm"], "-", lw=1.0, color="tab:orange", label="model")
+        ax.plot(clock, log[f"sim_{axis}_mm"], lw=1.2, color="tab:blue", label="simulator",
+                drawstyle="steps-post")
+        ax.plot(clock, log[f"model_{axis}_mm"], lw=1.0, color="tab:orange", label="model",
+                drawstyle="steps-post")
         hit = log["alarms"].str.contains(f":{axis}", regex=False).to_numpy()
         if hit.any():
             ax.plot(clock[hit], log[f"model_{axis}_mm"].to_numpy()[hit], "v", color="red",
