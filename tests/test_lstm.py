@@ -220,6 +220,18 @@ def test_tiny_lstm_learns_a_first_order_lag():
     assert free < 0.02
 
 
+def test_protocol_b_learns_the_lag_from_raw_irregular_steps():
+    """Holds of 0.5..2 s, tau = 1 s: the network must use the hold-time input and its memory.
+    Stated error on 4 unseen sequences: RMSE < 0.06 (measured 0.038) against > 0.2 for the
+    previous output."""
+    xs, ys, ts = _lag_data(12, 30, tau_s=1.0, irregular=True, seed=1)
+    m = LSTMRegressor("B", hidden_sizes=(16,), batch_size=2, epochs=100, seed=0)
+    m.fit(xs[:8], ys[:8], ts[:8])
+    persistence = _rmse([y[:-1] for y in ys[8:]], [y[1:] for y in ys[8:]])
+    assert persistence > 0.2
+    assert _rmse(m.predict(xs[8:], ts[8:]), ys[8:]) < 0.06
+
+
 def test_early_stopping_keeps_the_best_validation_epoch():
     xs, ys, ts = _lag_data(8, 15, seed=2)
     m = LSTMRegressor(
