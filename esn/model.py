@@ -214,9 +214,10 @@ class ESN(ParamsMixin, RegressorMixin):
         targets = batch.pad(Y)
         teacher = batch.pad(Y, shift=1) if self.W_fb_ is not None else None
         acc = RidgeAccumulator(self.n_features_, self.n_outputs_)
-        for t0, t1, Z, _ in self._run(batch, batch.pad(X), teacher):
-            m = batch.mask(t0, t1, self.washout)
-            acc.add(Z[m], targets[t0:t1][m])
+        for t0, t1, b, Z, _ in self._run(batch, batch.pad(X), teacher):
+            skip = min(max(0, self.washout - t0), t1 - t0)  # washout steps in this block
+            acc.add(Z[skip:].reshape(-1, self.n_features_),
+                    targets[t0 + skip : t1, :b].reshape(-1, self.n_outputs_))
         if acc.n_rows == 0:
             raise ValueError(
                 f"washout={self.washout} leaves no training steps: the longest sequence has "
@@ -229,8 +230,12 @@ class ESN(ParamsMixin, RegressorMixin):
     # ------------------------------------------------------------------ batch running
     def _run(
         self, batch: SequenceBatch, U: np.ndarray, teacher: np.ndarray | None
-    ) -> Iterator[tuple[int, int, np.ndarray, np.ndarray | None]]:
-        """Run all sequences of ``batch`` through the reservoir, chunk by chunk in time.
+    ) -> Iterator[tuple[int, int, int, np.ndarray, np.ndarray | None]]:
+        """Run all sequences of ``batch`` through the reservoir, block by block in time.
+
+        Within a block the same ``b`` sequences are running, so the reservoir drive of the
+        whole block is one matrix product, laid out (steps, N, b) so that each time step
+        works in place on a contiguous (N, b) slice that then holds the new states.
 
         Parameters
         ----------
@@ -240,51 +245,48 @@ class ESN(ParamsMixin, RegressorMixin):
 
         Yields
         ------
-        t0, t1 : time steps of the chunk
-        Z : (t1 - t0, B, n_features) features (rows of ended sequences are zero)
-        Y : (t1 - t0, B, n_out) free-running outputs, or None when not free running
+        t0, t1, b : the block's time steps and running sequences (the first b columns)
+        Z : (t1 - t0, b, n_features) features
+        Y : (t1 - t0, b, n_out) free-running outputs, or None when not free running
         """
         dtype = self.W_in_.dtype
-        N, B, head, n_in = self.n_reservoir, U.shape[1], self._n_head, self.n_inputs_
+        head, n_in, n_out = self._n_head, self.n_inputs_, self.n_outputs_
         free = self.W_fb_ is not None and teacher is None
+        kernel = self._kernel()
         W_u = self.W_in_[:, :n_in]
-        b_in = self.W_in_[:, n_in] if self.bias else None
-        kernel, active = self._kernel(), batch.active.tolist()
-        X = np.zeros((N, B), dtype=dtype)  # columns = sequences; shrinks as they end
-        y_prev = np.zeros((self.n_outputs_, B), dtype=dtype)
-        t_chunk = max(1, _CHUNK_ELEMENTS // (B * self.n_features_))
-        for t0 in range(0, batch.t_max, t_chunk):
-            t1 = min(batch.t_max, t0 + t_chunk)
-            Z = np.zeros((t1 - t0, B, self.n_features_), dtype=dtype)
-            Z[..., head - n_in : head] = U[t0:t1]
+        X = np.zeros((self.n_reservoir, U.shape[1]), dtype=dtype)  # state, columns = sequences
+        y_prev = np.zeros((n_out, U.shape[1]), dtype=dtype)
+        max_steps = max(1, _CHUNK_ELEMENTS // (U.shape[1] * self.n_features_))
+        for t0, t1, b in batch.segments(max_steps):
+            X = np.ascontiguousarray(X[:, :b])
+            u = U[t0:t1, :b]
+            S = W_u @ u.transpose(0, 2, 1)  # drive (steps, N, b); becomes the states
+            if self.bias:
+                S += self.W_in_[:, n_in, None]
+            if teacher is not None and self.W_fb_ is not None:
+                S += self.W_fb_ @ teacher[t0:t1, :b].transpose(0, 2, 1)
+            Z = np.empty((t1 - t0, b, self.n_features_), dtype=dtype)
+            Z[..., head - n_in : head] = u
             if head > n_in:
                 Z[..., 0] = 1.0
-            drive = W_u @ U[t0:t1].transpose(0, 2, 1)  # (Tc, N, B), C-contiguous
-            if b_in is not None:
-                drive += b_in[:, None]
-            if teacher is not None and self.W_fb_ is not None:
-                drive += self.W_fb_ @ teacher[t0:t1].transpose(0, 2, 1)
             Y = None
             if free:
-                Y = np.zeros((t1 - t0, B, self.n_outputs_), dtype=dtype)
+                y_prev = np.ascontiguousarray(y_prev[:, :b])
                 y_head = Z[..., :head] @ self.readout_[:, :head].T
                 R_x = self.readout_[:, head:]
-            for t in range(t0, t1):
-                b = active[t]
-                if b < X.shape[1]:
-                    X = np.ascontiguousarray(X[:, :b])
-                    y_prev = np.ascontiguousarray(y_prev[:, :b])
-                pre = drive[t - t0] if b == B else np.ascontiguousarray(drive[t - t0, :, :b])
+                Y = np.empty((t1 - t0, b, n_out), dtype=dtype)
+            for k in range(t1 - t0):
+                pre = S[k]
                 kernel.add_matmat(X, pre)
                 if free:
                     pre += self.W_fb_ @ y_prev
                 X = self._leak(X, pre)
-                Z[t - t0, :b, head:] = X.T
                 if free:
                     y_prev = R_x @ X
-                    y_prev += y_head[t - t0, :b].T
-                    Y[t - t0, :b] = y_prev.T
-            yield t0, t1, Z, Y
+                    y_prev += y_head[k].T
+                    Y[k] = y_prev.T
+            Z[..., head:] = S.transpose(0, 2, 1)
+            yield t0, t1, b, Z, Y
 
     def _kernel(self) -> CSRKernel:
         """The product kernel of ``W_``, rebuilt if ``W_`` was replaced."""
@@ -319,8 +321,8 @@ class ESN(ParamsMixin, RegressorMixin):
         X = self._inputs(X_list)
         batch = SequenceBatch([len(x) for x in X])
         out = np.zeros((batch.t_max, len(X), self.n_outputs_), dtype=self.readout_.dtype)
-        for t0, t1, Z, Y in self._run(batch, batch.pad(X), None):
-            out[t0:t1] = Y if Y is not None else Z @ self.readout_.T
+        for t0, t1, b, Z, Y in self._run(batch, batch.pad(X), None):
+            out[t0:t1, :b] = Y if Y is not None else Z @ self.readout_.T
         return batch.unpad(out)
 
     def _inputs(self, X_list: np.ndarray | Sequence[np.ndarray]) -> list[np.ndarray]:

@@ -13,6 +13,8 @@ import scipy.linalg
 
 __all__ = ["RidgeAccumulator", "solve_ridge"]
 
+_FOLD_ELEMENTS = 8_000_000  # buffered feature values before folding into the Gram matrix
+
 
 def solve_ridge(gram: np.ndarray, rhs: np.ndarray, ridge: float) -> np.ndarray:
     """Solve ``(gram + ridge I) W = rhs`` for a symmetric positive semi-definite ``gram``.
@@ -39,9 +41,10 @@ def solve_ridge(gram: np.ndarray, rhs: np.ndarray, ridge: float) -> np.ndarray:
 class RidgeAccumulator:
     """Accumulates a ridge readout over blocks of rows, then solves once.
 
-    Blocks are added with :meth:`add`; :meth:`solve` returns the readout. While the number of
-    rows seen stays below the number of features the blocks are kept and solved in the dual
-    (kernel) form; beyond that they are folded into ``Z^T Z`` and ``Y^T Z`` (float64).
+    Blocks are added with :meth:`add` and buffered; buffered rows are folded into
+    ``Z^T Z`` and ``Y^T Z`` (float64) in large groups, so many small blocks cost one big matrix
+    product. If, at :meth:`solve`, fewer rows than features were seen, nothing was folded and the
+    dual (kernel) form is solved instead.
 
     Parameters
     ----------
@@ -56,6 +59,7 @@ class RidgeAccumulator:
         self.n_outputs = n_outputs
         self.n_rows = 0
         self._blocks: list[tuple[np.ndarray, np.ndarray]] = []
+        self._buffered = 0
         self._zz: np.ndarray | None = None
         self._yz: np.ndarray | None = None
 
@@ -64,26 +68,33 @@ class RidgeAccumulator:
         if Z.shape[0] == 0:
             return
         self.n_rows += Z.shape[0]
+        self._blocks.append((Z, Y))
+        self._buffered += Z.shape[0]
+        if self.n_rows >= self.n_features and self._buffered * self.n_features > _FOLD_ELEMENTS:
+            self._fold()
+
+    def _fold(self) -> None:
+        if not self._blocks:
+            return
         if self._zz is None:
-            self._blocks.append((Z, Y))
-            if self.n_rows < self.n_features:
-                return
             self._zz = np.zeros((self.n_features, self.n_features))
             self._yz = np.zeros((self.n_outputs, self.n_features))
-            blocks, self._blocks = self._blocks, []
-        else:
-            blocks = [(Z, Y)]
-        for z, y in blocks:
-            z64 = z.astype(np.float64, copy=False)
-            self._zz += z64.T @ z64
-            self._yz += y.astype(np.float64, copy=False).T @ z64
+        Z, Y = self._stacked()
+        self._zz += Z.T @ Z
+        self._yz += Y.T @ Z
+        self._blocks, self._buffered = [], 0
+
+    def _stacked(self) -> tuple[np.ndarray, np.ndarray]:
+        Z = np.concatenate([z for z, _ in self._blocks]).astype(np.float64, copy=False)
+        Y = np.concatenate([y for _, y in self._blocks]).astype(np.float64, copy=False)
+        return Z, Y
 
     def solve(self, ridge: float) -> np.ndarray:
         """The readout ``W_out``, shape (n_outputs, F), float64."""
         if self.n_rows == 0:
             raise ValueError("no training rows: every sequence is shorter than the washout")
-        if self._zz is not None:
-            return solve_ridge(self._zz, self._yz.T, ridge).T
-        Z = np.concatenate([z for z, _ in self._blocks]).astype(np.float64, copy=False)
-        Y = np.concatenate([y for _, y in self._blocks]).astype(np.float64, copy=False)
-        return (Z.T @ solve_ridge(Z @ Z.T, Y, ridge)).T
+        if self.n_rows < self.n_features:
+            Z, Y = self._stacked()
+            return (Z.T @ solve_ridge(Z @ Z.T, Y, ridge)).T
+        self._fold()
+        return solve_ridge(self._zz, self._yz.T, ridge).T

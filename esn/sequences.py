@@ -90,6 +90,8 @@ class SequenceBatch:
         Sorted lengths.
     active : ndarray (T_max,)
         Number of sequences still running at each time step (a prefix of the columns).
+    t_max : int
+        Length of the longest sequence.
     """
 
     def __init__(self, lengths: Sequence[int]) -> None:
@@ -120,7 +122,16 @@ class SequenceBatch:
             result[i] = np.ascontiguousarray(padded[: self.lengths[col], col])
         return result
 
-    def mask(self, t0: int, t1: int, washout: int) -> np.ndarray:
-        """(t1 - t0, B) booleans: step exists and is past the washout."""
-        t = np.arange(t0, t1)[:, None]
-        return (t < self.lengths[None, :]) & (t >= washout)
+    def segments(self, max_steps: int) -> list[tuple[int, int, int]]:
+        """Time blocks ``(t0, t1, b)`` in order, in which the first ``b`` columns are running.
+
+        Blocks end where a sequence ends and are at most ``max_steps`` long.
+        """
+        out = []
+        t0 = 0
+        for b in sorted(set(self.active.tolist()), reverse=True):
+            t_end = int(np.count_nonzero(self.active >= b))
+            for t in range(t0, t_end, max_steps):
+                out.append((t, min(t_end, t + max_steps), b))
+            t0 = t_end
+        return out
