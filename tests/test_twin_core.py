@@ -165,3 +165,11 @@ def test_refuses_a_non_simulator_and_bad_theta(table: ResponseTableSimulator) ->
         Twin(TableModel(table, 60.0), object(), 60.0)
     with pytest.raises(ValueError, match="theta_deg must be finite"):
         Twin(TableModel(table, 60.0), table, float("nan"))
+
+
+def test_package_walkthrough_doctest() -> None:
+    import doctest
+
+    import twin
+
+    assert doctest.testmod(twin).failed == 0

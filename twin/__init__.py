@@ -10,7 +10,7 @@ for every command and reports where they part:
 >>> table = ResponseTableSimulator([60.0, 90.0], p, tip)   # mirrored: covers 60..120 deg
 >>> table.theta_range_deg
 (60.0, 120.0)
->>> [round(v, 6) for v in table.tip_scalar(0.3, 75.0)]
+>>> table.tip_scalar(0.3, 75.0).round(6).tolist()
 [98.5, 0.0, -12.0]
 
 ``Twin(model, table, theta_deg=60.0).step(0.3, measurement_mm=...)`` then returns a

@@ -19,6 +19,8 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
+import numpy as np
+
 __all__ = ["AlarmEvent", "ResidualMonitor", "AXES"]
 
 log = logging.getLogger(__name__)
@@ -99,6 +101,8 @@ class ResidualMonitor:
         self.window = int(window)
         self.warmup = int(warmup)
         self.min_sigma_mm = float(min_sigma_mm)
+        self._k2 = self.k**2
+        self._floor2 = self.min_sigma_mm**2
         self.reset()
 
     def reset(self) -> None:
@@ -109,21 +113,9 @@ class ResidualMonitor:
         self._pushes = [0, 0, 0]
         self.counts = dict.fromkeys(AXES, 0)
 
-    def _push(self, a: int, v: float) -> None:
-        history = self._history[a]
-        if len(history) == self.window:
-            old = history[0]
-            self._sum[a] -= old
-            self._sumsq[a] -= old * old
-        history.append(v)
-        self._sum[a] += v
-        self._sumsq[a] += v * v
-        self._pushes[a] += 1
-        if self._pushes[a] % self.window == 0:
-            self._sum[a] = math.fsum(history)
-            self._sumsq[a] = math.fsum(h * h for h in history)
-
-    def check(self, step: int, residual_mm: tuple[float, float, float]) -> tuple[AlarmEvent, ...]:
+    def check(
+        self, step: int, residual_mm: np.ndarray | tuple[float, float, float]
+    ) -> tuple[AlarmEvent, ...]:
         """Test one residual against the history, then (if it raised nothing) add it.
 
         Parameters
@@ -138,24 +130,37 @@ class ResidualMonitor:
         tuple of AlarmEvent
             Empty when nothing alarmed (or still warming up).
         """
-        r = (float(residual_mm[0]), float(residual_mm[1]), float(residual_mm[2]))
+        r = (residual_mm.tolist() if isinstance(residual_mm, np.ndarray)
+             else [float(v) for v in residual_mm])
         if math.isnan(r[0] + r[1] + r[2]):
             return ()
         events: list[AlarmEvent] = []
+        k2, floor2, warmup, window = self._k2, self._floor2, self.warmup, self.window
         for a in range(3):
-            n = len(self._history[a])
-            if n >= self.warmup:
-                mean = self._sum[a] / n
-                var = max(self._sumsq[a] - n * mean * mean, 0.0) / (n - 1)
-                sigma = max(math.sqrt(var), self.min_sigma_mm)
-                if abs(r[a] - mean) > self.k * sigma:
-                    event = AlarmEvent(step, self.channel, AXES[a], r[a], mean, sigma, self.k)
-                    events.append(event)
+            v = r[a]
+            history = self._history[a]
+            n = len(history)
+            total, total_sq = self._sum[a], self._sumsq[a]
+            if n >= warmup:  # |v - mean| > k sigma, tested on squares (no sqrt per step)
+                mean = total / n
+                var = max((total_sq - total * mean) / (n - 1), floor2)
+                if (v - mean) ** 2 > k2 * var:
+                    sigma = math.sqrt(var)
+                    events.append(AlarmEvent(step, self.channel, AXES[a], v, mean, sigma, self.k))
                     self.counts[AXES[a]] += 1
                     log.warning(
                         "alarm at step %d: %s residual %s = %.4g mm, outside %.4g +- %g x %.4g mm",
-                        step, self.channel, AXES[a], r[a], mean, self.k, sigma,
+                        step, self.channel, AXES[a], v, mean, self.k, sigma,
                     )
                     continue
-            self._push(a, r[a])
-        return tuple(events)
+            if n == window:
+                old = history[0]
+                total -= old
+                total_sq -= old * old
+            history.append(v)
+            self._sum[a], self._sumsq[a] = total + v, total_sq + v * v
+            self._pushes[a] += 1
+            if self._pushes[a] % window == 0:  # exact sums now and then: no round-off creep
+                self._sum[a] = math.fsum(history)
+                self._sumsq[a] = math.fsum(h * h for h in history)
+        return tuple(events) if events else ()
