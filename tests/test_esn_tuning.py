@@ -81,3 +81,30 @@ def test_gaussian_process_sampler():
     res = tune(X, Y, start=ESN(n_reservoir=10), space=SMALL, per_axis=False, sampler="gp",
                n_trials_per_round=4, max_rounds=1, n_folds=2, storage=None, progress=False)
     assert res.best_value[0] <= res.start_value[0]
+
+
+def test_cli_tune_saves_a_model(tmp_path, capsys):
+    import pandas as pd
+
+    from esn import load_model
+    from studies.cli import main
+    from studies.schema import write_dataset
+
+    X, Y = data(8, seed=4)
+    rows = []
+    for sid, (x, y) in enumerate(zip(X, Y, strict=True)):
+        for step, (p, pos) in enumerate(zip(x[:, 0], y, strict=True)):
+            rows.append(dict(source="bench", design_id="d", theta_deg=60.0, sequence_id=sid,
+                             step=step, time_s=float(step), pressure_mpa=p, x_mm=pos[0],
+                             y_mm=pos[1], z_mm=pos[0] - pos[1],
+                             split="train" if sid < 6 else "test"))
+    path = write_dataset(pd.DataFrame(rows), tmp_path / "d.parquet")
+    out = tmp_path / "tuned.npz"
+    code = main(["tune", "--data", str(path), "--storage", "memory", "--trials", "2",
+                 "--rounds", "1", "--folds", "2", "--size-range", "10", "40", "--out", str(out),
+                 "--no-progress"])
+    assert code == 0
+    text = capsys.readouterr().out
+    assert "6 sequences" in text and "esn-axis2: CV rmse" in text
+    u = np.column_stack([X[6], np.full(len(X[6]), np.deg2rad(60.0))])  # [pressure, theta]
+    assert load_model(out).predict(u)[0].shape == (len(X[6]), 3)
