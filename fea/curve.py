@@ -25,7 +25,15 @@ from scipy.interpolate import PchipInterpolator
 from fea.material import MooneyRivlin
 from fea.settings import SolverSettings
 
-__all__ = ["CURVE_FORMAT_VERSION", "ResponseCurve", "curve_key", "response_curve", "simulate"]
+__all__ = [
+    "CURVE_FORMAT_VERSION",
+    "ResponseCurve",
+    "curve_from_result",
+    "curve_key",
+    "curve_pressures_mpa",
+    "response_curve",
+    "simulate",
+]
 
 log = logging.getLogger(__name__)
 
@@ -150,11 +158,36 @@ def curve_pressures_mpa(p_max_mpa: float, step_mpa: float) -> NDArray:
     return np.linspace(0.0, p_max_mpa, n + 1)
 
 
+def curve_from_result(design, result, material: MooneyRivlin, mesh, solver: SolverSettings,
+                      mesh_meta: dict | None = None, key: str = "") -> ResponseCurve:
+    """The `ResponseCurve` of a converged `fea.solve` ramp (rest state prepended)."""
+    if not result.converged:
+        raise RuntimeError(f"response curve for theta={design.theta_deg} deg failed: "
+                           f"{result.summary()}")
+    tip = np.vstack([result.reference_tip_m, result.tip_m]) * 1e3
+    vol = np.concatenate([[result.reference_cavity_volume_m3], result.cavity_volume_m3]) * 1e9
+    meta = {
+        "key": key,
+        "design": asdict(design),
+        "material": material.to_dict(),
+        "mesh": asdict(mesh),
+        "mesh_meta": {k: v for k, v in (mesh_meta or {}).items() if k != "cache_hit"},
+        "solver": solver.to_dict(),
+        "stats": {"n_dofs": result.n_dofs, "newton_iterations": result.newton_iterations,
+                  "wall_time_s": result.wall_time_s, "timings": result.timings,
+                  "levels": [asdict(s) for s in result.status]},
+        "versions": _versions(),
+    }
+    pressures = np.concatenate([[0.0], result.pressures_pa / 1e6])
+    return ResponseCurve(float(design.theta_deg), pressures, tip, vol, meta)
+
+
 def response_curve(design, material: MooneyRivlin | None = None, p_max_mpa: float = 0.6,
                    mesh=None, solver: SolverSettings | None = None,
-                   cache_dir: str | Path | None = None, step_mpa: float = 0.05,
-                   fixed: dict[str, str] | None = None) -> ResponseCurve:
+                   cache_dir: str | Path | None = None, step_mpa: float = 0.05) -> ResponseCurve:
     """Solve the design along 0 -> ``p_max_mpa`` (or load the cached curve).
+
+    The clamped face is fixed (``{"clamp": "xyz"}``) and the pressure acts on ``cavity``.
 
     Parameters
     ----------
@@ -169,8 +202,6 @@ def response_curve(design, material: MooneyRivlin | None = None, p_max_mpa: floa
         ``<cache_dir>/meshes``. None: no caching.
     step_mpa : float
         Spacing of the recorded levels (the solver may take smaller increments).
-    fixed : dict, optional
-        Supports; default ``{"clamp": "xyz"}``.
 
     Returns
     -------
@@ -198,25 +229,8 @@ def response_curve(design, material: MooneyRivlin | None = None, p_max_mpa: floa
     mesh_cache = None if cache_dir is None else Path(cache_dir) / "meshes"
     spa = mesh_design(design, mesh, cache_dir=mesh_cache)
     result = solve(spa, material, pressures[1:] * 1e6, pressure_on="cavity",
-                   fixed=fixed or {"clamp": "xyz"}, settings=solver)
-    if not result.converged:
-        raise RuntimeError(f"response curve for theta={design.theta_deg} deg failed: "
-                           f"{result.summary()}")
-    tip = np.vstack([result.reference_tip_m, result.tip_m]) * 1e3
-    vol = np.concatenate([[result.reference_cavity_volume_m3], result.cavity_volume_m3]) * 1e9
-    meta = {
-        "key": key,
-        "design": asdict(design),
-        "material": material.to_dict(),
-        "mesh": asdict(mesh),
-        "mesh_meta": {k: v for k, v in spa.meta.items() if k != "cache_hit"},
-        "solver": solver.to_dict(),
-        "stats": {"n_dofs": result.n_dofs, "newton_iterations": result.newton_iterations,
-                  "wall_time_s": result.wall_time_s,
-                  "levels": [asdict(s) for s in result.status]},
-        "versions": _versions(),
-    }
-    curve = ResponseCurve(float(design.theta_deg), pressures, tip, vol, meta)
+                   fixed={"clamp": "xyz"}, settings=solver)
+    curve = curve_from_result(design, result, material, mesh, solver, spa.meta, key)
     if path is not None:
         curve.save(path)
     return curve

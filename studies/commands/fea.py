@@ -1,0 +1,99 @@
+"""``spatwin fea``: one SPA pressure ramp — tip curve (Parquet + CSV), VTU series, PNG."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+
+NAME = "fea"
+HELP = "solve one actuator 0 -> p_max: tip curve (Parquet/CSV), ParaView VTU series, plot"
+
+log = logging.getLogger(__name__)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--theta", type=float, default=90.0, help="chamber angle, deg")
+    parser.add_argument("--pmax", type=float, default=0.6, help="highest pressure, MPa")
+    parser.add_argument("--steps", type=int, default=12, help="recorded pressure levels")
+    parser.add_argument("--out", type=Path, required=True, help="output folder")
+    parser.add_argument("--material", default="TPU_95A",
+                        help="preset in fea.presets (e.g. TPU_95A, PROTOTYPE_TPU)")
+    parser.add_argument("--mesh-size", type=float, default=None, help="element size, mm")
+    parser.add_argument("--wall-size", type=float, default=None,
+                        help="element size on the cavity walls, mm")
+    parser.add_argument("--order", type=int, choices=(1, 2), default=2,
+                        help="displacement order (1: pure displacement, locks; 2: mixed u-p)")
+    parser.add_argument("--linear-solver", choices=("pardiso", "superlu"), default="pardiso")
+    parser.add_argument("--mesh-cache", type=Path, default=Path(".cache/meshes"))
+    parser.add_argument("--no-vtu", action="store_true", help="skip the VTU series")
+
+
+def _plot(curve, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    for i, axis in enumerate("xyz"):
+        ax1.plot(curve.pressures_mpa, curve.tip_mm[:, i], "o-", label=f"{axis}_mm")
+    ax1.set(xlabel="pressure (MPa)", ylabel="tip position (mm)",
+            title=f"tip, theta = {curve.theta_deg:g} deg")
+    ax1.grid(True)
+    ax1.legend()
+    ax2.plot(curve.pressures_mpa, curve.cavity_volume_mm3 / 1e3, "o-", color="k")
+    ax2.set(xlabel="pressure (MPa)", ylabel="cavity volume (cm^3)", title="cavity volume")
+    ax2.grid(True)
+    fig.tight_layout()
+    tmp = path.with_name(path.name + ".tmp.png")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def run(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    import numpy as np
+
+    from fea import SolverSettings, presets, solve
+    from fea.curve import curve_from_result, curve_pressures_mpa
+    from geometry import MeshSettings, SPADesign, mesh_design
+
+    if args.steps < 1:
+        raise ValueError(f"--steps must be >= 1, got {args.steps}")
+    if not hasattr(presets, args.material):
+        raise ValueError(f"--material must name a preset in fea.presets, got {args.material!r}")
+    material = getattr(presets, args.material)
+    design = SPADesign(theta_deg=args.theta)
+    mesh = MeshSettings()
+    if args.mesh_size is not None:
+        mesh = dataclasses.replace(mesh, size_mm=args.mesh_size)
+    if args.wall_size is not None:
+        mesh = dataclasses.replace(mesh, wall_size_mm=args.wall_size)
+    solver = SolverSettings(order=args.order, mixed=args.order == 2,
+                            linear_solver=args.linear_solver)
+    pressures = curve_pressures_mpa(args.pmax, args.pmax / args.steps)
+    spa = mesh_design(design, mesh, cache_dir=args.mesh_cache)
+    print(f"theta = {args.theta:g} deg: {spa.meta['n_tets']} tetrahedra; solving "
+          f"{len(pressures) - 1} levels to {args.pmax:g} MPa")
+    result = solve(spa, material, pressures[1:] * 1e6, settings=solver)
+    print(result.summary())
+    args.out.mkdir(parents=True, exist_ok=True)
+    if not args.no_vtu and result.n_converged:
+        print(f"VTU series: {result.write_vtu_series(args.out / 'vtu')}")
+    if not result.converged:
+        return 1
+    curve = curve_from_result(design, result, material, mesh, solver, spa.meta)
+    curve.save(args.out / "tip_curve.parquet")
+    frame = curve.to_frame()
+    tmp = args.out / ".tip_curve.csv.tmp"
+    frame.to_csv(tmp, index=False, float_format="%.6f")
+    tmp.replace(args.out / "tip_curve.csv")
+    _plot(curve, args.out / "tip_curve.png")
+    travel = np.linalg.norm(curve.tip_mm[-1] - curve.tip_mm[0])
+    print(f"tip travel at {args.pmax:g} MPa: {travel:.2f} mm "
+          f"(x {curve.tip_mm[-1, 0]:.2f}, y {curve.tip_mm[-1, 1]:.2f}, "
+          f"z {curve.tip_mm[-1, 2]:.2f} mm); wrote {args.out}/tip_curve.(parquet|csv|png)")
+    return 0
