@@ -206,8 +206,8 @@ def validate(
         pos = _first((arr < lo) | (arr > hi))
         if pos is not None:
             unit = f" {col.unit}" if col.unit else ""
-            problems.append((pos, order, col.name, (
-                f"value {_py(values.iloc[pos])!r}{unit} is outside the allowed range [{lo}, {hi}]")))
+            problems.append((pos, order, col.name, (f"value {_py(values.iloc[pos])!r}{unit} "
+                                                    f"is outside the allowed range [{lo}, {hi}]")))
     key = [c for c in _SEQUENCE_KEY if c in df.columns]
     groups = df.groupby(key, sort=False, dropna=False)
     for order, name in ((len(_ALL), "step"), (len(_ALL) + 1, "time_s")):

@@ -55,3 +55,15 @@ def arc_curve(design, *, material, p_max_mpa, mesh, solver):
     if os.environ.get("SPATWIN_TEST_FAIL") == f"{design.theta_deg:g}":
         raise RuntimeError(f"Newton stalled at theta {design.theta_deg:g}")
     return ArcCurve(float(design.theta_deg), meta={"fake": True})
+
+
+def coarse_fea_curve(design, *, material, p_max_mpa, mesh, solver):
+    """The real :func:`fea.response_curve` with levels every 0.1 MPa; logs each call to
+    $SPATWIN_TEST_CALLS."""
+    from fea import response_curve
+
+    log = os.environ.get("SPATWIN_TEST_CALLS")
+    if log:
+        with open(log, "a") as fh:
+            fh.write(f"{design.theta_deg}\n")
+    return response_curve(design, material, p_max_mpa, mesh, solver, step_mpa=0.1)

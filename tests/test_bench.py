@@ -112,7 +112,7 @@ def test_same_pressure_from_below_moves_less(paper):
     d = df.groupby("sequence_id")["pressure_mpa"].diff()
     travel = df["z_true_mm"].abs()  # rest at z = 0; the arc bends toward -z
     gaps = []
-    for (theta, p), g in df.assign(d=d, travel=travel).dropna().groupby(["theta_deg",
+    for (_theta, _p), g in df.assign(d=d, travel=travel).dropna().groupby(["theta_deg",
                                                                           "pressure_mpa"]):
         up, down = g[g.d > 0].travel, g[g.d < 0].travel
         if len(up) >= 3 and len(down) >= 3:
