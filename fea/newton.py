@@ -228,10 +228,11 @@ def march(model: TLModel, levels: list[Load], settings: SolverSettings,
                 if settings.extrapolate and len(history) >= 2:
                     (s1, x1), (s2, x2) = history[-2], history[-1]
                     guess = x2 + (s_new - s2) / (s2 - s1) * (x2 - x1)
-                try:
-                    ref = _scaled_norm(model, model.residual(x))
-                except InvertedElementsError:
-                    ref = np.inf
+                ref = None
+                if trial_load.prescribed_m == current.prescribed_m:
+                    ref = model.pressure_increment_norm(x, current.pressure_pa)
+                if ref is None:
+                    ref = _try(model, x)[1]
                 ref = max(ref, 1e-300)
                 out = newton(model, guess, ref, settings, jac)
                 if not out.converged and guess is not x:

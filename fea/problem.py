@@ -287,6 +287,25 @@ class TLModel:
             self.timings["residual_s"] += time.perf_counter() - t0
             self.timings["residuals"] += 1
 
+    def pressure_increment_norm(self, x: NDArray, old_pressure_pa: float) -> float | None:
+        """Scaled norm of the change of the pressure load from ``old_pressure_pa`` to the
+        current pressure, at ``x``: the out-of-balance force of a converged ``x`` after a pure
+        pressure increment. Evaluates the cavity term only; ``None`` if there is none or the
+        current pressure is zero."""
+        if self._traction is None or self._pressure == 0.0:
+            return None
+        t0 = time.perf_counter()
+        try:
+            r = self.evaluator.eval_residual(x, select_term=lambda t: t is self._traction)
+        except ValueError as exc:
+            if "warp" in str(exc):
+                raise InvertedElementsError("inverted elements (det F <= 0)") from exc
+            raise
+        finally:
+            self.timings["residual_s"] += time.perf_counter() - t0
+        scale = abs(self._pressure - old_pressure_pa) / abs(self._pressure)
+        return scale * float(np.linalg.norm(r * self.residual_scale))
+
     def tangent(self, x: NDArray) -> sp.csr_matrix:
         """Tangent matrix (n_free, n_free) at ``x`` (CSR)."""
         t0 = time.perf_counter()

@@ -1,0 +1,131 @@
+"""FEA benchmark: one response curve 0 -> p_max per case, each in its own process.
+
+Records wall time, peak memory (max RSS of the case's process), DOFs, Newton iterations,
+tangent factorisations, the time split (residuals, tangents, factorisations, solves) and the tip
+at p_max. Cases:
+
+- ``--curves 35,90,145``: the default mesh and solver at those angles;
+- ``--solvers pardiso,superlu``: the linear solvers on one angle;
+- ``--sizes 6,4.5,3``: mesh sizes (mm, walls too) at one angle, with a Richardson estimate of
+  the tip travel at p_max from the three finest.
+
+Results are appended as JSON lines to ``--out`` as each case finishes (so a long run can be
+stopped and still reported). Example::
+
+    .venv/bin/python benchmarks/bench_fea.py --curves 35,90 --out benchmarks/fea_runs.jsonl
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def run_case(case: dict) -> dict:
+    """Solve one curve in this process and return its measurements."""
+    from fea import SolverSettings, presets, solve
+    from fea.curve import curve_pressures_mpa
+    from geometry import MeshSettings, SPADesign, mesh_design
+
+    design = SPADesign(theta_deg=case["theta_deg"])
+    mesh = MeshSettings(**case.get("mesh", {}))
+    solver = SolverSettings(**case.get("solver", {}))
+    material = getattr(presets, case.get("material", "TPU_95A"))
+    pressures = curve_pressures_mpa(case.get("p_max_mpa", 0.6), case.get("step_mpa", 0.05))
+    spa = mesh_design(design, mesh, cache_dir=case.get("mesh_cache"))
+    t0 = time.perf_counter()
+    res = solve(spa, material, pressures[1:] * 1e6, settings=solver)
+    wall = time.perf_counter() - t0
+    travel = (res.tip_m - res.reference_tip_m) * 1e3
+    return {
+        **case,
+        "converged": res.converged, "summary": res.summary(), "n_dofs": res.n_dofs,
+        "n_tets": spa.meta["n_tets"], "wall_time_s": wall,
+        "newton_iterations": res.newton_iterations,
+        "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6,
+        "timings": res.timings,
+        "pressures_mpa": pressures[1:res.n_converged + 1].tolist(),
+        "tip_mm": (res.tip_m * 1e3).tolist(), "travel_mm": travel.tolist(),
+        "cavity_volume_mm3": (res.cavity_volume_m3 * 1e9).tolist(),
+    }
+
+
+def _spawn(case: dict) -> dict:
+    out = subprocess.run([sys.executable, __file__, "--case", json.dumps(case)],
+                         capture_output=True, text=True, check=False)
+    lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
+    if out.returncode != 0 or not lines:
+        return {**case, "error": out.stderr[-2000:]}
+    return json.loads(lines[-1])
+
+
+def richardson(sizes: list[float], values: list[float]) -> dict:
+    """Extrapolated value and observed order from three (size, value) pairs (any ratios)."""
+    h = np.asarray(sizes, dtype=float)
+    v = np.asarray(values, dtype=float)
+    order = np.argsort(h)
+    h, v = h[order], v[order]
+    from scipy.optimize import brentq
+
+    def gap(p):  # v_i = v_inf + c h_i^p for all three
+        return (v[1] - v[0]) / (h[1] ** p - h[0] ** p) - (v[2] - v[1]) / (h[2] ** p - h[1] ** p)
+
+    try:
+        p = brentq(gap, 0.3, 6.0)
+    except ValueError:
+        p = 2.0
+    c = (v[1] - v[0]) / (h[1] ** p - h[0] ** p)
+    v_inf = v[0] - c * h[0] ** p
+    return {"order": float(p), "extrapolated": float(v_inf),
+            "errors": {f"{hi:g}": float(vi / v_inf - 1) for hi, vi in zip(h, v, strict=True)}}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--case", help=argparse.SUPPRESS)
+    parser.add_argument("--curves", default="", help="angles, deg, comma list")
+    parser.add_argument("--solvers", default="", help="linear solvers, comma list")
+    parser.add_argument("--sizes", default="", help="mesh sizes, mm, comma list")
+    parser.add_argument("--theta", type=float, default=90.0, help="angle of --solvers/--sizes")
+    parser.add_argument("--material", default="TPU_95A")
+    parser.add_argument("--mesh-cache", default=".cache/meshes")
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/fea_runs.jsonl"))
+    args = parser.parse_args(argv)
+    if args.case:
+        print(json.dumps(run_case(json.loads(args.case))))
+        return 0
+    base = {"material": args.material, "mesh_cache": args.mesh_cache}
+    cases = [{**base, "theta_deg": float(t)} for t in filter(None, args.curves.split(","))]
+    cases += [{**base, "theta_deg": args.theta, "solver": {"linear_solver": s}}
+              for s in filter(None, args.solvers.split(","))]
+    cases += [{**base, "theta_deg": args.theta,
+               "mesh": {"size_mm": float(h), "wall_size_mm": float(h)}}
+              for h in filter(None, args.sizes.split(","))]
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    results = []
+    for case in cases:
+        result = _spawn(case)
+        results.append(result)
+        with args.out.open("a") as fh:
+            fh.write(json.dumps(result) + "\n")
+        print(json.dumps({k: result.get(k) for k in
+                          ("theta_deg", "mesh", "solver", "n_dofs", "wall_time_s",
+                           "newton_iterations", "peak_rss_gb", "summary", "error")}),
+              flush=True)
+    sized = [r for r in results if "mesh" in r and r.get("converged")]
+    if len(sized) >= 3:
+        travel = [float(np.linalg.norm(r["travel_mm"][-1])) for r in sized]
+        print(json.dumps({"richardson_travel_mm": richardson(
+            [r["mesh"]["size_mm"] for r in sized][-3:], travel[-3:])}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
