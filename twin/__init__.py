@@ -25,11 +25,13 @@ from twin.alarms import AlarmEvent, ResidualMonitor
 from twin.core import Twin, TwinStep
 from twin.drift import DriftingActuator
 from twin.live import LiveFEASimulator, fea_tip_mm
+from twin.replay import LOG_COLUMNS, replay
 from twin.rls import RecursiveLeastSquares
 from twin.simulator import Simulator, SimulatorReading
 from twin.table import ResponseTableSimulator
 
 __all__ = [
+    "LOG_COLUMNS",
     "AlarmEvent",
     "DriftingActuator",
     "LiveFEASimulator",
@@ -42,4 +44,5 @@ __all__ = [
     "Twin",
     "TwinStep",
     "fea_tip_mm",
+    "replay",
 ]
