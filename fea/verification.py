@@ -26,12 +26,20 @@ from scipy.integrate import quad
 from fea.material import MooneyRivlin, path_derivatives
 
 __all__ = [
+    "TUBE_SECTOR_SUPPORTS",
+    "VERIFICATION_MATERIAL",
     "block_mesh",
     "boundary_facets",
     "tube_inflation_pressure_pa",
     "tube_sector_mesh",
     "uniaxial_nominal_stress_pa",
 ]
+
+#: All five constants non-zero; K / mu0 ~ 770, so the incompressible closed forms apply.
+VERIFICATION_MATERIAL = MooneyRivlin.from_mpa(c10=1.0, c01=0.3, c20=0.05, c11=0.02, c02=0.01,
+                                              bulk_modulus=2000.0)
+#: Supports of `tube_sector_mesh` for plane strain: symmetry planes and both z faces.
+TUBE_SECTOR_SUPPORTS = {"sym_x": "x", "sym_y": "y", "z0": "z", "z1": "z"}
 
 #: Relative tolerance on a parametric coordinate to put a boundary facet on a face.
 _FACE_TOL = 1e-9

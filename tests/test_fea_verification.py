@@ -7,16 +7,16 @@ import pytest
 
 from fea import MooneyRivlin, SolverSettings, solve
 from fea.verification import (
+    TUBE_SECTOR_SUPPORTS,
+    VERIFICATION_MATERIAL,
     block_mesh,
     tube_inflation_pressure_pa,
     tube_sector_mesh,
     uniaxial_nominal_stress_pa,
 )
 
-#: All five constants non-zero; K / mu0 ~ 770 so the incompressible closed forms apply.
-MATERIAL = MooneyRivlin.from_mpa(c10=1.0, c01=0.3, c20=0.05, c11=0.02, c02=0.01,
-                                 bulk_modulus=2000.0)
-TUBE_SUPPORTS = {"sym_x": "x", "sym_y": "y", "z0": "z", "z1": "z"}
+MATERIAL = VERIFICATION_MATERIAL
+TUBE_SUPPORTS = TUBE_SECTOR_SUPPORTS
 
 
 def _uniaxial(settings: SolverSettings, stretches: np.ndarray):
