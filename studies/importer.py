@@ -34,12 +34,13 @@ __all__ = ["UNITS", "import_csv"]
 
 logger = logging.getLogger(__name__)
 
-#: Unit -> factor to the tidy unit (mm, MPa, s, deg), per quantity kind.
-UNITS: dict[str, dict[str, float]] = {
-    "length": {"mm": 1.0, "m": 1000.0},
-    "pressure": {"mpa": 1.0, "kpa": 1e-3, "bar": 0.1},
-    "time": {"s": 1.0, "ms": 1e-3},
-    "angle": {"deg": 1.0},
+#: Unit -> (multiplier, divisor) to the tidy unit (mm, MPa, s, deg), per quantity kind; a
+#: divisor rather than an inexact factor (6 bar -> 6 / 10 = 0.6 MPa exactly, not 0.6000...01).
+UNITS: dict[str, dict[str, tuple[float, float]]] = {
+    "length": {"mm": (1.0, 1.0), "m": (1000.0, 1.0)},
+    "pressure": {"mpa": (1.0, 1.0), "kpa": (1.0, 1000.0), "bar": (1.0, 10.0)},
+    "time": {"s": (1.0, 1.0), "ms": (1.0, 1000.0)},
+    "angle": {"deg": (1.0, 1.0)},
 }
 _KIND = {"time": "time", "pressure": "pressure", "x": "length", "y": "length", "z": "length",
          "theta": "angle"}
@@ -125,8 +126,9 @@ def _match_columns(name: str, header: list[str], mapping: Mapping[str, str]) -> 
 
 
 def _resolve_units(name: str, cols: dict[str, _Column], given: dict[str, str | None],
-                   chosen: dict[str, tuple[str, str]]) -> dict[str, float]:
-    """Factor per quantity; checks header units against the given ones and across files.
+                   chosen: dict[str, tuple[str, str]]) -> dict[str, tuple[float, float]]:
+    """(multiplier, divisor) per quantity; checks header units against the given ones and
+    across files.
 
     ``chosen`` (kind -> (unit, where)) carries the units seen so far in this import.
     """
@@ -206,9 +208,9 @@ def _read_file(path: Path, mapping, given, chosen, theta_option: float | None):
                                  f"{text!r}") from None
             if not math.isfinite(raw):
                 raise ValueError(f"{where}, column {col.header!r}: value {text!r} is not finite")
-            value = raw * factors[q]
-            if q in ("time", "pressure", "theta"):
-                _check_range(name, line, row, col, value, tidy[q], raw)
+            mul, div = factors[q]
+            value = raw * mul / div
+            _check_range(name, line, row, col, value, tidy[q], raw)
             out[q].append(value)
         t = out["time"][-1]
         if label in last and t <= last[label][0]:
