@@ -195,3 +195,25 @@ def test_plot_png(interp, seqs, paper, tmp_path):
 
     path = plot_bench(paper[0], seqs, interp, BenchParams(), tmp_path / "bench.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 20_000
+
+
+def test_cli_bench_regenerates_bit_for_bit(tmp_path, monkeypatch, capsys):
+    from _data_curves import arc_curve
+
+    import fea
+    from studies.cli import main
+    from studies.schema import read_dataset
+
+    monkeypatch.setattr(fea, "response_curve", arc_curve)
+    monkeypatch.setattr(fea.ResponseCurve, "load", ArcCurve.load)
+    argv = ["bench", "--cache-dir", str(tmp_path / "cache"), "--no-progress"]
+    assert main([*argv, "--out", str(tmp_path / "a.parquet")]) == 0
+    assert "wrote 1128 steps in 52 sequences at 35, 60, 120, 145 deg" in capsys.readouterr().out
+    assert main([*argv, "--out", str(tmp_path / "b.parquet")]) == 0  # curves from the cache
+    a, meta = read_dataset(tmp_path / "a.parquet")
+    b, _ = read_dataset(tmp_path / "b.parquet")
+    pd.testing.assert_frame_equal(a, b, check_exact=True)
+    assert meta["synthetic"] is True and meta["regenerate"].startswith("spatwin bench --out ")
+    assert "--noise-mm 0.3" in meta["regenerate"] and "--seed 0" in meta["regenerate"]
+    assert a.groupby("split").size().to_dict() == {"test": 334, "train": 794}
+    assert (tmp_path / "a.parquet").stat().st_size < 1_000_000

@@ -113,3 +113,12 @@ def test_split_is_stratified_and_exact(seqs):
         split, split_sequences(lengths, n_test=16, n_test_steps=334, strata=strata, seed=0))
     with pytest.raises(ValueError, match="cannot be shared out evenly"):
         split_sequences(lengths, n_test=15, strata=strata)
+
+
+def test_cli_writes_the_default_table(tmp_path, capsys):
+    from studies.cli import main
+
+    out = tmp_path / "seqs.csv"
+    assert main(["sequences", "--out", str(out), "--seed", "0"]) == 0
+    assert "wrote 1128 steps in 52 sequences" in capsys.readouterr().out
+    pd.testing.assert_frame_equal(read_sequences(out), generate_sequences(seed=0))

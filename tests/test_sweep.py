@@ -217,3 +217,27 @@ def test_resume_after_kill_9_recomputes_only_missing(tmp_path, calls, real_local
     df, meta = read_dataset(out)
     pd.testing.assert_frame_equal(df, real_local.data, check_exact=True)
     assert meta["angles"][f"{finished[0]:g}"]["computed"] is False
+
+
+def test_cli_summary_lists_failures_and_cache_hits(tmp_path, seqs, monkeypatch, capsys):
+    import fea
+    from studies.cli import main
+    from studies.sequences import write_sequences
+
+    monkeypatch.setattr(fea, "response_curve", arc_curve)
+    monkeypatch.setattr(fea.ResponseCurve, "load", ArcCurve.load)
+    monkeypatch.setenv("SPATWIN_TEST_FAIL", "90")
+    seq_file = write_sequences(seqs, tmp_path / "seqs.parquet")
+    argv = ["fea-dataset", "--thetas", "35:145:55", "--sequences", str(seq_file),
+            "--out", str(tmp_path / "fea.parquet"), "--cache-dir", str(tmp_path / "cache"),
+            "--mesh-size", "6", "--order", "1", "--no-progress"]
+    assert main(argv) == 1
+    out = capsys.readouterr().out
+    assert "2/3 angles done (2 computed, 0 from the cache)" in out
+    assert "FAILED theta 90 deg: RuntimeError: Newton stalled at theta 90" in out
+    df, meta = read_dataset(tmp_path / "fea.parquet")
+    assert meta["failures"][0]["theta_deg"] == 90.0 and len(df) == 2 * len(seqs)
+    assert meta["mesh"]["size_mm"] == 6.0 and meta["solver"]["mixed"] is False
+    monkeypatch.delenv("SPATWIN_TEST_FAIL")
+    assert main(argv) == 0
+    assert "3/3 angles done (1 computed, 2 from the cache)" in capsys.readouterr().out
