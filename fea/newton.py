@@ -5,8 +5,9 @@ displacements together), starting from rest. Each segment is crossed in incremen
 is controlled in pressure units: ``first_step_pa`` from rest, growing by ``growth`` up to
 ``max_step_pa`` after easy increments, halved on failure (no convergence in ``max_newton``
 iterations, or inverted elements) down to ``min_step_pa``; below that the march stops and
-reports why. Each increment starts from the linear extrapolation of the two previous converged
-states (measured 2.5-3x fewer iterations than restarting from the last state).
+reports why. Each increment starts from the extrapolation of the previous converged states
+(linear from two, then quadratic from three; linear was measured 2.5-3x fewer iterations than
+restarting from the last state).
 """
 
 from __future__ import annotations
@@ -177,6 +178,20 @@ def newton(model: TLModel, x0: NDArray, ref: float, settings: SolverSettings,
     return _NewtonOutcome(x, it, err / ref, True, "")
 
 
+def _extrapolate(history: list[tuple[float, NDArray]], s_new: float) -> NDArray:
+    """Lagrange extrapolation to path parameter ``s_new`` through the last (up to three)
+    converged states: quadratic once three are known, linear before."""
+    pts = history[-3:]
+    guess = np.zeros_like(pts[-1][1])
+    for i, (si, xi) in enumerate(pts):
+        w = 1.0
+        for j, (sj, _) in enumerate(pts):
+            if j != i:
+                w *= (s_new - sj) / (si - sj)
+        guess += w * xi
+    return guess
+
+
 def march(model: TLModel, levels: list[Load], settings: SolverSettings,
           callback=None) -> tuple[list[LevelStatus], list[NDArray]]:
     """Follow the load path through ``levels`` from rest.
@@ -226,8 +241,7 @@ def march(model: TLModel, levels: list[Load], settings: SolverSettings,
                 s_new = s_path + dfrac * span
                 guess = x
                 if settings.extrapolate and len(history) >= 2:
-                    (s1, x1), (s2, x2) = history[-2], history[-1]
-                    guess = x2 + (s_new - s2) / (s2 - s1) * (x2 - x1)
+                    guess = _extrapolate(history, s_new)
                 ref = None
                 if trial_load.prescribed_m == current.prescribed_m:
                     ref = model.pressure_increment_norm(x, current.pressure_pa)
@@ -240,7 +254,7 @@ def march(model: TLModel, levels: list[Load], settings: SolverSettings,
                 n_it += out.iterations
                 if out.converged:
                     x, frac, s_path, rel = out.x, frac + dfrac, s_new, out.residual
-                    history = [history[-1], (s_path, x)]
+                    history = [*history[-2:], (s_path, x)]
                     current, n_inc = trial_load, n_inc + 1
                     if out.iterations <= _EASY_ITERATIONS:
                         step_pa = min(step_pa * settings.growth, settings.max_step_pa)

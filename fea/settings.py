@@ -55,7 +55,7 @@ class SolverSettings:
     max_step_pa: float = 0.1e6
     min_step_pa: float = 0.002e6
     growth: float = 1.5
-    rtol: float = 1e-6
+    rtol: float = 1e-5
     max_newton: int = 12
     extrapolate: bool = True
     reuse_factorisation: bool = True
