@@ -181,12 +181,6 @@ def main() -> None:
         "Table-1 x (sparsity 0.999, fb 1)": dict(spectral_radius=0.5, sparsity=0.999,
                                                   ridge=10.0, feedback_scaling=1.0, seed=123),
     }
-    with threadpool_limits(1):
-        rows = [(name, compare(n, p, data, args.repeats))
-                for name, p in configs.items() for n in sizes]
-        steps = [step_latency(n, args.step_steps, data) for n in (100, 2065)]
-        big = None if args.quick else fit_10k(data, args.rpy_10k)
-
     lengths = [len(x) for x in data[0]]
     print(f"## ESN (esn.ESN vs reservoirpy {reservoirpy.__version__})\n")
     print(f"Date {datetime.date.today()}, {platform.processor() or platform.machine()}, "
@@ -194,30 +188,35 @@ def main() -> None:
     print(f"Data: synthetic paper-sized set, {len(lengths)} sequences, {sum(lengths)} steps "
           f"({min(lengths)}..{max(lengths)} per sequence), 2 inputs, 3 outputs; "
           f"{N_TRAIN} train / {len(lengths) - N_TRAIN} test sequences. Same weights in both "
-          f"libraries for the accuracy columns; the timed runs start from the hyperparameters "
+          "libraries for the accuracy columns; the timed runs start from the hyperparameters "
           "(each library draws its own weights, incl. the spectral-radius rescaling). "
           f"Time = fit + predict, best of {args.repeats}, alternating.\n")
     print("| config | N | NRMSE x/y/z ours | reservoirpy, same weights | max pred diff | "
           "reservoirpy, own weights | t ours (s) | t reservoirpy (s) | speed-up |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    for name, r in rows:
-        fmt = "/".join(f"{v:.4f}" for v in r["e_ours"])
-        frp = "/".join(f"{v:.4f}" for v in r["e_rpy"])
-        fown = "/".join(f"{v:.4f}" for v in r["e_own"])
-        print(f"| {name} | {r['n']} | {fmt} | {frp} | {r['max_pred_diff']:.1e} | {fown} | "
-              f"{r['t_ours']:.3f} | {r['t_rpy']:.3f} | {r['t_rpy'] / r['t_ours']:.1f}x |")
-    print("\nstep() (free-running, feedback, sparsity 0.999), one call per time step:\n")
-    print("| N | steps/s | p50 (us) | p99 (us) | reservoirpy step (us) | speed-up |")
-    print("|---|---|---|---|---|---|")
-    for s in steps:
-        print(f"| {s['n']} | {s['steps_per_s']:.0f} | {s['p50_us']:.1f} | {s['p99_us']:.1f} | "
-              f"{s['rpy_step_us']:.1f} | {s['rpy_step_us'] / s['ours_step_us']:.1f}x |")
-    if big is not None:
-        extra = f", reservoirpy {big['t_rpy']:.1f} s" if big["t_rpy"] is not None else ""
-        tr = "/".join(f"{v:.2e}" for v in big["train"])
-        te = "/".join(f"{v:.3f}" for v in big["test"])
-        print(f"\nN = 10 000 (sr 0.95, sparsity 0.97, ridge 0.1): fit {big['t_ours']:.1f} s"
-              f"{extra}; train NRMSE {tr}, test NRMSE {te}.")
+    print("|---|---|---|---|---|---|---|---|---|", flush=True)
+    with threadpool_limits(1):
+        for name, p in configs.items():
+            for n in sizes:
+                r = compare(n, p, data, args.repeats)
+                e = ["/".join(f"{v:.4f}" for v in r[k]) for k in ("e_ours", "e_rpy", "e_own")]
+                print(f"| {name} | {n} | {e[0]} | {e[1]} | {r['max_pred_diff']:.1e} | {e[2]} | "
+                      f"{r['t_ours']:.3f} | {r['t_rpy']:.3f} | {r['t_rpy'] / r['t_ours']:.1f}x |",
+                      flush=True)
+        print("\nstep() (free-running, feedback, sparsity 0.999), one call per time step:\n")
+        print("| N | steps/s | p50 (us) | p99 (us) | reservoirpy step (us) | speed-up |")
+        print("|---|---|---|---|---|---|", flush=True)
+        for n in (100, 2065):
+            st = step_latency(n, args.step_steps, data)
+            print(f"| {n} | {st['steps_per_s']:.0f} | {st['p50_us']:.1f} | {st['p99_us']:.1f} | "
+                  f"{st['rpy_step_us']:.1f} | {st['rpy_step_us'] / st['ours_step_us']:.1f}x |",
+                  flush=True)
+        if not args.quick:
+            big = fit_10k(data, args.rpy_10k)
+            extra = f", reservoirpy {big['t_rpy']:.1f} s" if big["t_rpy"] is not None else ""
+            tr = "/".join(f"{v:.2e}" for v in big["train"])
+            te = "/".join(f"{v:.3f}" for v in big["test"])
+            print(f"\nN = 10 000 (sr 0.95, sparsity 0.97, ridge 0.1): fit {big['t_ours']:.1f} s"
+                  f"{extra}; train NRMSE {tr}, test NRMSE {te}.")
 
 
 if __name__ == "__main__":
