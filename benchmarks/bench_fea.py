@@ -66,27 +66,6 @@ def _spawn(case: dict) -> dict:
     return json.loads(lines[-1])
 
 
-def richardson(sizes: list[float], values: list[float]) -> dict:
-    """Extrapolated value and observed order from three (size, value) pairs (any ratios)."""
-    h = np.asarray(sizes, dtype=float)
-    v = np.asarray(values, dtype=float)
-    order = np.argsort(h)
-    h, v = h[order], v[order]
-    from scipy.optimize import brentq
-
-    def gap(p):  # v_i = v_inf + c h_i^p for all three
-        return (v[1] - v[0]) / (h[1] ** p - h[0] ** p) - (v[2] - v[1]) / (h[2] ** p - h[1] ** p)
-
-    try:
-        p = brentq(gap, 0.3, 6.0)
-    except ValueError:
-        p = 2.0
-    c = (v[1] - v[0]) / (h[1] ** p - h[0] ** p)
-    v_inf = v[0] - c * h[0] ** p
-    return {"order": float(p), "extrapolated": float(v_inf),
-            "errors": {f"{hi:g}": float(vi / v_inf - 1) for hi, vi in zip(h, v, strict=True)}}
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--case", help=argparse.SUPPRESS)
@@ -122,6 +101,8 @@ def main(argv: list[str] | None = None) -> int:
     sized = [r for r in results if "mesh" in r and r.get("converged")]
     if len(sized) >= 3:
         travel = [float(np.linalg.norm(r["travel_mm"][-1])) for r in sized]
+        from fea.verification import richardson
+
         print(json.dumps({"richardson_travel_mm": richardson(
             [r["mesh"]["size_mm"] for r in sized][-3:], travel[-3:])}))
     return 0

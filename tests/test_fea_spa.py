@@ -13,6 +13,7 @@ import pytest
 
 from fea import ResponseCurve, SolverSettings, response_curve, simulate, solve
 from fea.presets import PROTOTYPE_TPU
+from fea.verification import richardson
 from geometry import MeshSettings, SPADesign, mesh_design
 
 COARSE = MeshSettings(size_mm=10.0, wall_size_mm=10.0, order=1)
@@ -121,3 +122,19 @@ def test_quadratic_elements_are_softer_than_locking_linear_ones(tmp_path):
     u2 = np.linalg.norm(p2.tip_m[-1] - p2.reference_tip_m)
     u1 = np.linalg.norm(p1.tip_m[-1] - p1.reference_tip_m)
     assert u1 < 0.9 * u2
+
+
+@pytest.mark.slow
+def test_mesh_convergence_of_the_tip_travel(tmp_path):
+    """Three mesh sizes at p_max, Richardson-extrapolated; the finest within 2 %."""
+    sizes = [6.0, 4.5, 3.0]
+    travel = []
+    for h in sizes:
+        spa = mesh_design(SPADesign(theta_deg=90.0),
+                          MeshSettings(size_mm=h, wall_size_mm=min(h, 2.4)), cache_dir=tmp_path)
+        res = solve(spa, PROTOTYPE_TPU, [0.3e6, 0.6e6])
+        assert res.converged, res.summary()
+        travel.append(np.linalg.norm(res.tip_m[-1] - res.reference_tip_m))
+    est = richardson(sizes, travel)
+    assert 0.5 < est["order"] < 6
+    assert abs(est["errors"]["3"]) < 0.02, est
