@@ -36,9 +36,11 @@ def _plot(curve, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    travel = curve.tip_mm - curve.tip_mm[0]
     for i, axis in enumerate("xyz"):
-        ax1.plot(curve.pressures_mpa, curve.tip_mm[:, i], "o-", label=f"{axis}_mm")
-    ax1.set(xlabel="pressure (MPa)", ylabel="tip position (mm)",
+        rest = curve.tip_mm[0, i]
+        ax1.plot(curve.pressures_mpa, travel[:, i], "o-", label=f"{axis} - {rest:.1f} mm")
+    ax1.set(xlabel="pressure (MPa)", ylabel="tip displacement from rest (mm)",
             title=f"tip, theta = {curve.theta_deg:g} deg")
     ax1.grid(True)
     ax1.legend()
