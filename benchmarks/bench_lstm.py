@@ -3,7 +3,7 @@
 Paper configuration: one LSTM(512) + dense per axis, look-back 5, Adam lr 0.01, batch size 1,
 500 epochs. 500 epochs at batch 1 do not fit on the shared machine, so it runs a few epochs,
 records the time per epoch and the held-out RMSE after each one, and the 500-epoch time is
-EXTRAPOLATED (mean epoch time x 500). The batched configuration (batch 64, lr 1e-3, early
+EXTRAPOLATED (mean epoch time x 500). The batched configuration (batch 64, lr 3e-3, early
 stopping on 20 % of the training sequences) is trained to convergence. Both see the same
 seeded synthetic paper-sized dataset: 52 sequences, 1128 steps, 36 / 16 split (794 / 334
 steps), u = [pressure_mpa, theta_rad], y = [x_mm, y_mm, z_mm], irregular hold times, and a
@@ -103,7 +103,7 @@ def main() -> None:
     parser.add_argument("--paper-epochs", type=int, default=5, help="epochs actually run")
     parser.add_argument("--batched-epochs", type=int, default=400, help="max epochs, batched")
     parser.add_argument("--batch-size", type=int, default=64)
-    parser.add_argument("--lr", type=float, default=1e-3, help="batched learning rate")
+    parser.add_argument("--lr", type=float, default=3e-3, help="batched learning rate")
     parser.add_argument("--dt", type=float, default=1.0, help="grid spacing, s")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (1 or 2)")
     parser.add_argument("--json", help="also write the results here")
