@@ -19,6 +19,21 @@ within 2-3.5 %. The initial shear modulus is an extrapolation below λ = 1.3, no
 The fits have c10 < 0 (softening data); they are strongly elliptic for principal stretches in
 [0.5, 2.5] (checked in tests/test_material.py) but not for all stretches beyond that.
 Uniaxial data say nothing about biaxial behaviour (the source study notes the same).
+
+What the choice means for the actuator (default `SPADesign` theta = 90 deg, 1.2 mm walls,
+``MeshSettings(size_mm=4.0, order=2)``, mixed u-p, 77,938 DOFs, `fea.curve.response_curve`
+with 0.1 MPa levels; measured 2026-12-12, all converged): tip displacement |u| at 0.6 MPa
+
+=================  ========  ==================  ===========================
+preset             mu0 MPa   |u| at 0.6 MPa, mm  (u_x, u_z) mm
+=================  ========  ==================  ===========================
+PROTOTYPE_TPU      4.00      25.3                (4.7, -24.8)
+TPU_95A_SAINSMART  8.10       9.6                (2.9, -9.1)
+TPU_95A_OVERTURE   13.46      5.1                (1.8, -4.8)
+=================  ========  ==================  ===========================
+
+So an honest 95A fit moves the tip ~10 mm, not the tens of mm of the printed actuators; the
+4 mm mesh is coarse (the prototype measured ~1.8 % below the converged value at 3 mm).
 """
 
 from __future__ import annotations
