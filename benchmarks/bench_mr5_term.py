@@ -2,8 +2,8 @@
 
 Run: ``.venv/bin/python benchmarks/bench_mr5_term.py [--cells 10 10 10] [--repeat 5]``.
 A unit block of Kuhn tetrahedra (6 per grid cell) with P2 displacement, order-2 quadrature
-(4 points), a random displacement (3 % of the grid spacing). Per case: element residual and element tangent
-(``Term.evaluate(mode="weak")``, without the global sparse assembly), with the family data
+(4 points), a random displacement (3 % of the grid spacing). Per case: element residual and
+element tangent (``Term.evaluate(mode="weak")``, no global sparse assembly), with the family data
 (F, C, invariants) already cached, as in a Newton iteration where all terms share it. Cases are
 interleaved in one run; best of ``--repeat``; wall and process CPU time, 1 thread.
 Prints a Markdown table.
