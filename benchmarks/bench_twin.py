@@ -1,6 +1,6 @@
 """Digital-twin speed, memory and adaptation (results recorded in benchmarks/RESULTS.md).
 
-    .venv/bin/python benchmarks/bench_twin.py [--steps 20000] [--memory-steps 360000] [--fea]
+    .venv/bin/python benchmarks/bench_twin.py [--steps N] [--memory-steps N] [--fea | --only-fea]
 
 1. Steps per second and per-step latency (p50 / p99) of ``Twin.step`` with the response-table
    simulator, for ESNs of N = 100 and N = 2065 (sparsity 0.999) and the SPA study's per-axis
@@ -139,7 +139,12 @@ def bench_trajectory(models_: dict, table: ResponseTableSimulator, fea: bool) ->
               "solver_settings": SolverSettings(order=1, mixed=False)}
         fea_tip_mm(0.1, **kw)  # mesh once (a worker meshes once too)
         t0 = time.perf_counter()
-        fea_tip_mm(0.35, **kw)
+        try:
+            fea_tip_mm(0.3, **kw)
+        except RuntimeError as exc:
+            print(f"- live FEA (coarse P1, h = 6 mm): failed after "
+                  f"{time.perf_counter() - t0:.0f} s: {exc}")
+            return
         solve_s = time.perf_counter() - t0
         print(f"- live FEA (coarse P1, h = 6 mm): {solve_s:.1f} s per command, "
               f"{solve_s * SEQ_LEN:.0f} s per trajectory")
@@ -207,11 +212,15 @@ def main() -> None:
     parser.add_argument("--memory-steps", type=int, default=72_000)
     parser.add_argument("--adapt-steps", type=int, default=6_000)
     parser.add_argument("--fea", action="store_true", help="also time a direct FEA solve")
+    parser.add_argument("--only-fea", action="store_true", help="time the FEA solve only")
     args = parser.parse_args()
     logging.disable(logging.WARNING)  # alarm messages would flood the output
     with threadpool_limits(1):
         table = synthetic_table()
         models_ = models(table)
+        if args.only_fea:
+            bench_trajectory(models_, table, fea=True)
+            return
         bench_speed(models_, table, args.steps)
         bench_trajectory(models_, table, args.fea)
         bench_memory(models_, table, args.memory_steps)
