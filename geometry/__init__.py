@@ -8,7 +8,7 @@
 >>> bool(abs(m.body_volume_mm3() / cad_body_volume_mm3(d) - 1.0) < 0.01)
 True
 >>> [round(float(v), 6) for v in m.tip_centroid_m()]
-[0.1, 0.0, 0.0]
+[0.14, 0.0, 0.0]
 """
 
 from geometry.design import THETA_RANGE_DEG, SPADesign

@@ -31,12 +31,15 @@ class SPADesign:
     middle of the last chamber: ONE cavity. The inlet is a round bore through the clamped end
     face, coaxial with the channel.
 
-    Defaults: a 100 x 20 x 20 mm TPU actuator with 1.2 mm side and top walls, 2 mm base plus
-    1 mm chamber floor, 9 chambers 6 mm wide (along x) with 2.2 mm walls between them. Nine
-    chambers (not eleven on an 8 mm pitch) so the row still fits at theta = 35 deg, where the
-    shear is 25 mm; the 2.2 mm gap keeps the wall between chambers >= 1.2 mm thick
-    perpendicular to the walls down to theta ~= 33 deg. Every theta in [35, 145] deg is
-    feasible with these defaults.
+    Defaults: a 140 x 20 x 20 mm TPU actuator with 1.0 mm side and top walls, 2 mm base plus
+    1 mm chamber floor, 13 chambers 6 x 18 x 16 mm (x, y, z) with 2 mm walls between them on an
+    8 mm pitch. The row (102 mm plus 25.7 mm of shear at theta = 35 deg) fits with >= 1 mm end
+    walls down to theta = 26.6 deg, and the 2 mm gap keeps the wall between chambers >= 1 mm
+    thick perpendicular to the walls down to theta = 30 deg, so every theta in [35, 145] deg
+    is feasible. Why so long and thin-walled: with the 95A TPU fit (``fea.TPU_95A``) a
+    100 mm, 1.2 mm-wall, 9-chamber variant moved only 9.5 mm at 0.6 MPa (theta = 90, h = 4 mm)
+    and a 120 mm, 1.0 mm, 11-chamber one 18.9 mm; this default moved 25.4 mm (tip-face
+    centroid, u_z = -25.3 mm, u_x = +2.6 mm), the range of the source study's plots.
 
     Parameters
     ----------
@@ -72,22 +75,22 @@ class SPADesign:
     --------
     >>> d = SPADesign(theta_deg=60.0)
     >>> round(d.shear_mm, 3)
-    10.161
+    10.392
     >>> d.content_hash() == SPADesign(theta_deg=60).content_hash()
     True
     """
 
     theta_deg: float = 90.0
-    length_mm: float = 100.0
+    length_mm: float = 140.0
     width_mm: float = 20.0
     height_mm: float = 20.0
     base_thickness_mm: float = 2.0
     floor_thickness_mm: float = 1.0
-    wall_thickness_mm: float = 1.2
-    n_chambers: int = 9
+    wall_thickness_mm: float = 1.0
+    n_chambers: int = 13
     chamber_width_mm: float = 6.0
-    chamber_gap_mm: float = 2.2
-    chamber_height_mm: float = 15.8
+    chamber_gap_mm: float = 2.0
+    chamber_height_mm: float = 16.0
     channel_width_mm: float = 3.0
     channel_height_mm: float = 2.5
     inlet_diameter_mm: float = 2.0

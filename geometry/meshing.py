@@ -47,7 +47,7 @@ class MeshSettings:
         1 (tetra/triangle) or 2 (tetra10/triangle6, mid-edge nodes on straight edges).
     wall_size_mm : float or None
         Element size on the cavity walls, growing to ``size_mm`` over a distance of
-        ``size_mm``. None: twice the design's wall thickness (2.4 mm by default). No
+        ``size_mm``. None: twice the design's wall thickness (2 mm by default). No
         refinement when it is >= ``size_mm``.
     seed : int
         gmsh ``Mesh.RandomSeed``; equal settings give the same mesh.

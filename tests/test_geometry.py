@@ -37,7 +37,7 @@ def meshes():
 
 @pytest.fixture(scope="module")
 def quadratic():
-    """Quadratic mesh with the default wall refinement (2.4 mm on the cavity walls)."""
+    """Quadratic mesh with the default wall refinement (2 x wall thickness on the cavity walls)."""
     return mesh_design(SPADesign(theta_deg=35.0), MeshSettings(size_mm=6.0, order=2))
 
 
@@ -61,15 +61,18 @@ def test_defaults_feasible_at_every_study_angle(theta):
         ({"n_chambers": 0}, r"n_chambers must be an integer >= 1, got 0"),
         ({"n_chambers": 2.5}, r"n_chambers must be an integer >= 1, got 2.5"),
         ({"wall_thickness_mm": 10.5}, r"wall_thickness_mm must be < width_mm / 2 = 10"),
-        ({"chamber_height_mm": 17.0}, r"chamber_height_mm must be in \(0, 15.8\]"),
-        ({"chamber_gap_mm": 1.0}, r"chamber_gap_mm must be >= wall_thickness_mm / sin\(theta\)"),
-        ({"n_chambers": 13}, r"n_chambers=13 .* need length_mm >= .*got 100.0"),
-        ({"theta_deg": 35.0, "length_mm": 95.0}, r"at theta_deg=35 need length_mm >= 99.1"),
+        ({"chamber_height_mm": 16.5}, r"chamber_height_mm must be in \(0, 16\]"),
+        (
+            {"theta_deg": 35.0, "chamber_gap_mm": 1.5},
+            r"chamber_gap_mm must be >= wall_thickness_mm / sin\(theta\)",
+        ),
+        ({"n_chambers": 18}, r"n_chambers=18 .* need length_mm >= .*got 140.0"),
+        ({"theta_deg": 35.0, "length_mm": 120.0}, r"at theta_deg=35 need length_mm >= 129.7"),
         ({"channel_height_mm": 16.0, "chamber_height_mm": 15.8}, r"channel_height_mm must be"),
-        ({"channel_width_mm": 18.0}, r"channel_width_mm must be in \(0, 17.6\)"),
+        ({"channel_width_mm": 18.5}, r"channel_width_mm must be in \(0, 18\)"),
         ({"theta_deg": 35.0, "channel_width_mm": 9.0}, r"channel_width_mm must be in \(0, 4.2"),
         ({"inlet_diameter_mm": 2.5}, r"inlet_diameter_mm must be in \(0, 2.5\)"),
-        ({"inlet_length_mm": 14.0}, r"inlet_length_mm must be in \(0, 13\]"),
+        ({"inlet_length_mm": 20.0}, r"inlet_length_mm must be in \(0, 18\]"),
     ],
 )
 def test_invalid_design_raises_its_own_error(kwargs, match):
@@ -114,7 +117,8 @@ def test_cad_volumes_closed_form_at_90_and_shear_invariant():
     chambers = d.n_chambers * d.chamber_width_mm * d.chamber_span_mm * d.chamber_height_mm
     inlet = np.pi / 4 * d.inlet_diameter_mm**2 * d.inlet_length_mm
     assert cad_cavity_volume_mm3(d) == pytest.approx(chambers + channel + inlet, rel=1e-12)
-    assert cad_body_volume_mm3(d) == pytest.approx(40_000.0 - cad_cavity_volume_mm3(d))
+    box = d.length_mm * d.width_mm * d.height_mm
+    assert cad_body_volume_mm3(d) == pytest.approx(box - cad_cavity_volume_mm3(d))
     for theta in (35.0, 60.0, 145.0):  # shearing preserves areas
         assert cad_cavity_volume_mm3(SPADesign(theta_deg=theta)) == pytest.approx(
             cad_cavity_volume_mm3(d), rel=1e-12
@@ -140,7 +144,7 @@ def test_groups_nonempty_partition_boundary_and_lie_on_their_faces(meshes):
     x = m.points_m[:, 0]
     assert np.all(x[m.facets("clamp")] == 0.0)
     assert np.allclose(x[m.facets("tip")], m.design.length_mm * 1e-3, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(m.tip_centroid_m(), [0.1, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(m.tip_centroid_m(), [m.design.length_mm * 1e-3, 0, 0], atol=1e-12)
     # clamp = end face minus the inlet hole
     clamp_area = m.design.width_mm * m.design.height_mm - np.pi * m.design.inlet_diameter_mm**2 / 4
     tri = m.points_m[m.facets("clamp")] * 1e3
@@ -187,7 +191,7 @@ def _median_edge_mm(m, name: str) -> float:
 
 
 def test_wall_field_refines_the_cavity_walls(meshes, quadratic):
-    assert quadratic.meta["wall_size_mm"] == pytest.approx(2.4)
+    assert quadratic.meta["wall_size_mm"] == pytest.approx(2 * quadratic.design.wall_thickness_mm)
     refined, plain = _median_edge_mm(quadratic, "cavity"), _median_edge_mm(meshes[60.0], "cavity")
     assert refined < 0.75 * plain
     assert refined < 1.5 * quadratic.meta["wall_size_mm"]
@@ -241,7 +245,9 @@ def test_tip_centroid_follows_a_rigid_motion(meshes):
     rot = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
     moved = m.points_m @ rot.T + [0.01, 0.02, 0.03]
     np.testing.assert_allclose(
-        m.tip_centroid_m(moved), rot @ [0.1, 0, 0] + [0.01, 0.02, 0.03], atol=1e-12
+        m.tip_centroid_m(moved),
+        rot @ [m.design.length_mm * 1e-3, 0, 0] + [0.01, 0.02, 0.03],
+        atol=1e-12,
     )
 
 
