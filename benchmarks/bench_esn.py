@@ -158,9 +158,9 @@ def fit_10k(data, with_rpy: bool) -> dict:
     out = dict(t_ours=t_ours, t_rpy=None,
                train=nrmse(Y[:N_TRAIN], m.predict(X[:N_TRAIN])),
                test=nrmse(Y[N_TRAIN:], m.predict(X[N_TRAIN:])))
-    if with_rpy:
+    if with_rpy:  # from the hyperparameters too: reservoirpy draws and rescales its own W
         t0 = time.perf_counter()
-        rpy_twin(m).fit(X[:N_TRAIN], Y[:N_TRAIN])
+        rpy_own(10_000, params, X[0].shape[1], Y[0].shape[1]).fit(X[:N_TRAIN], Y[:N_TRAIN])
         out["t_rpy"] = time.perf_counter() - t0
     return out
 

@@ -24,8 +24,14 @@ log = logging.getLogger(__name__)
 _DENSE_EIG_MAX_N = 300  # below this a dense eigenvalue solve is cheaper and always converges
 _DENSE_FALLBACK_MAX_N = 3000  # a dense eigenvalue solve beyond this takes minutes
 _NILPOTENT_TOL = 1e-12
-_ARPACK_NCV = 40  # Krylov basis size; ARPACK's default (20) for k=1 sometimes returns a
-# smaller-modulus eigenvalue on these random matrices (seen: 0.9926 for 1.0 at N=1000)
+# ARPACK settings. The largest-modulus eigenvalues of a random matrix crowd the edge of a disc
+# and often come as a complex pair; asking for k=1 then sometimes converges to the wrong one
+# (seen: 0.9926 for 1.0 at N=1000, and 4.5821 for 4.5868 at N=2065). Asking for the 4 largest
+# with a 40-vector Krylov basis found the true maximum in every case checked against a dense
+# solve, and the relative tolerance 1e-10 is far below the 1e-6 the tests hold it to.
+_ARPACK_K = 4
+_ARPACK_NCV = 40
+_ARPACK_TOL = 1e-10
 
 
 @dataclass(frozen=True)
@@ -60,8 +66,8 @@ def spectral_radius_of(W: scipy.sparse.sparray | np.ndarray, rng: np.random.Gene
         v0 = rng.uniform(-1.0, 1.0, n)
         try:
             lam = scipy.sparse.linalg.eigs(
-                W.astype(np.float64), k=1, ncv=min(n - 1, _ARPACK_NCV), which="LM", v0=v0,
-                return_eigenvectors=False,
+                W.astype(np.float64), k=_ARPACK_K, ncv=min(n - 1, _ARPACK_NCV), which="LM",
+                v0=v0, tol=_ARPACK_TOL, return_eigenvectors=False,
             )
             return float(np.abs(lam).max())
         except scipy.sparse.linalg.ArpackNoConvergence as exc:
