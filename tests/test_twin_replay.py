@@ -95,3 +95,23 @@ def test_cli_says_what_to_run_when_inputs_are_missing(setup, capsys, change, mes
     import re
 
     assert re.search(message, capsys.readouterr().err)
+
+
+def test_cli_makes_the_table_from_a_curves_table(tmp_path, capsys) -> None:
+    from studies.shipped import write_curves_table
+
+    class Curve:
+        def __init__(self, theta: float) -> None:
+            self.pressures_mpa = P
+            self.tip_mm = smooth_tip(P, np.full(P.size, theta))
+            self.cavity_volume_mm3 = np.zeros(P.size)
+
+    write_curves_table({t: Curve(t) for t in (35.0, 60.0, 90.0)}, tmp_path / "curves.parquet")
+    out = tmp_path / "table.npz"
+    assert main(["twin", "--make-table", "--curves", str(tmp_path / "curves.parquet"),
+                 "--table", str(out), "--no-progress"]) == 0
+    table = ResponseTableSimulator.load(out)
+    assert table.theta_range_deg == (35.0, 145.0)
+    np.testing.assert_allclose(table.tip_mm(P, 60.0), smooth_tip(P, np.full(P.size, 60.0)),
+                               atol=1e-12)
+    assert "5 angles" in capsys.readouterr().out

@@ -27,6 +27,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"response table (.npz) (default {DEFAULT_TABLE})")
     parser.add_argument("--make-table", action="store_true",
                         help="build --table from FEA response curves over --thetas and exit")
+    parser.add_argument("--curves", type=Path, default=None,
+                        help="for --make-table: a curves table (.parquet, e.g. the shipped "
+                             "studies/data/bench_curves.parquet) instead of solving the FEA")
     parser.add_argument("--thetas", default="35:90:5",
                         help="angles for --make-table (mirrored to 180 - theta), deg")
     parser.add_argument("--p-max", type=float, default=0.6, help="table top pressure, MPa")
@@ -60,12 +63,18 @@ def _make_table(args: argparse.Namespace) -> int:
     from studies.sweep import DEFAULT_CACHE_DIR, parse_thetas
     from twin import ResponseTableSimulator
 
-    mesh, solver = fea_settings(args)
-    cache = args.cache_dir or DEFAULT_CACHE_DIR
-    curves = [
-        response_curve(SPADesign(theta_deg=t), None, args.p_max, mesh, solver, cache)
-        for t in tqdm(parse_thetas(args.thetas), desc="FEA curves", disable=args.no_progress)
-    ]
+    if args.curves is not None:
+        from studies.shipped import read_curves_table
+
+        curves = list(read_curves_table(args.curves).values())
+    else:
+        mesh, solver = fea_settings(args)
+        cache = args.cache_dir or DEFAULT_CACHE_DIR
+        thetas = parse_thetas(args.thetas)
+        curves = [
+            response_curve(SPADesign(theta_deg=t), None, args.p_max, mesh, solver, cache)
+            for t in tqdm(thetas, desc="FEA curves", disable=args.no_progress)
+        ]
     table = ResponseTableSimulator.from_curves(curves)
     table.save(args.table)
     lo, hi = table.theta_range_deg
@@ -91,7 +100,8 @@ def _missing(args: argparse.Namespace) -> None:
     if not args.live_fea and not args.table.is_file():
         raise FileNotFoundError(
             f"{args.table}: no response table; build it with `spatwin twin --make-table "
-            f"--table {args.table}` (FEA curves over 35..90 deg, mirrored; cached), "
+            f"--table {args.table}` (FEA curves over 35..90 deg, mirrored; cached; add "
+            "`--curves studies/data/bench_curves.parquet` to use the shipped curves), "
             "or use --live-fea")
 
 
