@@ -173,3 +173,16 @@ def test_package_walkthrough_doctest() -> None:
     import twin
 
     assert doctest.testmod(twin).failed == 0
+
+
+def test_a_measurement_dropout_does_not_poison_the_adaptation(
+    table: ResponseTableSimulator,
+) -> None:
+    model, X, _ = fitted_esn(table, 60.0)
+    twin = Twin(model, table, 60.0, adapt=True, forgetting=0.99)
+    for k, p in enumerate(X[0][:, 0]):
+        meas = np.full(3, np.nan) if k % 7 == 3 else table.tip_scalar(p, 60.0)
+        out = twin.step(p, meas)
+        assert np.isnan(out.residual_meas_mm).all() == (k % 7 == 3)
+    assert np.isfinite(twin.model.readout_).all()
+    assert twin.adapter.n_updates == sum(k % 7 != 3 for k in range(len(X[0])))

@@ -179,7 +179,8 @@ class Twin:
         pressure_mpa : float
             Commanded pressure, MPa.
         measurement_mm : array_like, shape (3,), optional
-            Measured tip (x, y, z) in mm for this command.
+            Measured tip (x, y, z) in mm for this command; NaN entries (a camera dropout) give
+            NaN residuals and no adaptation.
 
         Returns
         -------
@@ -200,7 +201,7 @@ class Twin:
             meas = np.asarray(measurement_mm, dtype=float).reshape(3)
             residual_meas = y - meas
             alarms += self.monitors["measurement"].check(k, residual_meas)
-            if self.adapter is not None:
+            if self.adapter is not None and np.isfinite(meas).all():  # a dropout teaches nothing
                 self.adapter.update(self._runner.part_states(), self._runner.u, meas)
         self.n_steps = k + 1
         return TwinStep(
