@@ -47,7 +47,7 @@ class WindowedLinear(ParamsMixin, RegressorMixin):
         Z = np.zeros((T, int(self.intercept) + self.window * d))
         off = int(self.intercept)
         Z[:, :off] = 1.0
-        for k in range(self.window):
+        for k in range(min(self.window, T)):  # lags beyond the start stay 0 (at rest)
             Z[k:, off + k * d : off + (k + 1) * d] = u[: T - k]
         return Z
 
