@@ -58,7 +58,7 @@ def arc_curve(design, *, material, p_max_mpa, mesh, solver):
 
 
 def coarse_fea_curve(design, *, material, p_max_mpa, mesh, solver):
-    """The real :func:`fea.response_curve` with levels every 0.1 MPa; logs each call to
+    """The real :func:`fea.response_curve` with levels every 0.05 MPa; logs each call to
     $SPATWIN_TEST_CALLS."""
     from fea import response_curve
 
@@ -66,4 +66,4 @@ def coarse_fea_curve(design, *, material, p_max_mpa, mesh, solver):
     if log:
         with open(log, "a") as fh:
             fh.write(f"{design.theta_deg}\n")
-    return response_curve(design, material, p_max_mpa, mesh, solver, step_mpa=0.1)
+    return response_curve(design, material, p_max_mpa, mesh, solver, step_mpa=0.05)

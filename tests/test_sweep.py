@@ -2,7 +2,7 @@
 
 Fast cases use the closed-form ``arc_curve`` (tests/_data_curves.py) in place of
 ``fea.response_curve``; the Dask-vs-local and resume cases at the end run the REAL FEA
-(``fea.response_curve``) on a coarse P1 mesh up to 0.2 MPa.
+(``fea.response_curve``) on a coarse P1 mesh up to 0.1 MPa.
 """
 
 from __future__ import annotations
@@ -38,14 +38,14 @@ FAKE = dict(design=SPADesign(), material=TPU_95A, mesh=MeshSettings(size_mm=6.0,
 # even in one process, so "agree exactly" across executors needs a deterministic solver.
 REAL = dict(design=SPADesign(), material=PROTOTYPE_TPU,
             mesh=MeshSettings(size_mm=10.0, wall_size_mm=10.0, order=1),
-            solver=SolverSettings(order=1, mixed=False, linear_solver="superlu"), p_max_mpa=0.2,
+            solver=SolverSettings(order=1, mixed=False, linear_solver="superlu"), p_max_mpa=0.1,
             compute_curve=coarse_fea_curve, progress=False)
 REAL_THETAS = [35.0, 145.0]
 
 
 def real_sequences():
-    return generate_sequences(n_sequences=4, n_steps=40, p_min_mpa=0.1, p_max_mpa=0.2,
-                              min_length=5, seed=5)
+    return generate_sequences(n_sequences=4, n_steps=40, p_min_mpa=0.05, p_max_mpa=0.1,
+                              p_step_mpa=0.025, min_length=5, seed=5)
 
 
 @pytest.fixture(scope="module")
@@ -202,7 +202,7 @@ def _run_and_kill(thetas, cache, out, after, env, timeout_s=900.0):
     return proc.returncode
 
 
-def test_resume_after_kill_9_recomputes_only_missing(tmp_path, calls, real_local):
+def test_resume_after_kill_9_recomputes_only_missing(tmp_path, calls, real_local, caplog):
     cache, out = tmp_path / "cache", tmp_path / "fea.parquet"
     returncode = _run_and_kill(REAL_THETAS, cache, out, after=1, env=dict(os.environ))
     assert returncode == -signal.SIGKILL
@@ -210,7 +210,7 @@ def test_resume_after_kill_9_recomputes_only_missing(tmp_path, calls, real_local
     assert len(finished) == 1 and not out.exists()
     before = calls()
     res = fea_dataset(REAL_THETAS, real_sequences(), cache_dir=cache, out=out, **REAL)
-    assert res.cached == finished
+    assert res.cached == finished, (sorted(p.name for p in cache.iterdir()), caplog.text)
     assert res.computed == sorted(set(REAL_THETAS) - set(finished))
     assert sorted(calls()) == sorted(before + res.computed)  # each missing angle once more
     assert [p.name for p in cache.iterdir() if p.name.startswith(".")] == []  # no temp left
@@ -241,3 +241,25 @@ def test_cli_summary_lists_failures_and_cache_hits(tmp_path, seqs, monkeypatch, 
     monkeypatch.delenv("SPATWIN_TEST_FAIL")
     assert main(argv) == 0
     assert "3/3 angles done (1 computed, 2 from the cache)" in capsys.readouterr().out
+
+
+def test_cli_dask_address(tmp_path, seqs, monkeypatch, capsys):
+    from distributed import LocalCluster
+
+    import fea
+    from studies.cli import main
+    from studies.sequences import write_sequences
+
+    monkeypatch.setattr(fea, "response_curve", arc_curve)
+    monkeypatch.setattr(fea.ResponseCurve, "load", ArcCurve.load)
+    seq_file = write_sequences(seqs, tmp_path / "seqs.csv")
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster:
+        code = main(["fea-dataset", "--thetas", "35,145", "--sequences", str(seq_file),
+                     "--out", str(tmp_path / "fea.csv"), "--cache-dir", str(tmp_path / "c"),
+                     "--dask", cluster.scheduler_address, "--no-progress"])
+    assert code == 0
+    assert "2/2 angles done (2 computed, 0 from the cache)" in capsys.readouterr().out
+    df, _ = read_dataset(tmp_path / "fea.csv")
+    expected = fea_dataset([35, 145], seqs, cache_dir=tmp_path / "c", **FAKE).data
+    pd.testing.assert_frame_equal(df, expected)
