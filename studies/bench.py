@@ -268,6 +268,7 @@ def bench_dataset(
             "sequence_id": np.int64(sid),
             "step": seq["step"].to_numpy(dtype="int64"),
             "time_s": seq["time_s"].to_numpy(dtype=float),
+            "hold_s": seq["hold_s"].to_numpy(dtype=float),
             "pressure_mpa": seq["pressure_mpa"].to_numpy(dtype=float),
             "x_true_mm": truth[:, 0], "y_true_mm": truth[:, 1], "z_true_mm": truth[:, 2],
         }))

@@ -35,6 +35,8 @@ import numpy as np
 import pandas as pd
 
 from esn import max_abs_error, nrmse, rmse
+from fea import SolverSettings
+from geometry import MeshSettings
 from studies.surrogates import Surrogate, SurrogateConfig, train_surrogates
 
 __all__ = ["GeneralisationConfig", "GeneralisationResult", "run", "THETAS_DEG",
@@ -62,8 +64,9 @@ class GeneralisationConfig:
         bench dataset.
     thetas_deg
         Angles of the FEA scoring, degrees.
-    mesh_size_mm, order
-        FEA mesh (see :class:`geometry.MeshSettings`); None for the library's default.
+    mesh, solver
+        FEA mesh and solver settings (:class:`geometry.MeshSettings`,
+        :class:`fea.SolverSettings`); their element orders must agree.
     cache_dir
         Cache of FEA curves (content-hashed; reruns reuse them).
     workers
@@ -79,8 +82,8 @@ class GeneralisationConfig:
     out_dir: str = "out/generalisation"
     experiment_path: str | None = None
     thetas_deg: tuple[float, ...] = THETAS_DEG
-    mesh_size_mm: float | None = None
-    order: int | None = None
+    mesh: MeshSettings = field(default_factory=MeshSettings)
+    solver: SolverSettings = field(default_factory=SolverSettings)
     cache_dir: str = ".cache/fea-curves"
     workers: int = 1
     surrogates: SurrogateConfig = field(default_factory=SurrogateConfig)
@@ -91,12 +94,20 @@ class GeneralisationConfig:
     def quick(cls, **overrides) -> GeneralisationConfig:
         """A configuration that runs in minutes on 2 cores: coarse mesh, few trials and epochs."""
         base = dict(
-            mesh_size_mm=6.0, order=1,
+            mesh=MeshSettings(size_mm=8.0, order=1, wall_size_mm=8.0),
+            solver=SolverSettings(order=1, mixed=False),
             surrogates=SurrogateConfig(esn_sizes=(100, 300), n_folds=3, tune_trials=8,
                                        tune_rounds=2, lstm_hidden=64, lstm_epochs=30),
         )
         base.update(overrides)
         return cls(**base)
+
+    def __post_init__(self) -> None:
+        if self.mesh.order != self.solver.order:
+            raise ValueError(f"mesh.order ({self.mesh.order}) and solver.order "
+                             f"({self.solver.order}) must agree")
+        if not self.thetas_deg or not all(35.0 <= t <= 145.0 for t in self.thetas_deg):
+            raise ValueError(f"thetas_deg must be angles in [35, 145], got {self.thetas_deg!r}")
 
     def to_dict(self) -> dict:
         """The configuration as plain data (for the report and metadata)."""
@@ -173,14 +184,6 @@ def _load_experiment(cfg: GeneralisationConfig) -> tuple[pd.DataFrame, dict]:
     return df, meta
 
 
-def _fea_mesh(cfg: GeneralisationConfig):
-    from geometry import MeshSettings
-
-    kw = {k: v for k, v in (("size_mm", cfg.mesh_size_mm), ("order", cfg.order))
-          if v is not None}
-    return MeshSettings(**kw)
-
-
 def _fea_scoring_data(cfg: GeneralisationConfig, test: pd.DataFrame):
     """FEA tip of every test pressure sequence at every angle (one tidy table)."""
     from concurrent.futures import ProcessPoolExecutor
@@ -191,7 +194,7 @@ def _fea_scoring_data(cfg: GeneralisationConfig, test: pd.DataFrame):
             [["sequence_id", "step", "time_s", "pressure_mpa"]].reset_index(drop=True))
     executor = ProcessPoolExecutor(cfg.workers) if cfg.workers > 1 else None
     try:
-        result = fea_dataset(cfg.thetas_deg, seqs, mesh=_fea_mesh(cfg),
+        result = fea_dataset(cfg.thetas_deg, seqs, mesh=cfg.mesh, solver=cfg.solver,
                              cache_dir=cfg.cache_dir, executor=executor,
                              progress=cfg.progress)
     finally:
@@ -204,13 +207,13 @@ def _bench_truth_data(exp_meta: dict, test: pd.DataFrame, thetas: tuple[float, .
                       ) -> pd.DataFrame | None:
     """The bench actuator's truth for every test sequence at every angle, if the data is
     the bench's and its nominal curves cover the angles."""
-    if exp_meta.get("source") != "bench":
+    if exp_meta.get("source") != "bench" or "hold_s" not in test.columns:
         return None
     from studies.bench import bench_truth
     from studies.bench_params import BenchParams
     from studies.shipped import bench_curves
 
-    interp = bench_curves(exp_meta)
+    interp = bench_curves(exp_meta, exp_meta["path"])
     if interp is None or min(thetas) < interp.thetas.min() or max(thetas) > interp.thetas.max():
         logger.warning("bench nominal curves do not span %s; no bench-truth scores", thetas)
         return None

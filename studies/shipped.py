@@ -23,8 +23,7 @@ __all__ = ["bench_dataset_path", "bench_curves", "write_curves_table", "read_cur
            "BENCH_REGENERATE"]
 
 #: How the shipped bench dataset is made (also in its metadata).
-BENCH_REGENERATE = "spatwin bench --out studies/data/bench.parquet --curves-out " \
-                   "studies/data/bench_curves.parquet"
+BENCH_REGENERATE = "spatwin bench --out studies/data/bench.parquet"
 _CURVE_COLUMNS = ("theta_deg", "pressure_mpa", "x_mm", "y_mm", "z_mm", "cavity_volume_mm3")
 
 
@@ -78,10 +77,11 @@ def read_curves_table(path: str | Path) -> dict[float, object]:
             for t, g in table.sort_values(["theta_deg", "pressure_mpa"]).groupby("theta_deg")}
 
 
-def bench_curves(meta: dict) -> AngleInterpolatedCurves | None:
-    """The nominal curves behind a bench dataset: the path in its metadata
-    (``curves_path``), else the shipped table; None if neither exists."""
-    path = Path(meta["curves_path"]) if meta.get("curves_path") else _data("bench_curves.parquet")
-    if not path.is_file():
+def bench_curves(meta: dict, dataset_path: str | Path) -> AngleInterpolatedCurves | None:
+    """The nominal curves behind a bench dataset (``meta["curves_file"]``, beside the dataset
+    file), interpolated across angles; None if the dataset names none or the file is gone."""
+    name = meta.get("curves_file")
+    path = Path(dataset_path).with_name(name) if name else None
+    if path is None or not path.is_file():
         return None
     return AngleInterpolatedCurves(read_curves_table(path))

@@ -59,9 +59,9 @@ class SurrogateConfig:
     baseline_window: int = 20
     lstm_protocols: tuple[str, ...] = ("A", "A-free")
     lstm_hidden: int = 512
-    lstm_epochs: int = 150
+    lstm_epochs: int = 400
     lstm_batch: int = 64
-    lstm_lr: float = 1e-3
+    lstm_lr: float = 3e-3
     seed: int = 42
 
     def __post_init__(self) -> None:

@@ -20,6 +20,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also draw the recordings (default file: OUT with .png)")
     parser.add_argument("--thetas", default=",".join(f"{t:g}" for t in PRINTED_THETAS_DEG),
                         help="printed angles, deg (comma list or start:stop:step)")
+    parser.add_argument("--curve-thetas", default="35:145:5",
+                        help="angles of the nominal FEA curves the ground truth is "
+                             "interpolated over, deg (must include the printed angles)")
+    parser.add_argument("--curves-out", type=Path, default=None,
+                        help="also write the nominal curves table (ground truth at any angle); "
+                             "default OUT with _curves.parquet")
     parser.add_argument("--seed", type=int, default=0, help="camera noise, outliers, split")
     parser.add_argument("--sequence-seed", type=int, default=0, help="pressure sequences")
     parser.add_argument("--n-sequences", type=int, default=52)
@@ -39,8 +45,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true")
 
 
-_DATA_OPTIONS = ("thetas", "seed", "sequence_seed", "n_sequences", "n_steps", "n_test",
-                 "n_test_steps", "mesh_size", "order")
+_DATA_OPTIONS = ("thetas", "curve_thetas", "seed", "sequence_seed", "n_sequences", "n_steps",
+                 "n_test", "n_test_steps", "mesh_size", "order")
 
 
 def _command(args: argparse.Namespace) -> str:
@@ -62,15 +68,17 @@ def run(args: argparse.Namespace) -> int:
     from studies.curves import AngleInterpolatedCurves
     from studies.schema import write_dataset
     from studies.sequences import generate_sequences
+    from studies.shipped import write_curves_table
     from studies.sweep import DEFAULT_CACHE_DIR, parse_thetas, settings_hash, sweep_curves
 
     params = BenchParams(**{f.name: getattr(args, f.name)
                             for f in dataclasses.fields(BenchParams)})
     thetas = parse_thetas(args.thetas)
+    curve_thetas = sorted(set(parse_thetas(args.curve_thetas)) | set(thetas))
     seqs = generate_sequences(args.n_sequences, args.n_steps, seed=args.sequence_seed)
     mesh, solver = fea_settings(args)
     with executor_for(args.workers, None) as executor:
-        sweep = sweep_curves(thetas, mesh=mesh, solver=solver,
+        sweep = sweep_curves(curve_thetas, mesh=mesh, solver=solver,
                              cache_dir=args.cache_dir or DEFAULT_CACHE_DIR, executor=executor,
                              progress=not args.no_progress)
     if sweep.failures:
@@ -87,6 +95,9 @@ def run(args: argparse.Namespace) -> int:
     meta["fea"] = {"mesh": dataclasses.asdict(mesh), "solver": dataclasses.asdict(solver),
                    "curves": {f"{t:g}": getattr(c, "meta", {}) for t, c in sweep.curves.items()}}
     meta["regenerate"] = _command(args)
+    curves_out = args.curves_out or args.out.with_name(args.out.stem + "_curves.parquet")
+    meta["curves_file"] = curves_out.name
+    write_curves_table(sweep.curves, curves_out, meta["fea"])
     write_dataset(df, args.out, meta)
     print(f"wrote {len(df)} steps in {df['sequence_id'].nunique()} sequences at "
           f"{', '.join(f'{t:g}' for t in thetas)} deg to {args.out} (synthetic bench data)")

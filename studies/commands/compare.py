@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
 NAME = "compare"
@@ -17,6 +18,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="dataset whose test pressure sequences are replayed "
                              "(default: shipped bench data)")
     parser.add_argument("--mesh-size", type=float, default=None, help="FEA element size, mm")
+    parser.add_argument("--wall-size", type=float, default=None,
+                        help="FEA element size at the cavity walls, mm")
     parser.add_argument("--order", type=int, choices=(1, 2), default=None)
     parser.add_argument("--cache-dir", type=Path, default=None, help="FEA curve cache")
     parser.add_argument("--out", type=Path, default=None,
@@ -25,17 +28,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from esn import load_model
+    from studies.commands.study import fea_overrides
     from studies.generalisation import GeneralisationConfig, compare_at_theta
 
     if not args.model.is_file():
         raise FileNotFoundError(
             f"{args.model}: no such model; `spatwin study generalisation` saves them under "
             "out/generalisation/models/")
-    overrides = {k: v for k, v in (("experiment_path", args.experiment),
-                                   ("mesh_size_mm", args.mesh_size), ("order", args.order),
-                                   ("cache_dir", args.cache_dir)) if v is not None}
-    overrides = {k: str(v) if isinstance(v, Path) else v for k, v in overrides.items()}
-    cfg = GeneralisationConfig(thetas_deg=(args.theta,), **overrides)
+    base = GeneralisationConfig(thetas_deg=(args.theta,))
+    overrides = {k: str(v) for k, v in (("experiment_path", args.experiment),
+                                        ("cache_dir", args.cache_dir)) if v is not None}
+    cfg = dataclasses.replace(base, **overrides, **fea_overrides(base, args))
     out = args.out or Path("out") / f"compare-{args.theta:g}.png"
     scores = compare_at_theta(load_model(args.model), args.model.stem, cfg, out)
     print(f"{args.model.stem} vs FEA at theta = {args.theta:g} deg (test pressure sequences):")

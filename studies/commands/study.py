@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
 NAME = "study"
@@ -18,11 +19,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--experiment", type=Path, default=None,
                         help="tidy dataset with a split column (default: shipped bench data)")
     parser.add_argument("--mesh-size", type=float, default=None, help="FEA element size, mm")
+    parser.add_argument("--wall-size", type=float, default=None,
+                        help="FEA element size at the cavity walls, mm")
     parser.add_argument("--order", type=int, choices=(1, 2), default=None,
-                        help="FEA element order")
+                        help="FEA element order (1: fast, locks; 2: the accurate default)")
     parser.add_argument("--workers", type=int, default=1, help="local FEA worker processes")
     parser.add_argument("--cache-dir", type=Path, default=None, help="FEA curve cache")
     parser.add_argument("--no-progress", action="store_true")
+
+
+def fea_overrides(base, args: argparse.Namespace) -> dict:
+    """``mesh``/``solver`` of ``base`` with the --mesh-size, --wall-size, --order flags applied."""
+    mesh = {k: v for k, v in (("size_mm", args.mesh_size), ("wall_size_mm", args.wall_size),
+                              ("order", args.order)) if v is not None}
+    solver = {} if args.order is None else {"order": args.order}
+    return {"mesh": dataclasses.replace(base.mesh, **mesh),
+            "solver": dataclasses.replace(base.solver, **solver)}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -31,12 +43,12 @@ def run(args: argparse.Namespace) -> int:
 
     overrides = {"out_dir": str(args.out), "workers": args.workers,
                  "progress": not args.no_progress}
-    for key, value in (("experiment_path", args.experiment), ("mesh_size_mm", args.mesh_size),
-                       ("order", args.order), ("cache_dir", args.cache_dir)):
-        if value is not None:
-            overrides[key] = str(value) if isinstance(value, Path) else value
-    cfg = (GeneralisationConfig.quick(**overrides) if args.quick
-           else GeneralisationConfig(**overrides))
+    if args.experiment is not None:
+        overrides["experiment_path"] = str(args.experiment)
+    if args.cache_dir is not None:
+        overrides["cache_dir"] = str(args.cache_dir)
+    base = GeneralisationConfig.quick() if args.quick else GeneralisationConfig()
+    cfg = dataclasses.replace(base, **overrides, **fea_overrides(base, args))
     result = run_study(cfg)
     cols = ["source", "model", "axis", "rmse_mm"]
     table = result.scores[cols].pivot_table(index=["source", "model"], columns="axis",
