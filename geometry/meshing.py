@@ -47,13 +47,15 @@ class MeshSettings:
         1 (tetra/triangle) or 2 (tetra10/triangle6, mid-edge nodes on straight edges).
     wall_size_mm : float or None
         Element size on the cavity walls, growing to ``size_mm`` over a distance of
-        ``size_mm``. None: twice the design's wall thickness (2 mm by default). No
-        refinement when it is >= ``size_mm``.
+        ``size_mm`` (a gmsh distance/threshold field). None or >= ``size_mm``: no extra
+        refinement; both faces of every wall are meshed, so even then each 1 mm wall has
+        one (P2) element through its thickness. Default design at 4 mm, P2: 52k DOFs
+        without the field, 131k with ``wall_size_mm=2`` (benchmarks/RESULTS.md).
     seed : int
         gmsh ``Mesh.RandomSeed``; equal settings give the same mesh.
     """
 
-    size_mm: float = 3.0
+    size_mm: float = 4.0
     order: int = 2
     wall_size_mm: float | None = None
     seed: int = 0
@@ -78,8 +80,7 @@ class MeshSettings:
 
     def wall_size_for(self, design: SPADesign) -> float:
         """Effective wall element size (mm) for ``design``, at most ``size_mm``."""
-        ws = 2.0 * design.wall_thickness_mm if self.wall_size_mm is None else self.wall_size_mm
-        return min(ws, self.size_mm)
+        return self.size_mm if self.wall_size_mm is None else min(self.wall_size_mm, self.size_mm)
 
     def content_hash(self) -> str:
         """Stable SHA-256 hex digest of the settings."""

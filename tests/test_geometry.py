@@ -37,8 +37,10 @@ def meshes():
 
 @pytest.fixture(scope="module")
 def quadratic():
-    """Quadratic mesh with the default wall refinement (2 x wall thickness on the cavity walls)."""
-    return mesh_design(SPADesign(theta_deg=35.0), MeshSettings(size_mm=6.0, order=2))
+    """Quadratic mesh with wall refinement (2 mm on the cavity walls)."""
+    return mesh_design(
+        SPADesign(theta_deg=35.0), MeshSettings(size_mm=6.0, order=2, wall_size_mm=2.0)
+    )
 
 
 # ---- design ----------------------------------------------------------------------------------
@@ -191,7 +193,7 @@ def _median_edge_mm(m, name: str) -> float:
 
 
 def test_wall_field_refines_the_cavity_walls(meshes, quadratic):
-    assert quadratic.meta["wall_size_mm"] == pytest.approx(2 * quadratic.design.wall_thickness_mm)
+    assert quadratic.meta["wall_size_mm"] == 2.0
     refined, plain = _median_edge_mm(quadratic, "cavity"), _median_edge_mm(meshes[60.0], "cavity")
     assert refined < 0.75 * plain
     assert refined < 1.5 * quadratic.meta["wall_size_mm"]

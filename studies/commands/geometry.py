@@ -20,13 +20,13 @@ HELP = "Mesh an SPA design (theta in degrees) and write STL (mm), VTU/MSH (m) an
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``spatwin geometry`` (lengths in mm, angles in degrees)."""
     parser.add_argument("--theta", type=float, default=90.0, help="chamber angle, deg (90)")
-    parser.add_argument("--mesh-size", type=float, default=3.0, help="element size, mm (3)")
+    parser.add_argument("--mesh-size", type=float, default=4.0, help="element size, mm (4)")
     parser.add_argument("--order", type=int, default=2, choices=(1, 2), help="element order (2)")
     parser.add_argument(
         "--wall-size",
         type=float,
         default=None,
-        help="element size on the cavity walls, mm (default: 2 x wall thickness)",
+        help="element size on the cavity walls, mm (default: no wall refinement)",
     )
     parser.add_argument("--seed", type=int, default=0, help="gmsh random seed (0)")
     parser.add_argument("--cache-dir", default=None, help="mesh cache folder (default: none)")
