@@ -381,3 +381,13 @@ def test_kfold_by_sequence_partitions_and_cross_validate():
     cv = cross_validate(ESN(n_reservoir=20), X, Y, n_folds=3)
     assert cv.rmse.shape == (3, 3) and cv.nrmse.shape == (3, 3)
     assert cv.mean("rmse") == pytest.approx(cv.rmse.mean())
+
+
+@pytest.mark.parametrize("module", ["esn", "esn.io", "esn.metrics", "esn.model"])
+def test_docstring_examples(module):
+    """The walkthroughs in the docstrings (incl. the inverse-use example) run as written."""
+    import doctest
+    import importlib
+
+    result = doctest.testmod(importlib.import_module(module), raise_on_error=False)
+    assert result.attempted > 0 and result.failed == 0

@@ -99,3 +99,4 @@ def test_missing_array_is_corrupt(data, tmp_path):
 def test_unfitted_model_cannot_be_saved(tmp_path):
     with pytest.raises(ValueError, match="not fitted"):
         save_model(ESN(), tmp_path / "m.npz")
+
