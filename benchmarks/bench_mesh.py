@@ -1,4 +1,4 @@
-"""Mesh time of the default SPA design at two mesh sizes, order 1 vs 2 (and the wall field).
+"""Mesh time of the default SPA design at two mesh sizes, order 1 vs 2, and with a wall field.
 
 Run: ``.venv/bin/python benchmarks/bench_mesh.py [--repeat 2]``. Prints a Markdown table; every
 case is meshed in the same run, interleaved, so load from other processes hits all alike.
@@ -22,7 +22,7 @@ CASES = [
     MeshSettings(size_mm=4.0, order=2),
     MeshSettings(size_mm=3.0, order=1),
     MeshSettings(size_mm=3.0, order=2),
-    MeshSettings(size_mm=3.0, order=2, wall_size_mm=3.0),  # no wall refinement
+    MeshSettings(size_mm=4.0, order=2, wall_size_mm=2.0),  # with the wall field
 ]
 
 
