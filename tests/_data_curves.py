@@ -3,7 +3,8 @@
 ``ArcCurve`` bends the 100 mm actuator into a circular arc whose curvature grows with pressure
 (tip x = sin(kL)/k, z = -(1 - cos(kL))/k) and twists it sideways by cos(theta) (so theta and
 180 - theta are mirror images: x and z equal, y opposite). Not physics of the SPA: a smooth,
-known curve with the contract of :class:`fea.ResponseCurve` (``tip_at``, ``save``, ``load``).
+known curve with the contract of :class:`fea.ResponseCurve` (``tip_at``, ``save``, ``load``,
+sampled ``pressures_mpa``, ``tip_mm``, ``cavity_volume_mm3``).
 """
 
 from __future__ import annotations
@@ -33,6 +34,18 @@ class ArcCurve:
         z = -(1.0 - np.cos(k * LENGTH_MM)) / k
         y = 0.2 * np.cos(np.radians(self.theta_deg)) * z
         return np.stack([x, y, z], axis=1)
+
+    @property
+    def pressures_mpa(self):
+        return np.linspace(0.0, 0.6, 13)
+
+    @property
+    def tip_mm(self):
+        return self.tip_at(self.pressures_mpa)
+
+    @property
+    def cavity_volume_mm3(self):
+        return 1000.0 * (1.0 + self.pressures_mpa)
 
     def save(self, path):
         Path(path).write_text(json.dumps({"theta_deg": self.theta_deg,

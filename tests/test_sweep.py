@@ -106,7 +106,7 @@ def test_cache_key_follows_every_input():
     variants = [
         (SPADesign(theta_deg=65.0), *base[1:]),
         (base[0], dataclasses.replace(TPU_95A, c10_pa=TPU_95A.c10_pa * 1.01), *base[2:]),
-        (*base[:2], MeshSettings(size_mm=4.0), *base[3:]),
+        (*base[:2], MeshSettings(size_mm=MeshSettings().size_mm + 1.0), *base[3:]),
         (*base[:3], SolverSettings(rtol=1e-7), *base[4:]),
         (*base[:4], 0.5, arc_curve),
         (*base[:5], ArcCurve.load),
