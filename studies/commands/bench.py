@@ -37,6 +37,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         parser.add_argument(f"--{f.name.replace('_', '-')}", type=type(f.default),
                             default=f.default, help=f"bench parameter (default {f.default})")
     parser.add_argument("--mesh-size", type=float, default=None, help="FEA element size, mm")
+    parser.add_argument("--wall-size", type=float, default=None,
+                        help="FEA element size at the cavity walls, mm")
     parser.add_argument("--order", type=int, choices=(1, 2), default=None,
                         help="FEA element order (default: the FEA defaults)")
     parser.add_argument("--cache-dir", type=Path, default=None,
@@ -46,7 +48,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 _DATA_OPTIONS = ("thetas", "curve_thetas", "seed", "sequence_seed", "n_sequences", "n_steps",
-                 "n_test", "n_test_steps", "mesh_size", "order")
+                 "n_test", "n_test_steps", "mesh_size", "wall_size", "order")
 
 
 def _command(args: argparse.Namespace) -> str:

@@ -31,7 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def fea_settings(args: argparse.Namespace):
-    """``(mesh, solver)`` settings from ``--mesh-size`` and ``--order`` (None: defaults)."""
+    """``(mesh, solver)`` settings from ``--mesh-size``, ``--wall-size`` and ``--order``
+    (None: defaults)."""
     import dataclasses
 
     from fea import SolverSettings
@@ -40,6 +41,8 @@ def fea_settings(args: argparse.Namespace):
     mesh, solver = MeshSettings(), SolverSettings()
     if args.mesh_size is not None:
         mesh = dataclasses.replace(mesh, size_mm=args.mesh_size)
+    if getattr(args, "wall_size", None) is not None:
+        mesh = dataclasses.replace(mesh, wall_size_mm=args.wall_size)
     if args.order is not None:
         mesh = dataclasses.replace(mesh, order=args.order)
         solver = dataclasses.replace(solver, order=args.order, mixed=args.order == 2)
