@@ -44,7 +44,8 @@ __all__ = ["GeneralisationConfig", "GeneralisationResult", "run", "THETAS_DEG",
 
 logger = logging.getLogger(__name__)
 
-#: The source study's FEA angles, degrees.
+#: The source study's FEA angles, degrees: 35..145 every 5 deg. That is 23 angles; the study
+#: speaks of 22 (it does not say which one it left out), so we score all 23.
 THETAS_DEG = tuple(float(t) for t in range(35, 150, 5))
 AXES = ("x", "y", "z")
 POSITION = [f"{a}_mm" for a in AXES]
@@ -95,7 +96,7 @@ class GeneralisationConfig:
         """A configuration that runs in minutes on 2 cores: coarse mesh, few trials and epochs."""
         base = dict(
             mesh=MeshSettings(size_mm=8.0, order=1, wall_size_mm=8.0),
-            solver=SolverSettings(order=1, mixed=False),
+            solver=SolverSettings(order=1, mixed=False), workers=2,
             surrogates=SurrogateConfig(esn_sizes=(100, 300), n_folds=3, tune_trials=8,
                                        tune_rounds=2, lstm_hidden=64, lstm_epochs=30),
         )

@@ -23,7 +23,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="FEA element size at the cavity walls, mm")
     parser.add_argument("--order", type=int, choices=(1, 2), default=None,
                         help="FEA element order (1: fast, locks; 2: the accurate default)")
-    parser.add_argument("--workers", type=int, default=1, help="local FEA worker processes")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="local FEA worker processes (default 1; 2 with --quick)")
     parser.add_argument("--cache-dir", type=Path, default=None, help="FEA curve cache")
     parser.add_argument("--no-progress", action="store_true")
 
@@ -41,8 +42,9 @@ def run(args: argparse.Namespace) -> int:
     from studies.generalisation import GeneralisationConfig
     from studies.generalisation import run as run_study
 
-    overrides = {"out_dir": str(args.out), "workers": args.workers,
-                 "progress": not args.no_progress}
+    overrides = {"out_dir": str(args.out), "progress": not args.no_progress}
+    if args.workers is not None:
+        overrides["workers"] = args.workers
     if args.experiment is not None:
         overrides["experiment_path"] = str(args.experiment)
     if args.cache_dir is not None:
