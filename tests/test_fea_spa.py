@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from fea import ResponseCurve, SolverSettings, response_curve, simulate, solve
-from fea.presets import PROTOTYPE_TPU
+from fea.presets import PROTOTYPE_TPU, TPU_95A
 from fea.verification import richardson
 from geometry import MeshSettings, SPADesign, mesh_design
 
@@ -77,7 +77,7 @@ def test_theta_90_sideways_motion_is_mesh_noise_at_the_default_mesh(tmp_path):
 
 def test_response_curve_is_cached_and_read_back(cache, mesh60, monkeypatch):
     design = SPADesign(theta_deg=60.0)
-    curve = response_curve(design, PROTOTYPE_TPU, 0.2, COARSE, FAST, cache_dir=cache)
+    curve = response_curve(design, TPU_95A, 0.2, COARSE, FAST, cache_dir=cache)
     assert curve.pressures_mpa.tolist() == pytest.approx([0.0, 0.05, 0.1, 0.15, 0.2])
     files = list(cache.glob("*.parquet"))
     assert len(files) == 1
@@ -86,12 +86,12 @@ def test_response_curve_is_cached_and_read_back(cache, mesh60, monkeypatch):
         raise AssertionError("a cached curve must not be solved again")
 
     monkeypatch.setattr("fea.solver.solve", no_solve)
-    again = response_curve(design, PROTOTYPE_TPU, 0.2, COARSE, FAST, cache_dir=cache)
+    again = response_curve(design, TPU_95A, 0.2, COARSE, FAST, cache_dir=cache)
     np.testing.assert_array_equal(again.tip_mm, curve.tip_mm)
     assert again.meta["stats"]["n_dofs"] == curve.meta["stats"]["n_dofs"]
     loaded = ResponseCurve.load(files[0])
     np.testing.assert_array_equal(loaded.cavity_volume_mm3, curve.cavity_volume_mm3)
-    tips = simulate(design, PROTOTYPE_TPU, [0.0, 0.2, 0.1], COARSE, FAST, cache_dir=cache,
+    tips = simulate(design, TPU_95A, [0.0, 0.2, 0.1], COARSE, FAST, cache_dir=cache,
                     p_max_mpa=0.2)
     np.testing.assert_allclose(tips, curve.tip_mm[[0, 4, 2]], rtol=1e-12)
 
