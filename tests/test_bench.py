@@ -217,3 +217,22 @@ def test_cli_bench_regenerates_bit_for_bit(tmp_path, monkeypatch, capsys):
     assert "--noise-mm 0.3" in meta["regenerate"] and "--seed 0" in meta["regenerate"]
     assert a.groupby("split").size().to_dict() == {"test": 334, "train": 794}
     assert (tmp_path / "a.parquet").stat().st_size < 1_000_000
+
+
+def test_shipped_dataset_is_paper_shaped_and_labelled():
+    from pathlib import Path
+
+    from studies.schema import read_dataset
+
+    path = Path(__file__).parents[1] / "studies" / "data" / "bench.parquet"
+    df, meta = read_dataset(path)
+    assert path.stat().st_size < 1_000_000
+    assert meta["synthetic"] is True and "NOT lab measurements" in meta["description"]
+    assert meta["regenerate"].startswith("spatwin bench --out ")
+    assert len(df) == 1128 and df["sequence_id"].nunique() == 52
+    assert sorted(df["theta_deg"].unique()) == list(PRINTED_THETAS_DEG)
+    assert df.groupby("split").size().to_dict() == {"test": 334, "train": 794}
+    assert df.groupby("split")["sequence_id"].nunique().to_dict() == {"test": 16, "train": 36}
+    assert set(meta["fea"]["curves"]) >= {"35", "60", "120", "145"}
+    noise = (df.loc[~df.outlier, "z_mm"] - df.loc[~df.outlier, "z_true_mm"]).std()
+    assert noise == pytest.approx(meta["bench_params"]["noise_mm"], rel=0.1)
