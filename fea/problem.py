@@ -13,6 +13,7 @@ pressure through the term sign, so changing the load rebuilds nothing.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import re
 import time
@@ -276,16 +277,24 @@ class TLModel:
         InvertedElementsError
             If an element is inverted at ``x``.
         """
+        with self._evaluating("residual_s", "residuals"):
+            return self.evaluator.eval_residual(x)
+
+    @contextlib.contextmanager
+    def _evaluating(self, timer: str, counter: str | None = None):
+        """Time an sfepy evaluation into ``timings[timer]`` (and count it in
+        ``timings[counter]``); sfepy's inverted-element error becomes InvertedElementsError."""
         t0 = time.perf_counter()
         try:
-            return self.evaluator.eval_residual(x)
+            yield
         except ValueError as exc:
             if "warp" in str(exc):
                 raise InvertedElementsError("inverted elements (det F <= 0)") from exc
             raise
         finally:
-            self.timings["residual_s"] += time.perf_counter() - t0
-            self.timings["residuals"] += 1
+            self.timings[timer] += time.perf_counter() - t0
+            if counter is not None:
+                self.timings[counter] += 1
 
     def pressure_increment_norm(self, x: NDArray, old_pressure_pa: float) -> float | None:
         """Scaled norm of the change of the pressure load from ``old_pressure_pa`` to the
@@ -294,30 +303,15 @@ class TLModel:
         current pressure is zero."""
         if self._traction is None or self._pressure == 0.0:
             return None
-        t0 = time.perf_counter()
-        try:
+        with self._evaluating("residual_s"):
             r = self.evaluator.eval_residual(x, select_term=lambda t: t is self._traction)
-        except ValueError as exc:
-            if "warp" in str(exc):
-                raise InvertedElementsError("inverted elements (det F <= 0)") from exc
-            raise
-        finally:
-            self.timings["residual_s"] += time.perf_counter() - t0
         scale = abs(self._pressure - old_pressure_pa) / abs(self._pressure)
         return scale * float(np.linalg.norm(r * self.residual_scale))
 
     def tangent(self, x: NDArray) -> sp.csr_matrix:
         """Tangent matrix (n_free, n_free) at ``x`` (CSR)."""
-        t0 = time.perf_counter()
-        try:
+        with self._evaluating("tangent_s", "tangents"):
             return self.evaluator.eval_tangent_matrix(x)
-        except ValueError as exc:
-            if "warp" in str(exc):
-                raise InvertedElementsError("inverted elements (det F <= 0)") from exc
-            raise
-        finally:
-            self.timings["tangent_s"] += time.perf_counter() - t0
-            self.timings["tangents"] += 1
 
     # ------------------------------------------------------------------ outputs
     def nodal_displacement(self, full: NDArray) -> NDArray:
