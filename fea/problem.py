@@ -430,7 +430,13 @@ class TLModel:
                                       {}, self.settings)
         comp = self._companion
         comp.set_load(self._pressure)
-        r = comp.residual(comp.problem.equations.reduce_vec(full))
+        # sfepy orders the unknowns (u, p) per problem, not always alike: map them by name
+        mine = self.problem.equations.variables.di.indx
+        theirs = comp.problem.equations.variables.di.indx
+        comp_full = np.empty_like(full)
+        for name, sl in mine.items():
+            comp_full[theirs[name]] = full[sl]
+        r = comp.residual(comp.problem.equations.reduce_vec(comp_full))
         var = comp.problem.get_variables()["u"]
         nodes = comp._field_u.get_dofs_in_region(comp._region(group), merge=True)
         dofs = (3 * nodes[:, None] + np.arange(3)).ravel()
