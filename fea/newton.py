@@ -28,6 +28,8 @@ __all__ = ["Jacobian", "Load", "march", "newton"]
 
 log = logging.getLogger(__name__)
 
+#: A step within this fraction of the rest of a segment finishes it.
+_FRAC_SLOP = 1e-6
 #: Line-search step lengths tried in order.
 _ALPHAS = (1.0, 0.5, 0.25, 0.125, 0.0625)
 #: An increment that converged in at most this many iterations lets the next one grow.
@@ -235,16 +237,22 @@ def march(model: TLModel, levels: list[Load], settings: SolverSettings,
                        1.0 if target.prescribed_m != start.prescribed_m else 0.0)
             cause = ""
             while frac < 1.0 and span > 0.0:
-                dfrac = min(1.0 - frac, step_pa / settings.max_step_pa / span)
-                trial_load = start.lerp(target, frac + dfrac)
+                dfrac = step_pa / settings.max_step_pa / span
+                finish = dfrac >= (1.0 - frac) * (1.0 - _FRAC_SLOP)  # no sliver left over
+                if finish:
+                    dfrac = 1.0 - frac
+                trial_load = target if finish else start.lerp(target, frac + dfrac)
                 model.set_load(trial_load.pressure_pa, dict(trial_load.prescribed_m))
                 s_new = s_path + dfrac * span
                 guess = x
                 if settings.extrapolate and len(history) >= 2:
                     guess = _extrapolate(history, s_new)
+                # |R| is judged against the whole pressure load (against an increment's
+                # out-of-balance force, a cut-back would tighten the tolerance with the step);
+                # displacement-driven increments, against their out-of-balance force
                 ref = None
                 if trial_load.prescribed_m == current.prescribed_m:
-                    ref = model.pressure_increment_norm(x, current.pressure_pa)
+                    ref = model.pressure_load_norm(x)
                 if ref is None:
                     ref = _try(model, x)[1]
                 ref = max(ref, 1e-300)
@@ -253,7 +261,8 @@ def march(model: TLModel, levels: list[Load], settings: SolverSettings,
                     out = newton(model, x, ref, settings, jac)
                 n_it += out.iterations
                 if out.converged:
-                    x, frac, s_path, rel = out.x, frac + dfrac, s_new, out.residual
+                    x, s_path, rel = out.x, s_new, out.residual
+                    frac = 1.0 if finish else frac + dfrac
                     history = [*history[-2:], (s_path, x)]
                     current, n_inc = trial_load, n_inc + 1
                     if out.iterations <= _EASY_ITERATIONS:

@@ -296,17 +296,15 @@ class TLModel:
             if counter is not None:
                 self.timings[counter] += 1
 
-    def pressure_increment_norm(self, x: NDArray, old_pressure_pa: float) -> float | None:
-        """Scaled norm of the change of the pressure load from ``old_pressure_pa`` to the
-        current pressure, at ``x``: the out-of-balance force of a converged ``x`` after a pure
-        pressure increment. Evaluates the cavity term only; ``None`` if there is none or the
-        current pressure is zero."""
+    def pressure_load_norm(self, x: NDArray) -> float | None:
+        """Scaled norm of the whole cavity-pressure load (N) at the current pressure, on the
+        configuration ``x``: the reference for the convergence test of a pressure increment.
+        Evaluates the cavity term only; ``None`` if there is none or the pressure is zero."""
         if self._traction is None or self._pressure == 0.0:
             return None
         with self._evaluating("residual_s"):
             r = self.evaluator.eval_residual(x, select_term=lambda t: t is self._traction)
-        scale = abs(self._pressure - old_pressure_pa) / abs(self._pressure)
-        return scale * float(np.linalg.norm(r * self.residual_scale))
+        return float(np.linalg.norm(r * self.residual_scale))
 
     def tangent(self, x: NDArray) -> sp.csr_matrix:
         """Tangent matrix (n_free, n_free) at ``x`` (CSR)."""

@@ -24,7 +24,8 @@ class LevelStatus:
     newton_iterations : int
         Newton iterations spent reaching the level (all increments, failed ones included).
     residual : float
-        Final residual relative to the out-of-balance force of the last increment.
+        Final residual relative to the whole pressure load (or, for a displacement-driven
+        increment, to its out-of-balance force).
     wall_time_s : float
     increments : int
         Converged load increments from the previous level.

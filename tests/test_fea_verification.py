@@ -71,6 +71,18 @@ def test_tube_inflation_matches_plane_strain_closed_form():
     assert p_target / exact == pytest.approx(1.0, abs=0.01)
 
 
+def test_levels_on_a_decimal_grid_take_one_increment_each():
+    # 0.05 MPa steps are not exact in binary: the march must not leave a sliver increment (whose
+    # vanishing out-of-balance force once made the tolerance unreachable)
+    mesh = tube_sector_mesh(0.010, 0.020, 0.002, (1, 4, 1))
+    levels = np.linspace(0.0, 0.6, 13)[1:] * 1e6  # 0.15 - 0.1 = 0.05 (1 - 2e-16) MPa
+    settings = SolverSettings(order=1, mixed=False, growth=1.0)  # 0.05 MPa increments
+    res = solve(mesh, MATERIAL, levels, pressure_on="inner", fixed=TUBE_SUPPORTS,
+                settings=settings)
+    assert res.converged, res.summary()
+    assert [s.increments for s in res.status] == [1] * len(levels)
+
+
 def test_pressure_beyond_the_limit_point_is_a_reported_failure():
     # c20 < 0 softens the material: the tube has a maximum pressure, above it no equilibrium
     soft = MooneyRivlin.from_mpa(c10=1.0, c01=0.0, c20=-0.05, bulk_modulus=500.0)
