@@ -37,8 +37,9 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-#: Bumped whenever the solver changes what a cached curve would hold.
-CURVE_FORMAT_VERSION = "1"
+#: Bumped whenever the solver changes what a cached curve would hold (2: convergence judged
+#: against the whole pressure load).
+CURVE_FORMAT_VERSION = "2"
 _META_KEY = b"spa_twin.response_curve"
 _COLUMNS = ("pressure_mpa", "x_mm", "y_mm", "z_mm", "cavity_volume_mm3")
 

@@ -187,13 +187,12 @@ def _load_experiment(cfg: GeneralisationConfig) -> tuple[pd.DataFrame, dict]:
 
 def _fea_scoring_data(cfg: GeneralisationConfig, test: pd.DataFrame):
     """FEA tip of every test pressure sequence at every angle (one tidy table)."""
-    from concurrent.futures import ProcessPoolExecutor
-
+    from studies.pool import local_pool
     from studies.sweep import fea_dataset
 
     seqs = (test.drop_duplicates(["sequence_id", "step"])
             [["sequence_id", "step", "time_s", "pressure_mpa"]].reset_index(drop=True))
-    executor = ProcessPoolExecutor(cfg.workers) if cfg.workers > 1 else None
+    executor = local_pool(cfg.workers) if cfg.workers > 1 else None
     try:
         result = fea_dataset(cfg.thetas_deg, seqs, mesh=cfg.mesh, solver=cfg.solver,
                              cache_dir=cfg.cache_dir, executor=executor,

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from fea.curve import CURVE_FORMAT_VERSION
 from studies.atomic import atomic_path, remove_stale_temps
 from studies.schema import content_id, empty_table, validate, write_dataset
 from studies.sequences import SEQUENCE_COLUMNS
@@ -52,6 +53,7 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
+#: Part of every cache key, with the solver's own `fea.curve.CURVE_FORMAT_VERSION`.
 CACHE_VERSION = "1"
 DEFAULT_CACHE_DIR = Path(".cache") / "fea-curves"
 
@@ -127,7 +129,8 @@ def _callable_name(fn: Callable) -> str:
 def curve_cache_key(design, material, mesh, solver, p_max_mpa: float, fn: Callable) -> str:
     """The cache key of one angle's curve (hex)."""
     parts = [settings_hash(x) for x in (design, material, mesh, solver)]
-    return content_id(*parts, repr(float(p_max_mpa)), _callable_name(fn), CACHE_VERSION)
+    return content_id(*parts, repr(float(p_max_mpa)), _callable_name(fn), CACHE_VERSION,
+                      CURVE_FORMAT_VERSION)
 
 
 def _compute_one(fn: Callable, design, material, p_max_mpa: float, mesh, solver):

@@ -58,10 +58,9 @@ def executor_for(workers: int, dask: str | None):
         with Client(dask) as client:
             yield client.get_executor(pure=False)
     elif workers > 1:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
+        from studies.pool import local_pool
 
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as ex:
+        with local_pool(workers) as ex:
             yield ex
     elif workers == 1:
         yield None
