@@ -185,13 +185,26 @@ def _load_experiment(cfg: GeneralisationConfig) -> tuple[pd.DataFrame, dict]:
     return df, meta
 
 
-def _fea_scoring_data(cfg: GeneralisationConfig, test: pd.DataFrame):
-    """FEA tip of every test pressure sequence at every angle (one tidy table)."""
+def _fea_scoring_data(cfg: GeneralisationConfig, test: pd.DataFrame, exp_meta: dict):
+    """FEA tip of every test pressure sequence at every angle (one tidy table).
+
+    When the experimental data is a bench dataset whose nominal FEA curves lie beside it and
+    were solved with exactly ``cfg``'s settings (same content hash), they seed the curve cache
+    instead of being solved again."""
     from studies.pool import local_pool
-    from studies.sweep import fea_dataset
+    from studies.sweep import fea_dataset, seed_cache
 
     seqs = (test.drop_duplicates(["sequence_id", "step"])
             [["sequence_id", "step", "time_s", "pressure_mpa"]].reset_index(drop=True))
+    name = exp_meta.get("curves_file")
+    nominal = Path(exp_meta.get("path") or ".").with_name(name) if name else None
+    if nominal is not None and nominal.is_file():
+        from studies.shipped import read_curves_table
+
+        seeded = seed_cache(read_curves_table(nominal), mesh=cfg.mesh, solver=cfg.solver,
+                            cache_dir=cfg.cache_dir)
+        logger.info("FEA curves of %d angle(s) taken from %s (same settings hash)", len(seeded),
+                    nominal)
     executor = local_pool(cfg.workers) if cfg.workers > 1 else None
     try:
         result = fea_dataset(cfg.thetas_deg, seqs, mesh=cfg.mesh, solver=cfg.solver,
@@ -286,7 +299,7 @@ def run(config: GeneralisationConfig | None = None) -> GeneralisationResult:
     timings["train_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    fea = _fea_scoring_data(cfg, test)
+    fea = _fea_scoring_data(cfg, test, exp_meta)
     timings["fea_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -330,8 +343,8 @@ def compare_at_theta(model, name: str, cfg: GeneralisationConfig, png: Path) -> 
     """
     from studies.report import plot_trajectories
 
-    exp, _ = _load_experiment(cfg)
-    fea = _fea_scoring_data(cfg, exp[exp["split"] == "test"])
+    exp, exp_meta = _load_experiment(cfg)
+    fea = _fea_scoring_data(cfg, exp[exp["split"] == "test"], exp_meta)
     if fea.failures:
         raise ValueError(f"FEA failed at theta = {fea.failures}")
     pooled, _, _, preds = _score_source([Surrogate(name, model)], "fea", fea.data)

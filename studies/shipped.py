@@ -64,16 +64,23 @@ def write_curves_table(curves: Mapping[float, object], path: str | Path,
 
 
 def read_curves_table(path: str | Path) -> dict[float, object]:
-    """ResponseCurves keyed by angle from :func:`write_curves_table`'s file."""
+    """ResponseCurves keyed by angle from :func:`write_curves_table`'s file, each with its
+    solver metadata (``meta``: key, settings, stats) when the table recorded it."""
+    import pyarrow.parquet as pq
+
     from fea import ResponseCurve
 
-    table = pd.read_parquet(path)
+    arrow = pq.read_table(path)
+    table = arrow.to_pandas()
     missing = set(_CURVE_COLUMNS) - set(table.columns)
     if missing:
         raise ValueError(f"{path}: not a curves table, missing columns {sorted(missing)}")
+    raw = (arrow.schema.metadata or {}).get(b"spa_twin.curves", b"{}")
+    curve_meta = json.loads(raw).get("curves", {})
     return {float(t): ResponseCurve(theta_deg=float(t), pressures_mpa=g["pressure_mpa"],
                                     tip_mm=g[["x_mm", "y_mm", "z_mm"]].to_numpy(),
-                                    cavity_volume_mm3=g["cavity_volume_mm3"])
+                                    cavity_volume_mm3=g["cavity_volume_mm3"],
+                                    meta=curve_meta.get(f"{float(t):g}", {}))
             for t, g in table.sort_values(["theta_deg", "pressure_mpa"]).groupby("theta_deg")}
 
 

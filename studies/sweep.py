@@ -28,7 +28,7 @@ import json
 import logging
 import os
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -47,6 +47,7 @@ __all__ = [
     "parse_thetas",
     "settings_hash",
     "curve_cache_key",
+    "seed_cache",
     "sweep_curves",
     "fea_dataset",
 ]
@@ -214,6 +215,53 @@ def _defaults(design, material, mesh, solver, compute_curve, load_curve):
     return design, material, mesh, solver, compute_curve, load_curve
 
 
+def _cache_entries(thetas, design, material, mesh, solver, p_max_mpa, compute_curve,
+                   cache: Path) -> tuple[dict, dict, dict]:
+    """Design, cache key and cache file of every angle."""
+    designs = {t: dataclasses.replace(design, theta_deg=t) for t in thetas}
+    keys = {t: curve_cache_key(designs[t], material, mesh, solver, p_max_mpa, compute_curve)
+            for t in thetas}
+    paths = {t: cache / f"curve-{t:g}deg-{keys[t]}.parquet" for t in thetas}
+    return designs, keys, paths
+
+
+def seed_cache(curves: Mapping[float, Any], *, design=None, material=None, mesh=None,
+               solver=None, p_max_mpa: float = 0.6,
+               cache_dir: str | os.PathLike = DEFAULT_CACHE_DIR) -> list[float]:
+    """Put curves computed elsewhere (e.g. the shipped table) into the sweep cache.
+
+    A curve is taken for its angle only if its ``meta["key"]`` is the content hash
+    (`fea.curve.curve_key`) of exactly these design, material, mesh and solver settings at
+    that angle, with the default 0.05 MPa levels up to ``p_max_mpa`` — i.e. only if
+    `fea.response_curve` would have produced it. Angles already cached are left alone.
+
+    Returns
+    -------
+    list of float
+        The angles written to the cache.
+    """
+    from fea.curve import curve_key, curve_pressures_mpa, response_curve
+
+    design, material, mesh, solver, compute_curve, _ = _defaults(
+        design, material, mesh, solver, response_curve, None)
+    cache = Path(cache_dir)
+    thetas = sorted(float(t) for t in curves)
+    designs, _, paths = _cache_entries(thetas, design, material, mesh, solver, p_max_mpa,
+                                       compute_curve, cache)
+    levels = curve_pressures_mpa(p_max_mpa, 0.05)
+    seeded = []
+    for t in thetas:
+        meta = getattr(curves[t], "meta", None) or {}
+        if paths[t].is_file() or meta.get("key") != curve_key(designs[t], material, mesh,
+                                                               solver, levels):
+            continue
+        cache.mkdir(parents=True, exist_ok=True)
+        with atomic_path(paths[t]) as tmp:
+            curves[t].save(tmp)
+        seeded.append(t)
+    return seeded
+
+
 @dataclass
 class CurveSweep:
     """Curves of a sweep over angles.
@@ -266,10 +314,8 @@ def sweep_curves(
     cache.mkdir(parents=True, exist_ok=True)
     for stale in remove_stale_temps(cache):
         logger.info("removed a temporary file left by an interrupted run: %s", stale)
-    designs = {t: dataclasses.replace(design, theta_deg=t) for t in thetas}
-    keys = {t: curve_cache_key(designs[t], material, mesh, solver, p_max_mpa, compute_curve)
-            for t in thetas}
-    paths = {t: cache / f"curve-{t:g}deg-{keys[t]}.parquet" for t in thetas}
+    designs, keys, paths = _cache_entries(thetas, design, material, mesh, solver, p_max_mpa,
+                                          compute_curve, cache)
     done = CurveSweep(curves={}, designs=designs, info={}, failures=[], computed=[], cached=[])
     for t in thetas:
         if paths[t].is_file():

@@ -263,3 +263,28 @@ def test_cli_dask_address(tmp_path, seqs, monkeypatch, capsys):
     df, _ = read_dataset(tmp_path / "fea.csv")
     expected = fea_dataset([35, 145], seqs, cache_dir=tmp_path / "c", **FAKE).data
     pd.testing.assert_frame_equal(df, expected)
+
+
+def test_seed_cache_takes_only_curves_solved_with_the_same_settings(tmp_path):
+    from fea import ResponseCurve
+    from fea.curve import curve_key, curve_pressures_mpa, response_curve
+    from studies.sweep import seed_cache, sweep_curves
+
+    design, mesh, solver = SPADesign(), FAKE["mesh"], FAKE["solver"]
+    levels = curve_pressures_mpa(0.6, 0.05)
+
+    def curve(theta, key):
+        tip = [[100.0, 0.0, -p * 10.0] for p in levels]
+        return ResponseCurve(theta, levels, tip, [1.0] * len(levels), {"key": key})
+
+    good = curve_key(dataclasses.replace(design, theta_deg=40.0), TPU_95A, mesh, solver, levels)
+    known = {40.0: curve(40.0, good), 50.0: curve(50.0, "solved-with-other-settings")}
+    seeded = seed_cache(known, design=design, material=TPU_95A, mesh=mesh, solver=solver,
+                        cache_dir=tmp_path)
+    assert seeded == [40.0]
+    assert seed_cache(known, design=design, material=TPU_95A, mesh=mesh, solver=solver,
+                      cache_dir=tmp_path) == []  # already cached: left alone
+    sweep = sweep_curves([40.0], design=design, material=TPU_95A, mesh=mesh, solver=solver,
+                         compute_curve=response_curve, cache_dir=tmp_path, progress=False)
+    assert sweep.cached == [40.0] and sweep.computed == []
+    assert sweep.curves[40.0].tip_at([0.3])[0, 2] == pytest.approx(-3.0)
