@@ -93,10 +93,12 @@ class GeneralisationConfig:
 
     @classmethod
     def quick(cls, **overrides) -> GeneralisationConfig:
-        """A configuration that runs in minutes on 2 cores: coarse mesh, few trials and epochs."""
+        """A configuration that runs in minutes on 2 cores: small models, few tuning trials
+        and epochs. The FEA keeps the default (converged, locking-free) mesh and solver: the
+        shipped bench dataset carries its nominal curves at all 23 angles solved with exactly
+        these settings, so nothing is solved on a clean clone (see `_fea_scoring_data`)."""
         base = dict(
-            mesh=MeshSettings(size_mm=8.0, order=1, wall_size_mm=8.0),
-            solver=SolverSettings(order=1, mixed=False), workers=2,
+            workers=2,
             surrogates=SurrogateConfig(esn_sizes=(100, 300), n_folds=3, tune_trials=8,
                                        tune_rounds=2, lstm_hidden=64, lstm_epochs=30),
         )

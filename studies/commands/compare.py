@@ -28,7 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from esn import load_model
-    from studies.commands.study import fea_overrides
+    from studies.commands.fea_dataset import fea_settings
     from studies.generalisation import GeneralisationConfig, compare_at_theta
 
     if not args.model.is_file():
@@ -38,7 +38,8 @@ def run(args: argparse.Namespace) -> int:
     base = GeneralisationConfig(thetas_deg=(args.theta,))
     overrides = {k: str(v) for k, v in (("experiment_path", args.experiment),
                                         ("cache_dir", args.cache_dir)) if v is not None}
-    cfg = dataclasses.replace(base, **overrides, **fea_overrides(base, args))
+    mesh, solver = fea_settings(args, base.mesh, base.solver)
+    cfg = dataclasses.replace(base, **overrides, mesh=mesh, solver=solver)
     out = args.out or Path("out") / f"compare-{args.theta:g}.png"
     scores = compare_at_theta(load_model(args.model), args.model.stem, cfg, out)
     print(f"{args.model.stem} vs FEA at theta = {args.theta:g} deg (test pressure sequences):")

@@ -30,15 +30,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
-def fea_settings(args: argparse.Namespace):
-    """``(mesh, solver)`` settings from ``--mesh-size``, ``--wall-size`` and ``--order``
-    (None: defaults)."""
+def fea_settings(args: argparse.Namespace, mesh=None, solver=None):
+    """``(mesh, solver)``: ``mesh`` and ``solver`` (default: `geometry.MeshSettings()` and
+    `fea.SolverSettings()`) with ``--mesh-size``, ``--wall-size`` and ``--order`` applied
+    (order 2 is mixed u-p, order 1 pure displacement)."""
     import dataclasses
 
     from fea import SolverSettings
     from geometry import MeshSettings
 
-    mesh, solver = MeshSettings(), SolverSettings()
+    mesh = MeshSettings() if mesh is None else mesh
+    solver = SolverSettings() if solver is None else solver
     if args.mesh_size is not None:
         mesh = dataclasses.replace(mesh, size_mm=args.mesh_size)
     if getattr(args, "wall_size", None) is not None:

@@ -13,7 +13,8 @@ HELP = "run a study (generalisation: train on printed angles, score on 22 FEA an
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("name", choices=("generalisation",), help="which study")
     parser.add_argument("--quick", action="store_true",
-                        help="coarse mesh, few trials and epochs: minutes on 2 cores")
+                        help="small models, few trials and epochs: minutes on 2 cores (FEA at the "
+                             "default mesh, from the curves shipped with the bench data)")
     parser.add_argument("--out", type=Path, default=Path("out/generalisation"),
                         help="report folder (default out/generalisation)")
     parser.add_argument("--experiment", type=Path, default=None,
@@ -29,16 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true")
 
 
-def fea_overrides(base, args: argparse.Namespace) -> dict:
-    """``mesh``/``solver`` of ``base`` with the --mesh-size, --wall-size, --order flags applied."""
-    mesh = {k: v for k, v in (("size_mm", args.mesh_size), ("wall_size_mm", args.wall_size),
-                              ("order", args.order)) if v is not None}
-    solver = {} if args.order is None else {"order": args.order}
-    return {"mesh": dataclasses.replace(base.mesh, **mesh),
-            "solver": dataclasses.replace(base.solver, **solver)}
-
-
 def run(args: argparse.Namespace) -> int:
+    from studies.commands.fea_dataset import fea_settings
     from studies.generalisation import GeneralisationConfig
     from studies.generalisation import run as run_study
 
@@ -50,7 +43,8 @@ def run(args: argparse.Namespace) -> int:
     if args.cache_dir is not None:
         overrides["cache_dir"] = str(args.cache_dir)
     base = GeneralisationConfig.quick() if args.quick else GeneralisationConfig()
-    cfg = dataclasses.replace(base, **overrides, **fea_overrides(base, args))
+    mesh, solver = fea_settings(args, base.mesh, base.solver)
+    cfg = dataclasses.replace(base, **overrides, mesh=mesh, solver=solver)
     result = run_study(cfg)
     cols = ["source", "model", "axis", "rmse_mm"]
     table = result.scores[cols].pivot_table(index=["source", "model"], columns="axis",
