@@ -7,7 +7,9 @@ at p_max. Cases:
 - ``--curves 35,90,145``: the default mesh and solver at those angles;
 - ``--solvers pardiso,superlu``: the linear solvers on one angle;
 - ``--sizes 6,4.5,3``: mesh sizes (mm, walls too) at one angle, with a Richardson estimate of
-  the tip travel at p_max from the three finest.
+  the tip travel at p_max from the three finest;
+- ``--wall-sizes 4,2,1.5``: element sizes on the cavity walls (mm) with the default size
+  elsewhere, at one angle, with the same Richardson estimate over the wall size.
 
 Results are appended as JSON lines to ``--out`` as each case finishes (so a long run can be
 stopped and still reported). Example::
@@ -72,7 +74,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--curves", default="", help="angles, deg, comma list")
     parser.add_argument("--solvers", default="", help="linear solvers, comma list")
     parser.add_argument("--sizes", default="", help="mesh sizes, mm, comma list")
-    parser.add_argument("--theta", type=float, default=90.0, help="angle of --solvers/--sizes")
+    parser.add_argument("--wall-sizes", default="", help="cavity-wall element sizes, mm")
+    parser.add_argument("--theta", type=float, default=90.0,
+                        help="angle of --solvers/--sizes/--wall-sizes")
     parser.add_argument("--material", default="TPU_95A")
     parser.add_argument("--mesh-cache", default=".cache/meshes")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/fea_runs.jsonl"))
@@ -87,6 +91,9 @@ def main(argv: list[str] | None = None) -> int:
     cases += [{**base, "theta_deg": args.theta,
                "mesh": {"size_mm": float(h), "wall_size_mm": float(h)}}
               for h in filter(None, args.sizes.split(","))]
+    walled = [{**base, "theta_deg": args.theta, "mesh": {"wall_size_mm": float(h)}}
+              for h in filter(None, args.wall_sizes.split(","))]
+    cases += walled
     args.out.parent.mkdir(parents=True, exist_ok=True)
     results = []
     for case in cases:
@@ -98,13 +105,15 @@ def main(argv: list[str] | None = None) -> int:
                           ("theta_deg", "mesh", "solver", "n_dofs", "wall_time_s",
                            "newton_iterations", "peak_rss_gb", "summary", "error")}),
               flush=True)
-    sized = [r for r in results if "mesh" in r and r.get("converged")]
-    if len(sized) >= 3:
-        travel = [float(np.linalg.norm(r["travel_mm"][-1])) for r in sized]
-        from fea.verification import richardson
+    for field in ("size_mm", "wall_size_mm"):
+        series = [r for r in results
+                  if r.get("converged") and next(iter(r.get("mesh", {})), None) == field]
+        if len(series) >= 3:
+            from fea.verification import richardson
 
-        print(json.dumps({"richardson_travel_mm": richardson(
-            [r["mesh"]["size_mm"] for r in sized][-3:], travel[-3:])}))
+            travel = [float(np.linalg.norm(r["travel_mm"][-1])) for r in series[-3:]]
+            print(json.dumps({f"richardson_travel_mm_over_{field}": richardson(
+                [r["mesh"][field] for r in series[-3:]], travel)}))
     return 0
 
 
