@@ -236,3 +236,22 @@ def test_shipped_dataset_is_paper_shaped_and_labelled():
     assert set(meta["fea"]["curves"]) >= {"35", "60", "120", "145"}
     noise = (df.loc[~df.outlier, "z_mm"] - df.loc[~df.outlier, "z_true_mm"]).std()
     assert noise == pytest.approx(meta["bench_params"]["noise_mm"], rel=0.1)
+
+
+def test_shipped_curves_are_the_default_fea_at_every_study_angle(tmp_path):
+    # `make run` takes its FEA from these curves only if their content hash is the default
+    # settings' (else it solves 23 angles): changing an FEA default means regenerating them
+    from pathlib import Path
+
+    import numpy as np
+
+    from studies.shipped import read_curves_table
+    from studies.sweep import seed_cache
+
+    curves = read_curves_table(Path(__file__).parents[1] / "studies" / "data"
+                               / "bench_curves.parquet")
+    assert sorted(curves) == list(np.arange(35.0, 146.0, 5.0))
+    assert seed_cache(curves, cache_dir=tmp_path) == sorted(curves)
+    for theta, c in curves.items():
+        assert c.meta["solver"]["mixed"] and c.meta["mesh"]["order"] == 2
+        assert np.linalg.norm(c.tip_mm[-1] - c.tip_mm[0]) > 10.0, theta  # P2: no locking
