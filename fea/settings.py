@@ -37,14 +37,17 @@ class SolverSettings:
     growth : float
         Factor by which the increment grows after a level converges in few iterations.
     rtol : float
-        Newton converges when the residual norm is below ``rtol`` times the out-of-balance
-        force of the load increment.
+        Newton converges when the (scaled) residual norm is below ``rtol`` times the norm of
+        the whole pressure load at the increment's pressure (for displacement-driven increments:
+        their out-of-balance force).
     max_newton : int
         Newton iterations per load increment before it is cut back.
     extrapolate : bool
-        Start each increment from the linear extrapolation of the two previous converged states.
+        Start each increment from the extrapolation of the previous converged states (linear
+        from two, quadratic from three).
     reuse_factorisation : bool
-        Keep the symbolic factorisation (ordering) of the tangent across iterations.
+        Keep PARDISO's fill-reducing ordering (symbolic phase) across the factorisations of
+        the tangent, whose sparsity never changes.
     """
 
     order: int = 2
