@@ -4,8 +4,9 @@ For each worker count the sweep starts from an empty cache (curves computed), th
 on the same cache (every angle a cache hit: what a resumed or repeated sweep costs). Both
 worker counts run in this one invocation, one after the other, so the machine's other load
 affects both alike; the ratio is the number to read. ``--workers 1`` runs the angles in this
-process; ``--workers N > 1`` in a spawn process pool, exactly as ``spatwin fea-dataset``.
-The thread count of the linear solver is left at its default (as a user gets it).
+process (the linear solver using every core); ``--workers N > 1`` in a spawned pool whose
+workers get ``cores // N`` threads each (`studies.pool.local_pool`), exactly as
+``spatwin fea-dataset``.
 
 Example (the default mesh and solver over the study's angles)::
 
@@ -24,10 +25,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import multiprocessing
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 
@@ -35,14 +34,11 @@ def sweep_once(thetas, seqs, mesh, solver, p_max, cache, workers) -> tuple[float
     from studies.sweep import fea_dataset
 
     start = time.perf_counter()
-    if workers == 1:
+    from studies.commands.fea_dataset import executor_for
+
+    with executor_for(workers, None) as pool:
         res = fea_dataset(thetas, seqs, mesh=mesh, solver=solver, p_max_mpa=p_max,
-                          cache_dir=cache, progress=False)
-    else:
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
-            res = fea_dataset(thetas, seqs, mesh=mesh, solver=solver, p_max_mpa=p_max,
-                              cache_dir=cache, executor=pool, progress=False)
+                          cache_dir=cache, executor=pool, progress=False)
     return time.perf_counter() - start, res
 
 
@@ -57,20 +53,12 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("benchmarks/sweep_results.json"))
     args = parser.parse_args()
 
-    from fea import SolverSettings
-    from geometry import MeshSettings
+    from studies.commands.fea_dataset import fea_settings
     from studies.sequences import generate_sequences
     from studies.sweep import parse_thetas
 
     thetas = parse_thetas(args.thetas)
-    mesh, solver = MeshSettings(), SolverSettings()
-    if args.mesh_size is not None:
-        mesh = dataclasses.replace(mesh, size_mm=args.mesh_size)
-    if args.wall_size is not None:
-        mesh = dataclasses.replace(mesh, wall_size_mm=args.wall_size)
-    if args.order is not None:
-        mesh = dataclasses.replace(mesh, order=args.order)
-        solver = dataclasses.replace(solver, order=args.order, mixed=args.order == 2)
+    mesh, solver = fea_settings(args)
     seqs = generate_sequences(p_max_mpa=args.p_max)  # 52 sequences, 1128 steps, 0.1..p_max
     rows = []
     for workers in args.workers:

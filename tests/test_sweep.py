@@ -288,3 +288,13 @@ def test_seed_cache_takes_only_curves_solved_with_the_same_settings(tmp_path):
                          compute_curve=response_curve, cache_dir=tmp_path, progress=False)
     assert sweep.cached == [40.0] and sweep.computed == []
     assert sweep.curves[40.0].tip_at([0.3])[0, 2] == pytest.approx(-3.0)
+
+
+def test_local_pool_splits_the_cores_between_its_workers():
+    from studies.pool import local_pool
+
+    with local_pool(2) as pool:
+        seen = list(pool.map(os.getenv, ["MKL_NUM_THREADS", "OMP_NUM_THREADS"]))
+    assert seen == [str(max(1, (os.cpu_count() or 1) // 2))] * 2
+    with pytest.raises(ValueError, match="workers"):
+        local_pool(0)
