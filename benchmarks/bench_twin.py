@@ -7,15 +7,17 @@
    model (2065 / 100 / 100), fast path and the model's own ``step`` side by side, one BLAS
    thread.
 2. Surrogate vs FEA time per trajectory (a 22-step sequence, the mean length of the study's
-   sequences): model + table per step, and (``--fea``) one direct sfepy solve on a coarse P1
-   mesh, which is what the live-FEA simulator pays per command.
+   sequences): model + table per step, and (``--fea``) one direct sfepy solve at the default
+   mesh and solver (P2/P1 u-p), which is what the live-FEA simulator pays per command.
 3. Memory over a 1-hour-equivalent replay (``--memory-steps`` commands; 72 000 = two hours
    of a 10 Hz camera by default): RSS sampled along the run, and tracemalloc's traced Python memory.
 4. Online adaptation on an actuator whose material softens with cycles: RMSE of model vs
    measurement, frozen vs RLS-adapted readout.
 
-The response table is synthetic here (22 angles x 13 pressures, a smooth bending-like field):
-its query cost does not depend on the values, and the FEA sweep was not cached on this machine.
+The response table of sections 1-3 is the real one: the default-mesh FEA curves shipped with
+the bench dataset (23 angles x 13 pressures, mirrored). Section 4 needs a table up to
+0.75 MPa, beyond the shipped curves, and uses a smooth synthetic bending-like field (the
+adaptation result does not depend on the field's details).
 """
 
 from __future__ import annotations
@@ -24,8 +26,10 @@ import argparse
 import gc
 import logging
 import math
+import os
 import time
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 import psutil
@@ -36,6 +40,13 @@ from twin import DriftingActuator, ResponseTableSimulator, Twin
 
 THETA_DEG = 60.0
 SEQ_LEN = 22  # 1128 steps / 52 sequences
+
+
+def shipped_table() -> ResponseTableSimulator:
+    from studies.shipped import read_curves_table
+
+    path = Path(__file__).parents[1] / "studies" / "data" / "bench_curves.parquet"
+    return ResponseTableSimulator.from_curves(list(read_curves_table(path).values()))
 
 
 def synthetic_table(p_max: float = 0.6) -> ResponseTableSimulator:
@@ -135,18 +146,18 @@ def bench_trajectory(models_: dict, table: ResponseTableSimulator, fea: bool) ->
         from twin.live import fea_tip_mm
 
         kw = {"design": SPADesign(theta_deg=THETA_DEG), "material": TPU_95A,
-              "mesh_settings": MeshSettings(size_mm=6.0, order=1),
-              "solver_settings": SolverSettings(order=1, mixed=False)}
-        fea_tip_mm(0.1, **kw)  # mesh once (a worker meshes once too)
-        t0 = time.perf_counter()
-        try:
-            fea_tip_mm(0.3, **kw)
-        except RuntimeError as exc:
-            print(f"- live FEA (coarse P1, h = 6 mm): failed after "
-                  f"{time.perf_counter() - t0:.0f} s: {exc}")
-            return
+              "mesh_settings": MeshSettings(), "solver_settings": SolverSettings()}
+        with threadpool_limits(os.cpu_count()):  # the FEA uses every core, as a worker does
+            fea_tip_mm(0.05, **kw)  # mesh once (a worker meshes once too)
+            t0 = time.perf_counter()
+            try:
+                fea_tip_mm(0.3, **kw)
+            except RuntimeError as exc:
+                print(f"- live FEA (default mesh): failed after "
+                      f"{time.perf_counter() - t0:.0f} s: {exc}")
+                return
         solve_s = time.perf_counter() - t0
-        print(f"- live FEA (coarse P1, h = 6 mm): {solve_s:.1f} s per command, "
+        print(f"- live FEA (default mesh, P2/P1 u-p): {solve_s:.1f} s per command at 0.3 MPa, "
               f"{solve_s * SEQ_LEN:.0f} s per trajectory")
 
 
@@ -216,7 +227,7 @@ def main() -> None:
     args = parser.parse_args()
     logging.disable(logging.WARNING)  # alarm messages would flood the output
     with threadpool_limits(1):
-        table = synthetic_table()
+        table = shipped_table()
         models_ = models(table)
         if args.only_fea:
             bench_trajectory(models_, table, fea=True)
