@@ -9,7 +9,9 @@ at p_max. Cases:
 - ``--sizes 6,4.5,3``: mesh sizes (mm, walls too) at one angle, with a Richardson estimate of
   the tip travel at p_max from the three finest;
 - ``--wall-sizes 4,2,1.5``: element sizes on the cavity walls (mm) with the default size
-  elsewhere, at one angle, with the same Richardson estimate over the wall size.
+  elsewhere, at one angle, with the same Richardson estimate over the wall size;
+- ``--linear``: pure-displacement linear tets (P1) on the default mesh at one angle, to
+  compare with the (default) quadratic ones.
 
 Results are appended as JSON lines to ``--out`` as each case finishes (so a long run can be
 stopped and still reported). Example::
@@ -75,6 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--solvers", default="", help="linear solvers, comma list")
     parser.add_argument("--sizes", default="", help="mesh sizes, mm, comma list")
     parser.add_argument("--wall-sizes", default="", help="cavity-wall element sizes, mm")
+    parser.add_argument("--linear", action="store_true", help="P1 pure displacement case")
     parser.add_argument("--theta", type=float, default=90.0,
                         help="angle of --solvers/--sizes/--wall-sizes")
     parser.add_argument("--material", default="TPU_95A")
@@ -94,6 +97,9 @@ def main(argv: list[str] | None = None) -> int:
     walled = [{**base, "theta_deg": args.theta, "mesh": {"wall_size_mm": float(h)}}
               for h in filter(None, args.wall_sizes.split(","))]
     cases += walled
+    if args.linear:
+        cases.append({**base, "theta_deg": args.theta, "mesh": {"order": 1},
+                      "solver": {"order": 1, "mixed": False}})
     args.out.parent.mkdir(parents=True, exist_ok=True)
     results = []
     for case in cases:

@@ -23,6 +23,11 @@ __all__ = ["Surrogate", "SurrogateConfig", "train_surrogates"]
 
 logger = logging.getLogger(__name__)
 
+#: Readout of the study's ESNs: [1; u; x], with an intercept. Without it the x axis (tip at
+#: ~140 mm) must build its offset from the theta input, which then moves with theta: measured
+#: x RMSE 2.1 mm at the unseen angles (max 27 mm) with the fixed ESN, against a 2.6 mm range.
+READOUT = "1_u_x"
+
 Arrays = list[np.ndarray]
 
 
@@ -131,12 +136,12 @@ def _fixed_esn(X: Arrays, Y: Arrays, cfg: SurrogateConfig) -> Surrogate:
     start = time.perf_counter()
     for n in cfg.esn_sizes:
         model = ESN(n_reservoir=n, spectral_radius=0.95, sparsity=0.97, ridge=0.1,
-                    seed=cfg.seed)
+                    readout=READOUT, seed=cfg.seed)
         scores[n] = cross_validate(model, X, Y, n_folds=cfg.n_folds, seed=cfg.seed).mean()
         logger.info("fixed ESN N=%d: CV RMSE %.3f mm", n, scores[n])
     best = min(scores, key=scores.get)
     model = ESN(n_reservoir=best, spectral_radius=0.95, sparsity=0.97, ridge=0.1,
-                seed=cfg.seed).fit(X, Y)
+                readout=READOUT, seed=cfg.seed).fit(X, Y)
     return Surrogate("ESN-fixed", model, train_time_s=time.perf_counter() - start,
                      info={"n_reservoir": best, "cv_rmse_mm_by_size": scores})
 
@@ -144,7 +149,8 @@ def _fixed_esn(X: Arrays, Y: Arrays, cfg: SurrogateConfig) -> Surrogate:
 def _tuned_esn(X: Arrays, Y: Arrays, cfg: SurrogateConfig, storage: str | None,
                progress: bool) -> Surrogate:
     """Per-axis ESN tuned by optuna with the source study's alternation."""
-    start = ESN(n_reservoir=100, spectral_radius=0.95, sparsity=0.97, ridge=0.1, seed=cfg.seed)
+    start = ESN(n_reservoir=100, spectral_radius=0.95, sparsity=0.97, ridge=0.1,
+                readout=READOUT, seed=cfg.seed)
     result, dt = _timed(tune, X, Y, start=start, per_axis=True,
                         n_trials_per_round=cfg.tune_trials, max_rounds=cfg.tune_rounds,
                         n_folds=cfg.n_folds, cv_seed=cfg.seed, seed=cfg.seed, storage=storage,
