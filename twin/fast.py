@@ -58,12 +58,14 @@ class FastESNStepper:
         W = model.W_
         self._n = W.shape[0]
         self._csr = (W.indptr, W.indices, W.data.astype(dtype, copy=False))
-        self._w_p = np.ascontiguousarray(model.W_in_[:, 0])
+        # pressure and feedback columns side by side: one dense product per step
+        fb = model.W_fb_ if model.W_fb_ is not None else np.zeros((self._n, 0), dtype)
+        self._w_pfb = np.ascontiguousarray(np.column_stack([model.W_in_[:, 0], fb]), dtype)
+        self._v = np.zeros(self._w_pfb.shape[1], dtype=dtype)  # [pressure; y]
         const = model.W_in_[:, 1] * dtype.type(theta_rad)
         if model.bias:
             const = const + model.W_in_[:, _N_INPUTS]
         self._const = np.ascontiguousarray(const, dtype=dtype)
-        self._W_fb = model.W_fb_
         self._leak = float(model.leak_rate)
         self._head = int(model.readout == "1_u_x") + _N_INPUTS
         n_features = self._head + self._n
@@ -109,12 +111,12 @@ class FastESNStepper:
         self._cur ^= 1
         z = self._z[self._cur]
         x = z[head:]
-        pre, tmp = self._pre, self._tmp
-        np.multiply(self._w_p, pressure, out=pre)
+        pre, tmp, v = self._pre, self._tmp, self._v
+        v[0] = pressure
+        v[1:] = self.y[: v.size - 1]
+        np.dot(self._w_pfb, v, out=pre)
         pre += self._const
         _sparsetools.csr_matvec(self._n, self._n, *self._csr, x_old, pre)
-        if self._W_fb is not None:
-            pre += np.dot(self._W_fb, self.y, out=tmp)
         if self._leak == 1.0:
             np.tanh(pre, out=x)
         else:
