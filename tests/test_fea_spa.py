@@ -126,15 +126,20 @@ def test_quadratic_elements_are_softer_than_locking_linear_ones(tmp_path):
 
 @pytest.mark.slow
 def test_mesh_convergence_of_the_tip_travel(tmp_path):
-    """Three mesh sizes at p_max, Richardson-extrapolated; the finest within 2 %."""
-    sizes = [6.0, 4.5, 3.0]
+    """Cavity-wall element size 4 (the default mesh), 3, 2 mm at the default 4 mm elsewhere,
+    TPU_95A at 0.6 MPa, Richardson-extrapolated: the default within 2 %.
+
+    (The walls are one element thick at every uniform size from 3 to 8 mm, so the uniform size
+    is not a refinement parameter: see benchmarks/RESULTS.md.)"""
+    walls = [4.0, 3.0, 2.0]
     travel = []
-    for h in sizes:
-        spa = mesh_design(SPADesign(theta_deg=90.0),
-                          MeshSettings(size_mm=h, wall_size_mm=min(h, 2.4)), cache_dir=tmp_path)
-        res = solve(spa, PROTOTYPE_TPU, [0.3e6, 0.6e6])
+    for w in walls:
+        spa = mesh_design(SPADesign(theta_deg=90.0), MeshSettings(wall_size_mm=w),
+                          cache_dir=tmp_path)
+        res = solve(spa, TPU_95A, [0.2e6, 0.4e6, 0.6e6])
         assert res.converged, res.summary()
         travel.append(np.linalg.norm(res.tip_m[-1] - res.reference_tip_m))
-    est = richardson(sizes, travel)
+    assert travel[0] < travel[1] < travel[2]  # monotone: a real refinement
+    est = richardson(walls, travel)
     assert 0.5 < est["order"] < 6
-    assert abs(est["errors"]["3"]) < 0.02, est
+    assert abs(est["errors"]["4"]) < 0.02, est
