@@ -295,7 +295,12 @@ def run(config: GeneralisationConfig | None = None) -> GeneralisationResult:
     timings["load_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    storage = f"sqlite:///{(out / 'tuning.db').resolve()}"
+    # a fresh tuning study per run: optuna resumes a stored study by adding trials, so a rerun
+    # in the same folder would tune further (and after a config change, on stale trials) and
+    # not reproduce the first run; the file stays as the record of this run's trials
+    db = out / "tuning.db"
+    db.unlink(missing_ok=True)
+    storage = f"sqlite:///{db.resolve()}"
     models = train_surrogates(X, Y, T, cfg.surrogates, storage=storage,
                               progress=cfg.progress)
     timings["train_s"] = time.perf_counter() - t0
