@@ -80,6 +80,9 @@ def models(table: ResponseTableSimulator) -> dict[str, object]:
                          seed=123).fit(X, Y),
         "ESN N=2065": ESN(n_reservoir=2065, sparsity=0.999, spectral_radius=0.5, ridge=10.0,
                           feedback_scaling=1.0, seed=123).fit(X, Y),
+        "ESN N=2065 float32": ESN(n_reservoir=2065, sparsity=0.999, spectral_radius=0.5,
+                                  ridge=10.0, feedback_scaling=1.0, seed=123,
+                                  dtype="float32").fit(X, Y),
         "PerAxisESN 2065/100/100": PerAxisESN.paper_table1().fit(X, Y),
     }
 
@@ -116,6 +119,12 @@ def bench_speed(models_: dict, table: ResponseTableSimulator, n: int) -> None:
     r = time_steps(Twin(model, table, THETA_DEG), p, meas)
     print(f"| ESN N=2065 + measurement (2 alarm channels) | fast | {r['steps_per_s']:,.0f} | "
           f"{r['steps_per_cpu_s']:,.0f} | {r['p50_us']:.1f} | {r['p99_us']:.1f} |")
+    tips = {}
+    for name in ("ESN N=2065", "ESN N=2065 float32"):
+        twin = Twin(models_[name], table, THETA_DEG)
+        tips[name] = np.array([twin.step(q).model_mm for q in p])
+    gap = np.abs(tips["ESN N=2065 float32"] - tips["ESN N=2065"]).max()
+    print(f"(float32 vs float64 model, N=2065: max |tip difference| {gap:.2g} mm over {n} steps)")
     rng = np.random.default_rng(2)
     lat = []
     for _ in range(20000):

@@ -58,14 +58,15 @@ class FastESNStepper:
         W = model.W_
         self._n = W.shape[0]
         self._csr = (W.indptr, W.indices, W.data.astype(dtype, copy=False))
-        # pressure and feedback columns side by side: one dense product per step
+        # the pressure column, the feedback columns and the constant (angle and bias inputs)
+        # side by side: one dense product [w_p | W_fb | const] @ [p; y; 1] per step
         fb = model.W_fb_ if model.W_fb_ is not None else np.zeros((self._n, 0), dtype)
-        self._w_pfb = np.ascontiguousarray(np.column_stack([model.W_in_[:, 0], fb]), dtype)
-        self._v = np.zeros(self._w_pfb.shape[1], dtype=dtype)  # [pressure; y]
         const = model.W_in_[:, 1] * dtype.type(theta_rad)
         if model.bias:
             const = const + model.W_in_[:, _N_INPUTS]
-        self._const = np.ascontiguousarray(const, dtype=dtype)
+        self._w_in = np.ascontiguousarray(np.column_stack([model.W_in_[:, 0], fb, const]),
+                                          dtype)
+        self._v = np.ones(self._w_in.shape[1], dtype=dtype)  # [pressure; y; 1]
         self._leak = float(model.leak_rate)
         self._head = int(model.readout == "1_u_x") + _N_INPUTS
         n_features = self._head + self._n
@@ -113,9 +114,8 @@ class FastESNStepper:
         x = z[head:]
         pre, tmp, v = self._pre, self._tmp, self._v
         v[0] = pressure
-        v[1:] = self.y[: v.size - 1]
-        np.dot(self._w_pfb, v, out=pre)
-        pre += self._const
+        v[1:-1] = self.y[: v.size - 2]
+        np.dot(self._w_in, v, out=pre)
         _sparsetools.csr_matvec(self._n, self._n, *self._csr, x_old, pre)
         if self._leak == 1.0:
             np.tanh(pre, out=x)

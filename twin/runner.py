@@ -75,6 +75,8 @@ class FastRunner:
 
     def step(self, pressure: float) -> np.ndarray:
         """One command; returns the tip (n_out,) as a new array."""
+        if len(self._steppers) == 1:
+            return self._steppers[0].step(pressure).copy()
         y = self._y
         for s, sl in zip(self._steppers, self._slices, strict=True):
             y[sl] = s.step(pressure)
