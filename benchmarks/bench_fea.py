@@ -94,9 +94,8 @@ def main(argv: list[str] | None = None) -> int:
     cases += [{**base, "theta_deg": args.theta,
                "mesh": {"size_mm": float(h), "wall_size_mm": float(h)}}
               for h in filter(None, args.sizes.split(","))]
-    walled = [{**base, "theta_deg": args.theta, "mesh": {"wall_size_mm": float(h)}}
+    cases += [{**base, "theta_deg": args.theta, "mesh": {"wall_size_mm": float(h)}}
               for h in filter(None, args.wall_sizes.split(","))]
-    cases += walled
     if args.linear:
         cases.append({**base, "theta_deg": args.theta, "mesh": {"order": 1},
                       "solver": {"order": 1, "mixed": False}})

@@ -40,6 +40,8 @@ log = logging.getLogger(__name__)
 #: Bumped whenever the solver changes what a cached curve would hold (2: convergence judged
 #: against the whole pressure load).
 CURVE_FORMAT_VERSION = "2"
+#: Default spacing of a response curve's recorded levels, MPa.
+CURVE_STEP_MPA = 0.05
 _META_KEY = b"spa_twin.response_curve"
 _COLUMNS = ("pressure_mpa", "x_mm", "y_mm", "z_mm", "cavity_volume_mm3")
 
@@ -185,7 +187,8 @@ def curve_from_result(design, result, material: MooneyRivlin, mesh, solver: Solv
 
 def response_curve(design, material: MooneyRivlin | None = None, p_max_mpa: float = 0.6,
                    mesh=None, solver: SolverSettings | None = None,
-                   cache_dir: str | Path | None = None, step_mpa: float = 0.05) -> ResponseCurve:
+                   cache_dir: str | Path | None = None,
+                   step_mpa: float = CURVE_STEP_MPA) -> ResponseCurve:
     """Solve the design along 0 -> ``p_max_mpa`` (or load the cached curve).
 
     The clamped face is fixed (``{"clamp": "xyz"}``) and the pressure acts on ``cavity``.

@@ -194,15 +194,13 @@ def _fea_scoring_data(cfg: GeneralisationConfig, test: pd.DataFrame, exp_meta: d
     were solved with exactly ``cfg``'s settings (same content hash), they seed the curve cache
     instead of being solved again."""
     from studies.pool import local_pool
+    from studies.shipped import bench_curves_path, read_curves_table
     from studies.sweep import fea_dataset, seed_cache
 
     seqs = (test.drop_duplicates(["sequence_id", "step"])
             [["sequence_id", "step", "time_s", "pressure_mpa"]].reset_index(drop=True))
-    name = exp_meta.get("curves_file")
-    nominal = Path(exp_meta.get("path") or ".").with_name(name) if name else None
-    if nominal is not None and nominal.is_file():
-        from studies.shipped import read_curves_table
-
+    nominal = bench_curves_path(exp_meta, exp_meta["path"]) if exp_meta.get("path") else None
+    if nominal is not None:
         seeded = seed_cache(read_curves_table(nominal), mesh=cfg.mesh, solver=cfg.solver,
                             cache_dir=cfg.cache_dir)
         logger.info("FEA curves of %d angle(s) taken from %s (same settings hash)", len(seeded),

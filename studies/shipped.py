@@ -19,8 +19,8 @@ import pandas as pd
 from studies.atomic import atomic_path
 from studies.curves import AngleInterpolatedCurves
 
-__all__ = ["bench_dataset_path", "bench_curves", "write_curves_table", "read_curves_table",
-           "BENCH_REGENERATE"]
+__all__ = ["bench_dataset_path", "bench_curves", "bench_curves_path", "write_curves_table",
+           "read_curves_table", "BENCH_REGENERATE"]
 
 #: How the shipped bench dataset is made (also in its metadata).
 BENCH_REGENERATE = "spatwin bench --out studies/data/bench.parquet"
@@ -84,11 +84,16 @@ def read_curves_table(path: str | Path) -> dict[float, object]:
             for t, g in table.sort_values(["theta_deg", "pressure_mpa"]).groupby("theta_deg")}
 
 
-def bench_curves(meta: dict, dataset_path: str | Path) -> AngleInterpolatedCurves | None:
-    """The nominal curves behind a bench dataset (``meta["curves_file"]``, beside the dataset
-    file), interpolated across angles; None if the dataset names none or the file is gone."""
+def bench_curves_path(meta: dict, dataset_path: str | Path) -> Path | None:
+    """The nominal-curves table behind a bench dataset (``meta["curves_file"]``, beside the
+    dataset file); None if the dataset names none or the file is gone."""
     name = meta.get("curves_file")
     path = Path(dataset_path).with_name(name) if name else None
-    if path is None or not path.is_file():
-        return None
-    return AngleInterpolatedCurves(read_curves_table(path))
+    return path if path is not None and path.is_file() else None
+
+
+def bench_curves(meta: dict, dataset_path: str | Path) -> AngleInterpolatedCurves | None:
+    """The nominal curves behind a bench dataset, interpolated across angles; None if there
+    are none (see :func:`bench_curves_path`)."""
+    path = bench_curves_path(meta, dataset_path)
+    return None if path is None else AngleInterpolatedCurves(read_curves_table(path))

@@ -232,15 +232,15 @@ def seed_cache(curves: Mapping[float, Any], *, design=None, material=None, mesh=
 
     A curve is taken for its angle only if its ``meta["key"]`` is the content hash
     (`fea.curve.curve_key`) of exactly these design, material, mesh and solver settings at
-    that angle, with the default 0.05 MPa levels up to ``p_max_mpa`` — i.e. only if
-    `fea.response_curve` would have produced it. Angles already cached are left alone.
+    that angle, with the default levels (`fea.curve.CURVE_STEP_MPA`) up to ``p_max_mpa``,
+    i.e. only if `fea.response_curve` would have produced it. Angles already cached are left alone.
 
     Returns
     -------
     list of float
         The angles written to the cache.
     """
-    from fea.curve import curve_key, curve_pressures_mpa, response_curve
+    from fea.curve import CURVE_STEP_MPA, curve_key, curve_pressures_mpa, response_curve
 
     design, material, mesh, solver, compute_curve, _ = _defaults(
         design, material, mesh, solver, response_curve, None)
@@ -248,7 +248,7 @@ def seed_cache(curves: Mapping[float, Any], *, design=None, material=None, mesh=
     thetas = sorted(float(t) for t in curves)
     designs, _, paths = _cache_entries(thetas, design, material, mesh, solver, p_max_mpa,
                                        compute_curve, cache)
-    levels = curve_pressures_mpa(p_max_mpa, 0.05)
+    levels = curve_pressures_mpa(p_max_mpa, CURVE_STEP_MPA)
     seeded = []
     for t in thetas:
         meta = getattr(curves[t], "meta", None) or {}
