@@ -1,12 +1,23 @@
-"""Sparse direct solvers for the (non-symmetric) Newton systems.
+"""Sparse direct solvers for the Newton systems.
 
-The follower-pressure tangent is not symmetric and the u-p block system is indefinite, so only
-general LU solvers apply: MKL PARDISO (through pypardiso's ctypes binding, matrix type 11) and
-scipy's SuperLU. PARDISO keeps its fill-reducing ordering (symbolic phase) across factorisations
-of matrices with the same sparsity pattern, which every Newton iteration has.
+The follower pressure and the u-p block system make the tangent ``K`` look non-symmetric and
+indefinite, but it is symmetric up to row signs: the mixed form's pressure rows are minus the
+transpose of its pressure columns (``K_pu = -K_up^T``), and the displacement block (material,
+geometric and the stiffness of a pressure on a surface whose edges are held) is symmetric, so
+``diag(s) K`` is symmetric with ``s = -1`` on the pressure rows (`fea.problem.TLModel.row_signs`).
+`PardisoSolver` then factorises that with MKL PARDISO's symmetric indefinite LDL^T (matrix type
+-2) from the upper triangle, and falls back to LU (type 11) for a matrix that is not symmetric.
+At θ = 35° on the default mesh (66,899 DOFs, one thread) LDL^T refactorises in 1.04 s against
+2.18 s for LU, and solves in 0.06 s; LU with PARDISO's default controls solved in 0.23 s, of
+which three quarters were iterative refinement that did not improve the residual (6.6e-6 vs
+8.9e-6 relative), so refinement is now left to PARDISO only when it perturbed pivots.
+
+scipy's SuperLU is the fallback (general LU).
 """
 
 from __future__ import annotations
+
+import logging
 
 import numpy as np
 import scipy.sparse as sp
@@ -15,50 +26,113 @@ from scipy.sparse.linalg import splu
 
 __all__ = ["PardisoSolver", "SuperLUSolver", "make_linear_solver"]
 
+log = logging.getLogger(__name__)
+
+#: PARDISO controls, 1-based as in MKL's documentation, set explicitly (iparm(1) = 1):
+#: METIS ordering, no iterative refinement unless pivots were perturbed (then two steps),
+#: scaling and weighted matching (needed by the saddle-point u-p systems), factor size report.
+_IPARM = {1: 1, 2: 2, 8: 0, 11: 1, 13: 1, 18: -1}
+#: Per matrix type: pivot perturbation 1e-13 for LU; 1e-8 and 1x1 pivots for LDL^T (with
+#: matching, Bunch-Kaufman 2x2 pivoting measured 1.4x slower for the same residual).
+_IPARM_TYPE = {11: {10: 13}, -2: {10: 8, 21: 0}}
+#: Relative asymmetry above which a signed matrix is not treated as symmetric.
+_SYMMETRY_TOL = 1e-10
+
+
+def _is_symmetric(a: sp.csr_matrix) -> bool:
+    """Randomised test ``|v.A w - w.A v| <= tol |v| |A w|`` (two products; an asymmetric
+    part E shows up with probability 1)."""
+    rng = np.random.default_rng(0)
+    v, w = rng.standard_normal((2, a.shape[0]))
+    aw = a @ w
+    return abs(v @ aw - w @ (a @ v)) <= _SYMMETRY_TOL * np.linalg.norm(v) * np.linalg.norm(aw)
+
 
 class PardisoSolver:
-    """MKL PARDISO LU for real non-symmetric CSR matrices.
+    """MKL PARDISO: LDL^T of ``diag(row_signs) A`` when that is symmetric, else LU.
 
     Parameters
     ----------
     reuse_ordering : bool
         Redo only the numerical factorisation (phase 22) when the sparsity pattern is unchanged.
+
+    Attributes
+    ----------
+    mtype : int or None
+        PARDISO matrix type of the last factorisation (-2 symmetric indefinite, 11 LU).
+    perturbed_pivots : int
+        Pivots PARDISO perturbed in the last factorisation (then it refines each solve).
     """
 
     name = "pardiso"
 
     def __init__(self, reuse_ordering: bool = True) -> None:
-        from pypardiso import PyPardisoSolver
-
-        self._ps = PyPardisoSolver(mtype=11)
         self._reuse = reuse_ordering
+        self._ps = None
         self._pattern: tuple[NDArray, NDArray] | None = None
         self._a: sp.csr_matrix | None = None
+        self._upper: NDArray | None = None  # upper-triangle entries of the pattern (LDL^T)
+        self._upper_indptr: NDArray | None = None
+        self._signs: NDArray | None = None
+        self._lu_only = False
+        self.mtype: int | None = None
+        self.perturbed_pivots = 0
 
-    def factorize(self, a: sp.spmatrix) -> None:
-        """LU-factorise ``a`` (n, n)."""
+    def _start(self, mtype: int) -> None:
+        from pypardiso import PyPardisoSolver
+
+        self.release()
+        self._ps = PyPardisoSolver(mtype=mtype)
+        for i, value in {**_IPARM, **_IPARM_TYPE[mtype]}.items():
+            self._ps.set_iparm(i, value)
+        self.mtype = mtype
+
+    def factorize(self, a: sp.spmatrix, row_signs: NDArray | None = None) -> None:
+        """Factorise ``a`` (n, n); ``row_signs`` (n,) of +-1 that should make
+        ``diag(row_signs) a`` symmetric (None: try ``a`` itself)."""
         a = sp.csr_matrix(a)
         a.sort_indices()
-        same = (self._reuse and self._pattern is not None
+        n = a.shape[0]
+        signs = np.ones(n) if row_signs is None else np.asarray(row_signs, dtype=float)
+        signed = a.copy()
+        signed.data *= np.repeat(signs, np.diff(a.indptr))
+        if not self._lu_only and not _is_symmetric(signed):
+            log.info("tangent not symmetric up to row signs: PARDISO LU from now on")
+            self._lu_only = True
+        mtype = 11 if self._lu_only else -2
+        same = (self._reuse and self.mtype == mtype and self._pattern is not None
                 and np.array_equal(self._pattern[0], a.indptr)
                 and np.array_equal(self._pattern[1], a.indices))
-        self._ps._check_A(a)
+        if not same:
+            self._start(mtype)
+            self._pattern = (a.indptr.copy(), a.indices.copy())
+            if mtype == -2:
+                rows = np.repeat(np.arange(n), np.diff(a.indptr))
+                self._upper = a.indices >= rows
+                self._upper_indptr = np.concatenate(
+                    [[0], np.cumsum(np.bincount(rows[self._upper], minlength=n))])
+        if mtype == -2:
+            m = sp.csr_matrix((signed.data[self._upper], a.indices[self._upper],
+                               self._upper_indptr), shape=a.shape)
+        else:
+            m, signs = a, np.ones(n)
+        self._ps._check_A(m)
         self._ps.set_phase(22 if same else 12)
-        self._ps._call_pardiso(a, np.zeros((a.shape[0], 1)))
-        self._pattern = (a.indptr.copy(), a.indices.copy())
-        self._a = a
+        self._ps._call_pardiso(m, np.zeros((n, 1)))
+        self.perturbed_pivots = int(self._ps.get_iparm(14))
+        self._a, self._signs = m, signs
 
     def solve(self, b: NDArray) -> NDArray:
         """Solve with the last factorised matrix; ``b`` (n,) -> (n,)."""
         if self._a is None:
             raise ValueError("PardisoSolver.solve called before factorize")
         self._ps.set_phase(33)
-        x = self._ps._call_pardiso(self._a, np.asfortranarray(b, dtype=float))
-        return np.asarray(x).ravel()
+        rhs = np.asfortranarray(self._signs * np.asarray(b, dtype=float))
+        return np.asarray(self._ps._call_pardiso(self._a, rhs)).ravel()
 
     def release(self) -> None:
         """Free PARDISO's internal memory."""
-        if self._a is not None:
+        if self._ps is not None and self._a is not None:
             self._ps.free_memory(everything=True)
         self._a = None
         self._pattern = None
@@ -72,8 +146,8 @@ class SuperLUSolver:
     def __init__(self) -> None:
         self._lu = None
 
-    def factorize(self, a: sp.spmatrix) -> None:
-        """LU-factorise ``a`` (n, n)."""
+    def factorize(self, a: sp.spmatrix, row_signs: NDArray | None = None) -> None:
+        """LU-factorise ``a`` (n, n) (``row_signs`` is accepted and not needed)."""
         self._lu = splu(sp.csc_matrix(a))
 
     def solve(self, b: NDArray) -> NDArray:

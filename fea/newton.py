@@ -83,7 +83,7 @@ class Jacobian:
         """Assemble and factorise the tangent at ``x`` (may raise InvertedElementsError)."""
         k = self.model.tangent(x)
         t0 = time.perf_counter()
-        self.solver.factorize(k)
+        self.solver.factorize(k, self.model.row_signs)
         self.model.timings["factorize_s"] = (self.model.timings.get("factorize_s", 0.0)
                                              + time.perf_counter() - t0)
         self.ready = True

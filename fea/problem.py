@@ -6,7 +6,8 @@ Equations (reference configuration Ω, virtual fields v, q)::
         + π ∫_cavity J ν·F^-1·v dA = 0                      (follower pressure π)
     [ ∫ q (J - 1) + ∫ q p / K = 0 ]                          (mixed u-p only)
 
-``S_iso`` comes from the material's sfepy term (`fea.terms.sfepy_isochoric_terms`). The cavity
+``S_iso`` comes from the material's sfepy term (`fea.terms`; in the mixed form one term holds
+``S_iso - p J C^-1``, so the displacement block is integrated and assembled once). The cavity
 term is sfepy's ``dw_tl_surface_traction`` with the identity as traction, scaled by the current
 pressure through the term sign, so changing the load rebuilds nothing.
 """
@@ -24,10 +25,11 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from fea.assembly import CsrScatter
 from fea.material import MooneyRivlin
 from fea.meshdata import MeshData
 from fea.settings import SolverSettings
-from fea.terms import sfepy_isochoric_terms
+from fea.terms import MR5_UP_TERM, sfepy_isochoric_terms
 
 __all__ = ["COMPONENTS", "InvertedElementsError", "TLModel"]
 
@@ -170,19 +172,20 @@ class TLModel:
                                                         v="v", u="u", material_name="solid")
         k = mat.bulk_modulus_pa
         solid = Material("solid", values={**iso_values, "K": k, "inv_k": 1.0 / k})
-        terms = [Term.new(re.sub(r"\.i\.Omega\(", "(", t), integral, omega, solid=solid, v=v, u=u)
-                 for t in iso_strings]
         equations = []
         if s.mixed:
             field_p = Field.from_args("pressure", np.float64, "scalar", omega, approx_order=1)
             p = FieldVariable("p", "unknown", field_p)
             q = FieldVariable("q", "test", field_p, primary_var_name="p")
-            terms.append(Term.new("dw_tl_bulk_pressure(v, u, p)", integral, omega, v=v, u=u, p=p))
+            terms = [Term.new(f"{MR5_UP_TERM}(solid.mr5, v, u, p)", integral, omega, solid=solid,
+                              v=v, u=u, p=p)]
             vol = (Term.new("dw_tl_volume(q, u)", integral, omega, q=q, u=u)
                    - Term.new("dw_integrate(q)", integral, omega, q=q)
                    + Term.new("dw_dot(solid.inv_k, q, p)", integral, omega, solid=solid, q=q,
                               p=p))
         else:
+            terms = [Term.new(re.sub(r"\.i\.Omega\(", "(", t), integral, omega, solid=solid,
+                              v=v, u=u) for t in iso_strings]
             terms.append(Term.new("dw_tl_bulk_penalty(solid.K, v, u)", integral, omega,
                                   solid=solid, v=v, u=u))
         self._traction = None
@@ -219,6 +222,9 @@ class TLModel:
         pb.time_update()
         pb.update_materials()
         self.evaluator = pb.get_evaluator()
+        self._stress_cached_terms = [t for eq in pb.equations for t in eq.terms
+                                     if hasattr(t, "stress_cache")]
+        self.evaluator.assemble = CsrScatter()
         variables = pb.get_variables()
         variables.init_state()
         self._full0 = variables().copy()
@@ -226,12 +232,15 @@ class TLModel:
         self.n_dofs_total = len(self._full0)
         self._u_slice = variables.di.indx["u"]
         self.residual_scale = np.ones(self.n_free)
+        #: Row signs that make the tangent symmetric (`fea.linsolvers`): -1 on the pressure rows.
+        self.row_signs = np.ones(self.n_free)
         if s.mixed:
             # volume rows (m^3) -> force: times mu / h with h the typical element size (a volume
             # error dJ is undone by a displacement ~dJ h, costing a force ~mu dJ h^2; weighting
             # by K instead would let the harmless O(strain^2) constraint error of a Newton
             # step from rest dominate the norm and stall the line search)
             p_rows = pb.equations.variables.adi.indx["p"]
+            self.row_signs[p_rows] = -1.0
             pts = d.points_m[d.tets]
             vol = np.abs(np.einsum("ij,ij->i", np.cross(pts[:, 1] - pts[:, 0],
                                                         pts[:, 2] - pts[:, 0]),
@@ -278,7 +287,7 @@ class TLModel:
             If an element is inverted at ``x``.
         """
         with self._evaluating("residual_s", "residuals"):
-            return self.evaluator.eval_residual(x)
+                return self.evaluator.eval_residual(x)
 
     @contextlib.contextmanager
     def _evaluating(self, timer: str, counter: str | None = None):
@@ -307,7 +316,13 @@ class TLModel:
         return float(np.linalg.norm(r * self.residual_scale))
 
     def tangent(self, x: NDArray) -> sp.csr_matrix:
-        """Tangent matrix (n_free, n_free) at ``x`` (CSR)."""
+        """Tangent matrix (n_free, n_free) at ``x`` (CSR).
+
+        sfepy's TL terms build the geometric stiffness from the stress they cached at the last
+        residual evaluation, which after a rejected Newton step or a line search was at another
+        state: the caches are dropped so that each term recomputes its stress at ``x``."""
+        for term in self._stress_cached_terms:
+            term.stress_cache = None
         with self._evaluating("tangent_s", "tangents"):
             return self.evaluator.eval_tangent_matrix(x)
 

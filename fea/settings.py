@@ -29,7 +29,10 @@ class SolverSettings:
     linear_solver : {"pardiso", "superlu"}
         Sparse direct solver for the Newton systems.
     first_step_pa : float
-        First pressure increment from rest (Newton stalls above ~0.1 MPa on the SPA).
+        First pressure increment from rest. The 1 mm walls are strongly nonlinear from rest
+        (bending turns into membrane stretch), so a full Newton step from rest overshoots:
+        at θ = 35° a first increment of 0.05 MPa took 10-22 Newton iterations and 35-39 s,
+        two of 0.025 MPa 12 iterations and 13 s (Newton stalls above ~0.1 MPa).
     max_step_pa : float
         Largest pressure increment once under way.
     min_step_pa : float
@@ -54,7 +57,7 @@ class SolverSettings:
     mixed: bool = True
     quadrature_order: int = 2
     linear_solver: str = "pardiso"
-    first_step_pa: float = 0.05e6
+    first_step_pa: float = 0.025e6
     max_step_pa: float = 0.1e6
     min_step_pa: float = 0.002e6
     growth: float = 1.5

@@ -1,11 +1,18 @@
-"""Our sfepy term: the whole isochoric part of the 5-parameter Mooney-Rivlin energy.
+"""Our sfepy terms: the 5-parameter Mooney-Rivlin energy, alone or with the u-p pressure.
 
 ``dw_tl_he_mooney_rivlin5`` is a total-Lagrangian hyperelastic term (subclass of sfepy's
 ``HyperElasticTLBase``) with a ``1 x 5`` material argument ``(c10, c01, c20, c11, c02)`` in Pa for
 ``W_iso = c10 (Ī1-3) + c01 (Ī2-3) + c20 (Ī1-3)^2 + c11 (Ī1-3)(Ī2-3) + c02 (Ī2-3)^2``.
 It covers all five constants in one term, so the tangent is assembled once instead of three
 times (neo-Hooke + Mooney-Rivlin + a higher-order term); the volumetric part stays with the
-solver (``dw_tl_bulk_penalty`` with ``K`` or the mixed ``dw_tl_bulk_pressure`` form).
+solver (``dw_tl_bulk_penalty`` with ``K``) or goes into our second term.
+
+``dw_tl_he_mooney_rivlin5_up`` (arguments ``material, v, u, p``) is the same energy plus the
+hydrostatic stress ``-p J C^-1`` of the mixed u-p form: the two stresses and moduli are summed
+per quadrature point and integrated by one ``B^T D B`` kernel call, so the displacement block of
+the tangent is computed and assembled once, not twice (mr5 + sfepy's ``dw_tl_bulk_pressure``;
+measured 0.50 + 0.44 s of evaluation and 2 x 0.26 s of assembly per tangent at θ = 35°).
+Its derivative by ``p`` is sfepy's ``dw_tl_volume`` kernel, as in ``dw_tl_bulk_pressure``.
 
 How it is computed, vectorised over all cells and quadrature points: sfepy's compiled neo-Hooke
 and Mooney-Rivlin kernels with unit moduli give ``B1 = dĪ1/dC``, ``B2 = dĪ2/dC`` (stress kernels)
@@ -32,7 +39,9 @@ from fea.material import MooneyRivlin, invariant_derivatives
 
 __all__ = [
     "MR5_TERM",
+    "MR5_UP_TERM",
     "MR_HIGH_TERM",
+    "MooneyRivlin5MixedTLTerm",
     "MooneyRivlin5TLTerm",
     "mr5_stress",
     "mr5_tan_mod",
@@ -42,6 +51,8 @@ __all__ = [
 
 #: Name of our term in sfepy's term table.
 MR5_TERM = "dw_tl_he_mooney_rivlin5"
+#: Name of the isochoric + hydrostatic-pressure (mixed u-p) term.
+MR5_UP_TERM = "dw_tl_he_mooney_rivlin5_up"
 #: The name the solver imports (the brief's name); the term covers all five constants.
 MR_HIGH_TERM = MR5_TERM
 
@@ -113,10 +124,68 @@ class MooneyRivlin5TLTerm(HyperElasticTLBase):
     tan_mod_function = staticmethod(mr5_tan_mod)
 
 
+class MooneyRivlin5MixedTLTerm(HyperElasticTLBase):
+    r"""5-parameter Mooney-Rivlin isochoric stress plus the hydrostatic pressure of the mixed
+    u-p form, total Lagrangian ('weak' mode only).
+
+    :Definition:
+
+    .. math::
+        \int_{\Omega} (S^{iso}_{ij}(\ul{u}) - p J C^{-1}_{ij}) \delta E_{ij}(\ul{u};\ul{v})
+
+    :Arguments:
+        - material : :math:`c_{10}, c_{01}, c_{20}, c_{11}, c_{02}` (1 x 5, Pa)
+        - virtual  : :math:`\ul{v}`
+        - state    : :math:`\ul{u}`
+        - state_p  : :math:`p` (Pa)
+
+    Like sfepy's TL terms, the tangent uses the stress cached by the last residual evaluation
+    unless ``stress_cache`` was reset to None (`fea.problem.TLModel.tangent` resets it).
+    """
+
+    name = MR5_UP_TERM
+    arg_types = ("material", "virtual", "state", "state_p")
+    arg_shapes = {"material": "1, 5", "virtual": ("D", "state"), "state": "D", "state_p": 1}
+    arg_geometry_types = {("state_p", None): {"facet_extra": "facet"}}
+    family_data_names = MooneyRivlin5TLTerm.family_data_names
+
+    def get_fargs(self, mat, virtual, state, state_p, mode=None, term_mode=None,
+                  diff_var=None, **kwargs):
+        if mode != "weak":
+            raise ValueError(f"{self.name} supports the 'weak' mode only, got {mode!r}")
+        vg_u, _ = self.get_mapping(state)
+        fd = self.get_family_data(state, self.region, self.integral,
+                                  self.geometry_types[state.name], self.arg_steps[state.name],
+                                  self.arg_derivatives[state.name])
+        if diff_var == state_p.name:
+            vg_p, _ = self.get_mapping(state_p)
+            return (_kernels.dw_tl_volume, fd.mtx_f, fd.sym_inv_c, fd.det_f, vg_p, vg_u, 1, -1)
+        p_qp = self.get(state_p, "val")
+        args = [getattr(fd, name) for name in self.family_data_names]
+        if diff_var is None or self.stress_cache is None:
+            stress = np.empty_like(fd.green_strain)
+            mr5_stress(stress, mat, *args)
+            s_p = np.empty_like(stress)
+            _kernels.dq_tl_stress_bulk_pressure(s_p, p_qp, fd.det_f, fd.sym_inv_c)
+            stress += s_p
+            self.stress_cache = stress
+        if diff_var is None:
+            return (self.weak_function, self.stress_cache, np.zeros((1, 1, 1, 1)), fd.mtx_f,
+                    fd.det_f, vg_u, 0, 0)
+        shape = fd.green_strain.shape[:-1] + fd.green_strain.shape[-2:-1]
+        tan_mod, t_p = np.empty(shape), np.empty(shape)
+        mr5_tan_mod(tan_mod, mat, *args)
+        _kernels.dq_tl_tan_mod_bulk_pressure_u(t_p, p_qp, fd.det_f, fd.sym_inv_c)
+        tan_mod += t_p
+        return (self.weak_function, self.stress_cache, tan_mod, fd.mtx_f, fd.det_f, vg_u, 1, 0)
+
+
 def register_terms() -> str:
-    """Register our term in ``sfepy.terms.term_table`` (idempotent); returns its name."""
-    if term_table.get(MR5_TERM) is not MooneyRivlin5TLTerm:
-        register_term(MooneyRivlin5TLTerm)
+    """Register our terms in ``sfepy.terms.term_table`` (idempotent); returns the isochoric
+    term's name (the mixed one is `MR5_UP_TERM`)."""
+    for cls in (MooneyRivlin5TLTerm, MooneyRivlin5MixedTLTerm):
+        if term_table.get(cls.name) is not cls:
+            register_term(cls)
     return MR5_TERM
 
 

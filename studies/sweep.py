@@ -325,8 +325,11 @@ def sweep_curves(
                 done.info[t] = {"computed": False}
             except Exception as exc:  # noqa: BLE001 - an unreadable entry is recomputed
                 logger.warning("cache entry %s unreadable (%s); recomputing", paths[t], exc)
+    # longest first, so that a pool does not end on one slow angle while the other workers
+    # idle: the more slanted the chambers, the longer their walls and the larger the mesh
+    # (θ = 35°: 66,899 DOFs and 1.7x the time of θ = 90° on the default mesh)
     todo = [(t, (compute_curve, designs[t], material, p_max_mpa, mesh, solver))
-            for t in thetas if t not in done.curves]
+            for t in sorted(thetas, key=lambda t: -abs(t - 90.0)) if t not in done.curves]
     logger.info("%d angle(s): %d cached, %d to compute", len(thetas), len(done.cached), len(todo))
 
     from tqdm.auto import tqdm

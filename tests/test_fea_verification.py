@@ -76,7 +76,8 @@ def test_levels_on_a_decimal_grid_take_one_increment_each():
     # vanishing out-of-balance force once made the tolerance unreachable)
     mesh = tube_sector_mesh(0.010, 0.020, 0.002, (1, 4, 1))
     levels = np.linspace(0.0, 0.6, 13)[1:] * 1e6  # 0.15 - 0.1 = 0.05 (1 - 2e-16) MPa
-    settings = SolverSettings(order=1, mixed=False, growth=1.0)  # 0.05 MPa increments
+    settings = SolverSettings(order=1, mixed=False, growth=1.0,
+                              first_step_pa=0.05e6)  # 0.05 MPa increments
     res = solve(mesh, MATERIAL, levels, pressure_on="inner", fixed=TUBE_SUPPORTS,
                 settings=settings)
     assert res.converged, res.summary()

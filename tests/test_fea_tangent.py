@@ -1,0 +1,139 @@
+"""The tangent behind Newton: our fused u-p term, our scatter assembly, its symmetry up to row
+signs (what the LDL^T solver relies on) and its consistency with the residual."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from fea import SolverSettings
+from fea.linsolvers import PardisoSolver, SuperLUSolver
+from fea.meshdata import mesh_data
+from fea.presets import TPU_95A
+from fea.problem import TLModel
+from geometry import MeshSettings, SPADesign, mesh_design
+
+COARSE_P2 = MeshSettings(size_mm=10.0, wall_size_mm=10.0)
+
+
+def _rel(a, b) -> float:
+    return float(np.abs(a - b).max() / np.abs(b).max())
+
+
+@pytest.fixture(scope="module")
+def spa(tmp_path_factory):
+    return mesh_design(SPADesign(theta_deg=60.0), COARSE_P2,
+                       cache_dir=tmp_path_factory.mktemp("meshes"))
+
+
+def _loaded(spa):
+    """Mixed P2/P1 model of a coarse θ = 60° SPA at 0.2 MPa, and a deformed state."""
+    model = TLModel(mesh_data(spa), TPU_95A, "cavity", {"clamp": "xyz"}, {}, SolverSettings())
+    model.set_load(0.2e6)
+    adi = model.problem.equations.variables.adi.indx
+    x = np.zeros(model.n_free)
+    rng = np.random.default_rng(3)
+    x[adi["u"]] = 2e-5 * rng.standard_normal(adi["u"].stop - adi["u"].start)
+    x[adi["p"]] = 1e5 * rng.standard_normal(adi["p"].stop - adi["p"].start)
+    return model, x
+
+
+@pytest.fixture(scope="module")
+def loaded(spa):
+    return _loaded(spa)
+
+
+def test_fused_term_equals_mr5_plus_sfepy_bulk_pressure(spa):
+    from sfepy.terms import Term
+
+    model, x = _loaded(spa)  # its own: standalone term evaluation rewires the variables
+    ours = next(t for eq in model.problem.equations for t in eq.terms
+                if t.name == "dw_tl_he_mooney_rivlin5_up")
+    model.residual(x)  # puts x into the variables
+    kw = {"integral": ours.integral, "region": ours.region}
+    args = {"solid": ours.get_materials(join=True)[0], **{v.name: v for v in ours.get_variables()}}
+    parts = [Term.new("dw_tl_he_mooney_rivlin5(solid.mr5, v, u)", **kw, **args),
+             Term.new("dw_tl_bulk_pressure(v, u, p)", **kw, **args)]
+    for t in parts:
+        t.setup()
+    for diff_var in (None, "u", "p"):
+        ours.stress_cache = None
+        mine = ours.evaluate(mode="weak", diff_var=diff_var)[0]
+        theirs = sum(t.evaluate(mode="weak", diff_var=diff_var)[0] for t in parts
+                     if diff_var != "p" or t.name == "dw_tl_bulk_pressure")
+        assert _rel(mine, theirs) < 1e-12, diff_var
+
+
+def test_scatter_assembly_equals_sfepy_assembly(loaded):
+    model, x = loaded
+    ours = model.tangent(x).copy()  # sfepy refills one matrix
+    hook = model.evaluator.assemble
+    try:
+        model.evaluator.assemble = None
+        theirs = model.tangent(x)
+    finally:
+        model.evaluator.assemble = hook
+    assert ours.shape == theirs.shape and ours.nnz == theirs.nnz
+    assert abs(ours - theirs).max() <= 1e-13 * abs(theirs).max()
+
+
+def test_tangent_is_symmetric_after_the_row_signs(loaded):
+    """Material, geometric and follower-pressure stiffness (the loaded surface ends on the
+    clamp) are symmetric; the pressure rows are minus the transpose of the pressure columns."""
+    model, x = loaded
+    k = sp.diags(model.row_signs) @ model.tangent(x)
+    assert abs(k - k.T).max() <= 1e-12 * abs(k).max()
+    assert np.any(model.row_signs < 0)
+
+
+def test_tangent_is_the_derivative_of_the_residual(loaded):
+    model, x = loaded
+    d = np.random.default_rng(4).standard_normal(model.n_free) * np.abs(x)
+    h = 1e-3
+    fd = (model.residual(x + h * d) - model.residual(x - h * d)) / (2 * h)
+    kd = model.tangent(x) @ d
+    assert np.linalg.norm(kd - fd) <= 1e-5 * np.linalg.norm(fd)
+
+
+def test_tangent_does_not_depend_on_where_the_last_residual_was(loaded):
+    """sfepy's TL terms cache the stress of the last residual; the tangent must not use it."""
+    model, x = loaded
+    model.residual(x)
+    at_x = model.tangent(x).copy()  # sfepy refills one matrix
+    model.residual(1.5 * x)
+    after_elsewhere = model.tangent(x)
+    assert abs(at_x - after_elsewhere).max() == 0.0
+
+
+def _saddle(n_u=40, n_p=8, seed=0):
+    """[[A, -B^T], [B, M]]: symmetric after negating the last n_p rows (like the u-p tangent)."""
+    rng = np.random.default_rng(seed)
+    a = sp.random(n_u, n_u, density=0.2, random_state=seed)
+    a = a @ a.T + sp.eye(n_u) * n_u
+    b = sp.random(n_p, n_u, density=0.3, random_state=seed + 1) + sp.eye(n_p, n_u)
+    m = sp.eye(n_p) * 1e-3
+    k = sp.bmat([[a, -b.T], [b, m]], format="csr")
+    signs = np.r_[np.ones(n_u), -np.ones(n_p)]
+    return k, signs, rng.standard_normal(n_u + n_p)
+
+
+def test_pardiso_uses_ldlt_when_symmetric_up_to_signs_and_lu_otherwise():
+    k, signs, b = _saddle()
+    solver = PardisoSolver()
+    solver.factorize(k, signs)
+    assert solver.mtype == -2
+    x = solver.solve(b)
+    assert np.linalg.norm(k @ x - b) <= 1e-10 * np.linalg.norm(b)
+    solver.factorize(k * 1.5, signs)  # same pattern: numerical refactorisation only
+    np.testing.assert_allclose(solver.solve(b), x / 1.5, rtol=1e-9, atol=1e-12)
+
+    skew = k + sp.csr_matrix(([0.3], ([0], [5])), shape=k.shape)
+    solver.factorize(skew, signs)
+    assert solver.mtype == 11
+    x = solver.solve(b)
+    assert np.linalg.norm(skew @ x - b) <= 1e-10 * np.linalg.norm(b)
+    lu = SuperLUSolver()
+    lu.factorize(skew, signs)
+    np.testing.assert_allclose(lu.solve(b), x, rtol=1e-8, atol=1e-12)
+    solver.release()
