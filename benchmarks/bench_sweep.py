@@ -23,6 +23,7 @@ Prints a Markdown table and writes the numbers as JSON to ``--out``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import tempfile
@@ -51,6 +52,9 @@ def main() -> None:
     parser.add_argument("--order", type=int, choices=(1, 2), default=None)
     parser.add_argument("--p-max", type=float, default=0.6, help="MPa, in [0.2, 0.6]")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/sweep_results.json"))
+    parser.add_argument("--keep-cache", type=Path, default=None, metavar="DIR",
+                        help="keep each run's curve cache in DIR/workers-N (must not exist "
+                             "yet: the first sweep has to compute); default: temporary")
     args = parser.parse_args()
 
     from studies.commands.fea_dataset import fea_settings
@@ -62,7 +66,12 @@ def main() -> None:
     seqs = generate_sequences(p_max_mpa=args.p_max)  # 52 sequences, 1128 steps, 0.1..p_max
     rows = []
     for workers in args.workers:
-        with tempfile.TemporaryDirectory(prefix="bench-sweep-") as cache:
+        with contextlib.ExitStack() as stack:
+            if args.keep_cache is None:
+                cache = stack.enter_context(tempfile.TemporaryDirectory(prefix="bench-sweep-"))
+            else:
+                cache = args.keep_cache / f"workers-{workers}"
+                cache.mkdir(parents=True)  # refuses an existing cache: it would not be cold
             cold, res = sweep_once(thetas, seqs, mesh, solver, args.p_max, cache, workers)
             warm, again = sweep_once(thetas, seqs, mesh, solver, args.p_max, cache, workers)
         rows.append({"workers": workers, "cold_s": cold, "cache_hit_s": warm,

@@ -17,6 +17,7 @@ the recurrent update is one sparse matrix times a dense block per time step (see
 
 from __future__ import annotations
 
+import copy
 import logging
 from collections.abc import Iterator, Sequence
 from typing import NamedTuple, Self
@@ -287,6 +288,24 @@ class ESN(ParamsMixin, RegressorMixin):
                     Y[k] = y_prev.T
             Z[..., head:] = S.transpose(0, 2, 1)
             yield t0, t1, b, Z, Y
+
+    def astype(self, dtype: str) -> Self:
+        """A copy of this fitted model that computes in ``dtype`` ("float64" or "float32").
+
+        The weights and the readout are cast; the readout keeps the values solved (in float64)
+        at fit time. float32 steps ~1.3x faster in the twin (benchmarks/RESULTS.md) and moves
+        the tip by ~1e-4 mm.
+        """
+        check_is_fitted(self, "readout_")
+        out = copy.copy(self)
+        out.__dict__.pop("_csr_kernel", None)
+        out.dtype = str(np.dtype(dtype))
+        out._check_params()
+        for name in ("W_", "W_in_", "W_fb_", "readout_"):
+            value = getattr(self, name)
+            if value is not None:
+                setattr(out, name, value.astype(out.dtype))
+        return out
 
     def _kernel(self) -> CSRKernel:
         """The product kernel of ``W_``, rebuilt if ``W_`` was replaced."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from typing import Self
 
@@ -98,6 +99,13 @@ class PerAxisESN(ParamsMixin, RegressorMixin):
         check_is_fitted(self, "estimators_")
         stepped = [est.step(s, u) for est, s in zip(self.estimators_, state, strict=True)]
         return tuple(s for s, _ in stepped), np.concatenate([y for _, y in stepped])
+
+    def astype(self, dtype: str) -> Self:
+        """A copy whose per-axis models compute in ``dtype`` (`ESN.astype`)."""
+        check_is_fitted(self, "estimators_")
+        out = copy.copy(self)
+        out.estimators_ = [est.astype(dtype) for est in self.estimators_]
+        return out
 
     def features(self, state: tuple[ESNState, ...], u: np.ndarray) -> np.ndarray:
         """Concatenated per-axis features; ``readout_ @ features(state, u)`` is y."""

@@ -40,12 +40,15 @@ _SYMMETRY_TOL = 1e-10
 
 
 def _is_symmetric(a: sp.csr_matrix) -> bool:
-    """Randomised test ``|v.A w - w.A v| <= tol |v| |A w|`` (two products; an asymmetric
-    part E shows up with probability 1)."""
-    rng = np.random.default_rng(0)
-    v, w = rng.standard_normal((2, a.shape[0]))
-    aw = a @ w
-    return abs(v @ aw - w @ (a @ v)) <= _SYMMETRY_TOL * np.linalg.norm(v) * np.linalg.norm(aw)
+    """Randomised test of ``D a D`` for symmetry, ``D = |diag a|^-1/2``: two products, and an
+    asymmetric part shows up with probability 1. The scaling balances the blocks: unscaled,
+    the u-p coupling (m^2) is ~1e-12 of the stiffness (N/m) and would hide in the round-off."""
+    d = np.abs(a.diagonal())
+    d = 1.0 / np.sqrt(np.where(d > 0, d, 1.0))
+    v, w = np.random.default_rng(0).standard_normal((2, a.shape[0]))
+    aw = d * (a @ (d * w))
+    gap = abs(v @ aw - w @ (d * (a @ (d * v))))
+    return gap <= _SYMMETRY_TOL * np.linalg.norm(v) * np.linalg.norm(aw)
 
 
 class PardisoSolver:

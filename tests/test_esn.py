@@ -267,6 +267,26 @@ def test_float32_matches_float64():
     assert max(np.abs(a - b).max() for a, b in zip(p64, p32, strict=True)) < 1e-3 * scale
 
 
+def test_astype_float32_copy_of_a_fitted_model():
+    X, Y = sequences()
+    m64 = ESN(n_reservoir=60, feedback_scaling=0.3).fit(X, Y)
+    p64 = m64.predict(X)
+    m32 = m64.astype("float32")
+    assert m32 is not m64 and m32.dtype == "float32" and m64.W_.dtype == np.float64
+    assert {a.dtype for a in (m32.W_, m32.W_in_, m32.W_fb_, m32.readout_)} == {np.dtype("float32")}
+    p32 = m32.predict(X)
+    assert p32[0].dtype == np.float32
+    scale = np.concatenate(Y).std()
+    assert max(np.abs(a - b).max() for a, b in zip(p64, p32, strict=True)) < 1e-3 * scale
+    np.testing.assert_array_equal(m64.predict(X)[0], p64[0])  # the original is untouched
+    with pytest.raises(ValueError, match="dtype"):
+        m64.astype("float16")
+    per_axis = PerAxisESN([ESN(n_reservoir=n) for n in (40, 30, 20)]).fit(X, Y)
+    cast = per_axis.astype("float32")
+    assert all(e.readout_.dtype == np.float32 for e in cast.estimators_)
+    assert all(e.readout_.dtype == np.float64 for e in per_axis.estimators_)
+
+
 # ---------------------------------------------------------------------- conventions
 def test_not_fitted_errors():
     m = ESN()

@@ -107,33 +107,45 @@ def test_tangent_does_not_depend_on_where_the_last_residual_was(loaded):
 
 
 def _saddle(n_u=40, n_p=8, seed=0):
-    """[[A, -B^T], [B, M]]: symmetric after negating the last n_p rows (like the u-p tangent)."""
+    """[[A, -B^T], [B, M]], symmetric after negating the last n_p rows and scaled like the u-p
+    tangent (stiffness ~1e6 N/m, coupling ~1e-6 m^2, M ~1e-18 m^3/Pa); a solution with
+    displacements ~1e-3 m and pressures ~1e5 Pa, and its right-hand side."""
     rng = np.random.default_rng(seed)
     a = sp.random(n_u, n_u, density=0.2, random_state=seed)
-    a = a @ a.T + sp.eye(n_u) * n_u
-    b = sp.random(n_p, n_u, density=0.3, random_state=seed + 1) + sp.eye(n_p, n_u)
-    m = sp.eye(n_p) * 1e-3
+    a = (a @ a.T + sp.eye(n_u) * n_u) * 1e6
+    b = (sp.random(n_p, n_u, density=0.3, random_state=seed + 1) + sp.eye(n_p, n_u)) * 1e-6
+    m = sp.eye(n_p) * 1e-18
     k = sp.bmat([[a, -b.T], [b, m]], format="csr")
     signs = np.r_[np.ones(n_u), -np.ones(n_p)]
-    return k, signs, rng.standard_normal(n_u + n_p)
+    x = np.r_[1e-3 * rng.standard_normal(n_u), 1e5 * rng.standard_normal(n_p)]
+    return k, signs, x, k @ x
+
+
+def _assert_solves(x, x_true, n_u=40):
+    for block in (slice(0, n_u), slice(n_u, None)):
+        assert np.abs(x[block] - x_true[block]).max() <= 1e-8 * np.abs(x_true[block]).max()
 
 
 def test_pardiso_uses_ldlt_when_symmetric_up_to_signs_and_lu_otherwise():
-    k, signs, b = _saddle()
+    k, signs, x_true, b = _saddle()
     solver = PardisoSolver()
     solver.factorize(k, signs)
     assert solver.mtype == -2
-    x = solver.solve(b)
-    assert np.linalg.norm(k @ x - b) <= 1e-10 * np.linalg.norm(b)
+    _assert_solves(solver.solve(b), x_true)
     solver.factorize(k * 1.5, signs)  # same pattern: numerical refactorisation only
-    np.testing.assert_allclose(solver.solve(b), x / 1.5, rtol=1e-9, atol=1e-12)
+    _assert_solves(solver.solve(b), x_true / 1.5)
 
-    skew = k + sp.csr_matrix(([0.3], ([0], [5])), shape=k.shape)
+    unsigned = PardisoSolver()  # without the signs the coupling blocks are antisymmetric
+    unsigned.factorize(k)
+    assert unsigned.mtype == 11
+    _assert_solves(unsigned.solve(b), x_true)
+    unsigned.release()
+
+    skew = k + sp.csr_matrix(([0.3e6], ([0], [5])), shape=k.shape)
     solver.factorize(skew, signs)
     assert solver.mtype == 11
-    x = solver.solve(b)
-    assert np.linalg.norm(skew @ x - b) <= 1e-10 * np.linalg.norm(b)
+    x_skew = solver.solve(b)
     lu = SuperLUSolver()
     lu.factorize(skew, signs)
-    np.testing.assert_allclose(lu.solve(b), x, rtol=1e-8, atol=1e-12)
+    _assert_solves(x_skew, lu.solve(b))
     solver.release()

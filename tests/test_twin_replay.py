@@ -74,6 +74,16 @@ def test_cli_writes_log_and_png(setup, capsys) -> None:
     assert len(log) == len(run) and (out / "twin.png").stat().st_size > 10_000
     text = capsys.readouterr().out
     assert f"replayed {len(run)} steps" in text and "alarms:" in text
+    models = {}
+    for dtype in ("float64", "float32"):  # no adaptation: the same model in two precisions
+        assert main(["twin", "--theta", "60", "--model", str(root / "m.npz"), "--replay",
+                     str(root / "run.parquet"), "--table", str(root / "table.npz"), "--out",
+                     str(root / dtype), "--no-progress", "--dtype", dtype]) == 0
+        models[dtype] = pd.read_parquet(root / dtype / "twin-log.parquet")[
+            ["model_x_mm", "model_y_mm", "model_z_mm"]].to_numpy()
+    assert not np.array_equal(models["float32"], models["float64"])
+    np.testing.assert_allclose(models["float32"], models["float64"],
+                               atol=1e-4 * np.abs(models["float64"]).max())
 
 
 @pytest.mark.parametrize(

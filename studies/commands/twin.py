@@ -38,6 +38,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="FEA element order (default: the FEA defaults)")
     parser.add_argument("--cache-dir", type=Path, default=None,
                         help="FEA curve cache (default: the one of `spatwin fea-dataset`)")
+    parser.add_argument("--dtype", choices=("float64", "float32"), default="float64",
+                        help="arithmetic of the model's steps (float32: ~1.3x faster, tip "
+                             "within ~1e-4 mm)")
     parser.add_argument("--live-fea", action="store_true",
                         help="simulator: sfepy in a background process instead of the table")
     parser.add_argument("--realtime", action="store_true", help="keep the recorded pace")
@@ -200,6 +203,8 @@ def run(args: argparse.Namespace) -> int:
     if not math.isfinite(args.theta):
         raise ValueError(f"--theta must be finite, got {args.theta!r}")
     model = load_model(args.model)
+    if args.dtype != "float64":
+        model = model.astype(args.dtype)
     run_table, _ = read_dataset(args.replay)
     rows = _select(run_table, args.theta, args.sequences)
     out = args.out or Path("out") / f"twin-{args.theta:g}"
