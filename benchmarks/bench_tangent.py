@@ -38,17 +38,13 @@ def _model(theta: float):
     from fea.meshdata import mesh_data
     from fea.presets import TPU_95A
     from fea.problem import TLModel
+    from fea.verification import random_state
     from geometry import MeshSettings, SPADesign, mesh_design
 
     spa = mesh_design(SPADesign(theta_deg=theta), MeshSettings(), cache_dir=".cache/meshes")
     model = TLModel(mesh_data(spa), TPU_95A, "cavity", {"clamp": "xyz"}, {}, SolverSettings())
     model.set_load(0.3e6)
-    adi = model.problem.equations.variables.adi.indx
-    x = np.zeros(model.n_free)
-    rng = np.random.default_rng(0)
-    x[adi["u"]] = 3e-6 * rng.standard_normal(adi["u"].stop - adi["u"].start)
-    x[adi["p"]] = 1e5 * rng.standard_normal(adi["p"].stop - adi["p"].start)
-    return model, x
+    return model, random_state(model, 3e-6, 1e5)
 
 
 def _pardiso_default_lu(k):

@@ -31,6 +31,7 @@ __all__ = [
     "VERIFICATION_MATERIAL",
     "block_mesh",
     "boundary_facets",
+    "random_state",
     "richardson",
     "tube_inflation_pressure_pa",
     "tube_sector_mesh",
@@ -214,3 +215,16 @@ def richardson(sizes_mm, values) -> dict:
     v_inf = v[0] - c * h[0] ** p
     return {"order": float(p), "extrapolated": float(v_inf),
             "errors": {f"{hi:g}": float(vi / v_inf - 1) for hi, vi in zip(h, v, strict=True)}}
+
+
+def random_state(model, u_scale_m: float, p_scale_pa: float = 0.0, seed: int = 0) -> NDArray:
+    """A random free-DOF vector of a `fea.problem.TLModel`: displacements ~ N(0, u_scale_m),
+    pressures (mixed form) ~ N(0, p_scale_pa) - a deformed, out-of-balance state for checking
+    and timing tangents and residuals (keep ``u_scale_m`` well below the element size)."""
+    rng = np.random.default_rng(seed)
+    x = np.zeros(model.n_free)
+    for name, scale in (("u", u_scale_m), ("p", p_scale_pa)):
+        rows = model.problem.equations.variables.adi.indx.get(name)
+        if rows is not None:
+            x[rows] = scale * rng.standard_normal(rows.stop - rows.start)
+    return x

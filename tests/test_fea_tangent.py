@@ -12,6 +12,7 @@ from fea.linsolvers import PardisoSolver, SuperLUSolver
 from fea.meshdata import mesh_data
 from fea.presets import TPU_95A
 from fea.problem import TLModel
+from fea.verification import random_state
 from geometry import MeshSettings, SPADesign, mesh_design
 
 COARSE_P2 = MeshSettings(size_mm=10.0, wall_size_mm=10.0)
@@ -31,12 +32,7 @@ def _loaded(spa):
     """Mixed P2/P1 model of a coarse θ = 60° SPA at 0.2 MPa, and a deformed state."""
     model = TLModel(mesh_data(spa), TPU_95A, "cavity", {"clamp": "xyz"}, {}, SolverSettings())
     model.set_load(0.2e6)
-    adi = model.problem.equations.variables.adi.indx
-    x = np.zeros(model.n_free)
-    rng = np.random.default_rng(3)
-    x[adi["u"]] = 2e-5 * rng.standard_normal(adi["u"].stop - adi["u"].start)
-    x[adi["p"]] = 1e5 * rng.standard_normal(adi["p"].stop - adi["p"].start)
-    return model, x
+    return model, random_state(model, 2e-5, 1e5, seed=3)
 
 
 @pytest.fixture(scope="module")
