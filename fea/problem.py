@@ -287,7 +287,7 @@ class TLModel:
             If an element is inverted at ``x``.
         """
         with self._evaluating("residual_s", "residuals"):
-                return self.evaluator.eval_residual(x)
+            return self.evaluator.eval_residual(x)
 
     @contextlib.contextmanager
     def _evaluating(self, timer: str, counter: str | None = None):
@@ -316,7 +316,8 @@ class TLModel:
         return float(np.linalg.norm(r * self.residual_scale))
 
     def tangent(self, x: NDArray) -> sp.csr_matrix:
-        """Tangent matrix (n_free, n_free) at ``x`` (CSR).
+        """Tangent matrix (n_free, n_free) at ``x`` (CSR; sfepy's one matrix, refilled by the
+        next call: copy it to keep it).
 
         sfepy's TL terms build the geometric stiffness from the stress they cached at the last
         residual evaluation, which after a rejected Newton step or a line search was at another
