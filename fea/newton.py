@@ -7,7 +7,10 @@ is controlled in pressure units: ``first_step_pa`` from rest, growing by ``growt
 iterations, or inverted elements) down to ``min_step_pa``; below that the march stops and
 reports why. Each increment starts from the extrapolation of the previous converged states
 (linear from two, then quadratic from three; linear was measured 2.5-3x fewer iterations than
-restarting from the last state).
+restarting from the last state). An increment whose predecessor had to re-assemble the tangent
+starts with a fresh one at its predictor: the old tangent's first step was then mostly
+rejected (theta = 35, default mesh: 37 instead of 67 Newton iterations for 15 instead of 12
+tangents, 35.6 s instead of 41.4 s; theta = 90: 23.3 s instead of 26.2 s).
 """
 
 from __future__ import annotations
@@ -221,6 +224,7 @@ def march(model: TLModel, levels: list[Load], settings: SolverSettings,
     history: list[tuple[float, NDArray]] = [(0.0, x)]  # (path parameter, state)
     s_path = 0.0
     step_pa = settings.first_step_pa
+    stale = False  # the last increment re-assembled the tangent
     statuses: list[LevelStatus] = []
     states: list[NDArray] = []
     failure = ""
@@ -256,7 +260,11 @@ def march(model: TLModel, levels: list[Load], settings: SolverSettings,
                 if ref is None:
                     ref = _try(model, x)[1]
                 ref = max(ref, 1e-300)
+                if stale:  # the last increment needed a new tangent: so will this one
+                    jac.ready = False
+                before = jac.factorisations
                 out = newton(model, guess, ref, settings, jac)
+                stale = jac.factorisations > before
                 if not out.converged and guess is not x:
                     out = newton(model, x, ref, settings, jac)
                 n_it += out.iterations
