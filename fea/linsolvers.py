@@ -30,8 +30,8 @@ log = logging.getLogger(__name__)
 
 #: PARDISO controls, 1-based as in MKL's documentation, set explicitly (iparm(1) = 1):
 #: METIS ordering, no iterative refinement unless pivots were perturbed (then two steps),
-#: scaling and weighted matching (needed by the saddle-point u-p systems), factor size report.
-_IPARM = {1: 1, 2: 2, 8: 0, 11: 1, 13: 1, 18: -1}
+#: scaling and weighted matching (needed by the saddle-point u-p systems).
+_IPARM = {1: 1, 2: 2, 8: 0, 11: 1, 13: 1}
 #: Per matrix type: pivot perturbation 1e-13 for LU; 1e-8 and 1x1 pivots for LDL^T (with
 #: matching, Bunch-Kaufman 2x2 pivoting measured 1.4x slower for the same residual).
 _IPARM_TYPE = {11: {10: 13}, -2: {10: 8, 21: 0}}
@@ -63,8 +63,6 @@ class PardisoSolver:
     ----------
     mtype : int or None
         PARDISO matrix type of the last factorisation (-2 symmetric indefinite, 11 LU).
-    perturbed_pivots : int
-        Pivots PARDISO perturbed in the last factorisation (then it refines each solve).
     """
 
     name = "pardiso"
@@ -79,7 +77,6 @@ class PardisoSolver:
         self._signs: NDArray | None = None
         self._lu_only = False
         self.mtype: int | None = None
-        self.perturbed_pivots = 0
 
     def _start(self, mtype: int) -> None:
         from pypardiso import PyPardisoSolver
@@ -97,11 +94,13 @@ class PardisoSolver:
         a.sort_indices()
         n = a.shape[0]
         signs = np.ones(n) if row_signs is None else np.asarray(row_signs, dtype=float)
-        signed = a.copy()
-        signed.data *= np.repeat(signs, np.diff(a.indptr))
-        if not self._lu_only and not _is_symmetric(signed):
-            log.info("tangent not symmetric up to row signs: PARDISO LU from now on")
-            self._lu_only = True
+        signed = None
+        if not self._lu_only:
+            signed = a.copy()
+            signed.data *= np.repeat(signs, np.diff(a.indptr))
+            if not _is_symmetric(signed):
+                log.info("tangent not symmetric up to row signs: PARDISO LU from now on")
+                self._lu_only = True
         mtype = 11 if self._lu_only else -2
         same = (self._reuse and self.mtype == mtype and self._pattern is not None
                 and np.array_equal(self._pattern[0], a.indptr)
@@ -122,7 +121,6 @@ class PardisoSolver:
         self._ps._check_A(m)
         self._ps.set_phase(22 if same else 12)
         self._ps._call_pardiso(m, np.zeros((n, 1)))
-        self.perturbed_pivots = int(self._ps.get_iparm(14))
         self._a, self._signs = m, signs
 
     def solve(self, b: NDArray) -> NDArray:
