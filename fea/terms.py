@@ -31,11 +31,15 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from sfepy.terms import register_term, term_table
-from sfepy.terms.terms import terms as _kernels
-from sfepy.terms.terms_hyperelastic_tl import HyperElasticTLBase
 
+from fea import sfepy_terms
 from fea.material import MooneyRivlin, invariant_derivatives
+
+sfepy_terms.load()  # before any other sfepy.terms import: keeps sfepy's JAX note off the screen
+
+from sfepy.terms import register_term, term_table  # noqa: E402
+from sfepy.terms.terms import terms as _kernels  # noqa: E402
+from sfepy.terms.terms_hyperelastic_tl import HyperElasticTLBase  # noqa: E402
 
 __all__ = [
     "MR5_TERM",
