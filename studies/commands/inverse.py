@@ -1,0 +1,134 @@
+"""``spatwin inverse``: the pressure that puts the tip nearest a target point.
+
+Through the FEA response curves (default: the shipped default-mesh curves of 23 angles,
+interpolated in angle and pressure) or through a fitted forward model (``--model``). The
+answer is the pressure, the tip there, the distance left and whether the target is reachable
+(within ``--tolerance``, default 0.5 mm) or only approached; ``--confirm`` checks the tip with
+one fresh FEA solve up to that pressure (~30 s). A target for a blocked tip force
+(``--force``) needs a blocked-force FEA, which does not exist yet (issue 16).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+NAME = "inverse"
+HELP = "pressure whose settled tip is nearest a target X,Y,Z (FEA curves or a forward model)"
+
+
+def parse_triple(text: str, flag: str = "--target") -> list[float]:
+    """``"X,Y,Z"`` (mm) as three floats; InverseInputError names the flag otherwise."""
+    from twin.inverse import InverseInputError, check_target
+
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise InverseInputError(f"{flag} must be X,Y,Z in mm, got {text!r}") from None
+    if len(values) != 3:
+        raise InverseInputError(f"{flag} must be three numbers X,Y,Z in mm, got {text!r}")
+    return check_target(values, flag).tolist()
+
+
+def parse_range(text: str, flag: str = "--pressure-range") -> tuple[float, float]:
+    """``"LO:HI"`` as two floats; InverseInputError names the flag otherwise."""
+    from twin.inverse import InverseInputError
+
+    parts = text.split(":")
+    try:
+        lo, hi = (float(v) for v in parts)
+    except ValueError:
+        raise InverseInputError(f"{flag} must be LO:HI, got {text!r}") from None
+    return lo, hi
+
+
+def load_table(curves: Path | None):
+    """The response table of a curves file (default: the shipped bench curves)."""
+    from studies.shipped import read_curves_table
+    from twin import ResponseTableSimulator
+
+    path = curves or Path(__file__).resolve().parents[1] / "data" / "bench_curves.parquet"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such curves table (make one with "
+                                "`spatwin fea-dataset` or use the shipped one)")
+    return ResponseTableSimulator.from_curves(list(read_curves_table(path).values()))
+
+
+def add_common(parser: argparse.ArgumentParser) -> None:
+    """Flags shared by ``inverse`` and ``design-search``."""
+    parser.add_argument("--target", required=True, help="target tip X,Y,Z, mm")
+    parser.add_argument("--pressure-range", default="0.1:0.6",
+                        help="pressures allowed LO:HI, MPa (within 0:0.6; default the valve)")
+    parser.add_argument("--tolerance", type=float, default=None,
+                        help="reachable if the tip gets this close, mm (default 0.5)")
+    parser.add_argument("--curves", type=Path, default=None,
+                        help="FEA curves table (.parquet; default the shipped default-mesh "
+                             "curves)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--theta", type=float, required=True, help="actuator angle, deg (35..145)")
+    add_common(parser)
+    parser.add_argument("--model", type=Path, default=None,
+                        help="forward model (.npz, inputs [pressure_mpa, theta_rad]) instead "
+                             "of the FEA curves")
+    parser.add_argument("--settle-steps", type=int, default=30,
+                        help="with --model: steps a pressure is held from rest, default 30")
+    parser.add_argument("--confirm", action="store_true",
+                        help="check the answer with one FEA solve (default mesh, ~30 s)")
+
+
+def report(answer: dict, what: str) -> str:
+    """Human-readable lines of an inverse answer (a ``to_dict`` plus confirmation)."""
+    tip = ", ".join(f"{v:.3f}" for v in answer["tip_mm"])
+    state = ("reachable" if answer["reachable"]
+             else f"approached only (nearest point; > {answer['tolerance_mm']:g} mm)")
+    lines = [f"{what}: theta {answer['theta_deg']:.3f} deg, pressure "
+             f"{answer['pressure_mpa']:.4f} MPa",
+             f"tip ({tip}) mm, {answer['distance_mm']:.3f} mm from the target: {state}"]
+    if answer["at_limit"]:
+        lines.append("the answer is at the end of the allowed range: the target lies beyond it")
+    if "confirmed_tip_mm" in answer:
+        ctip = ", ".join(f"{v:.3f}" for v in answer["confirmed_tip_mm"])
+        lines.append(f"FEA confirmation: tip ({ctip}) mm, {answer['confirmed_distance_mm']:.3f}"
+                     " mm from the target")
+    return "\n".join(lines)
+
+
+def confirm_into(answer: dict, cache_dir: str | None = None) -> dict:
+    """Add ``confirmed_tip_mm`` and ``confirmed_distance_mm`` from one fresh FEA solve."""
+    from twin.inverse import confirm_tip_mm
+
+    tip = confirm_tip_mm(answer["theta_deg"], answer["pressure_mpa"], cache_dir=cache_dir)
+    answer["confirmed_tip_mm"] = [float(v) for v in tip]
+    answer["confirmed_distance_mm"] = float(math.dist(tip, answer["target_mm"]))
+    return answer
+
+
+def run(args: argparse.Namespace) -> int:
+    from twin.inverse import REACH_TOL_MM, check_theta, model_inverse, static_inverse
+
+    theta = check_theta(args.theta)
+    target = parse_triple(args.target)
+    prange = parse_range(args.pressure_range)
+    tol = REACH_TOL_MM if args.tolerance is None else args.tolerance
+    if args.model is not None:
+        from esn import load_model
+
+        if not args.model.is_file():
+            raise FileNotFoundError(f"{args.model}: no such model (`spatwin study "
+                                    "generalisation` saves them under OUT/models/)")
+        answer = model_inverse(load_model(args.model), theta, target, pressure_range_mpa=prange,
+                               tolerance_mm=tol, settle_steps=args.settle_steps).to_dict()
+        what = f"through {args.model.name}"
+    else:
+        answer = static_inverse(load_table(args.curves), theta, target,
+                                pressure_range_mpa=prange, tolerance_mm=tol).to_dict()
+        what = "through the FEA curves"
+    if args.confirm:
+        confirm_into(answer)
+    print(json.dumps(answer) if args.json else report(answer, what))
+    return 0
