@@ -1,23 +1,76 @@
-"""Atomic file writes: write to a temporary file beside the target, then ``os.replace``.
+"""All-or-nothing outputs: stage every file of a command in temporary paths, commit them as a set.
 
-A reader (or a rerun after ``kill -9``) sees either the old file or the complete new one,
-never a half-written file. Temporary files carry the writer's process id in their name
-(``.<name>.<pid>.<random>.tmp``) so that :func:`remove_stale_temps` can clear the ones a
-killed process left behind without touching a live writer's.
+One file::
+
+    with atomic_path("d.parquet") as tmp:
+        write(tmp)                      # d.parquet is replaced only if this succeeds
+
+All files of a command (a table and its sidecar, STL + VTU + MSH + PNG, a report folder)::
+
+    check_writable(out, flag="--out")   # before any computing: a one-line OSError if not
+    ...
+    with output_set() as outs:
+        write_table(outs.file("d.csv"))
+        write_meta(outs.file("d.csv.meta.json"))
+        write_report(outs.folder("report"))   # a folder is staged whole and swapped in
+    # here every target holds its new content; had the block raised, every target would
+    # still hold what it held before and no temporary would be left
+
+Temporary names carry the writer's process id (``.<name>.<pid>.<random>.tmp[.<suffix>]``), so
+:func:`remove_stale_temps` can clear what a killed process (``kill -9``) left without touching a
+live writer's; :meth:`OutputSet.file` and :meth:`OutputSet.folder` call it on the folders they
+write to, so the next command cleans up after a killed one. The old content survives a kill at
+any moment: a file is replaced by one ``rename``, and an existing folder is exchanged with its
+staged copy in one ``renameat2(RENAME_EXCHANGE)`` (Linux); where that is missing, the old folder
+is first moved to a ``.bak`` name, which :func:`remove_stale_temps` moves back if the swap did
+not finish. Only the commit (a few renames) is not one atomic step across files: a kill inside
+it can leave some targets new and others old, each of them whole. ``SIGTERM`` during an output
+set is turned into ``SystemExit``, so ``kill`` rolls back like Ctrl-C.
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import errno
+import logging
 import os
 import re
 import secrets
+import shutil
+import signal
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "remove_stale_temps"]
+__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "check_writable",
+           "output_set", "OutputSet", "remove_stale_temps"]
 
-_TEMP_RE = re.compile(r"^\..+\.(\d+)(?:\.[0-9a-f]{8})?\.tmp(?:\.[A-Za-z0-9]+)?$")
+logger = logging.getLogger(__name__)
+
+_TEMP_RE = re.compile(
+    r"^\.(?P<name>.+)\.(?P<pid>\d+)(?:\.[0-9a-f]{8})?\.(?P<kind>tmp|bak)(?:\.[A-Za-z0-9]+)?$")
+_PROBE_BYTES = 64 * 1024
+
+
+def _temp_name(final: Path, kind: str = "tmp", suffix: str = "") -> Path:
+    return final.with_name(f".{final.name}.{os.getpid()}.{secrets.token_hex(4)}.{kind}{suffix}")
+
+
+def _fsync(path: Path) -> None:
+    """Flush a file, or every file in a folder, to disk."""
+    files = [path] if path.is_file() else [p for p in path.rglob("*") if p.is_file()]
+    for f in files:
+        with open(f, "rb") as fh:
+            os.fsync(fh.fileno())
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
 
 
 @contextlib.contextmanager
@@ -34,18 +87,8 @@ def atomic_path(path: str | os.PathLike, *, keep_suffix: bool = True) -> Iterato
 
     If the ``with`` block raises, the temporary file is removed and ``path`` is untouched.
     """
-    final = Path(path)
-    final.parent.mkdir(parents=True, exist_ok=True)
-    suffix = final.suffix if keep_suffix else ""
-    tmp = final.with_name(f".{final.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp{suffix}")
-    try:
-        yield tmp
-        with open(tmp, "rb") as fh:  # flush the data to disk before the rename
-            os.fsync(fh.fileno())
-        os.replace(tmp, final)
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
+    with output_set() as outs:
+        yield outs.file(path, keep_suffix=keep_suffix)
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
@@ -60,6 +103,233 @@ def atomic_write_text(path: str | os.PathLike, text: str, encoding: str = "utf-8
     return atomic_write_bytes(path, text.encode(encoding))
 
 
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths in one atomic step (Linux ``renameat2``); False where unsupported."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    if renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+        return False
+    raise OSError(err, f"cannot swap {b} into place: {os.strerror(err)}", str(b))
+
+
+class OutputSet:
+    """The files and folders one command writes, staged in temporary paths, committed together.
+
+    Use it through :func:`output_set`, which commits when the ``with`` block ends and discards
+    everything staged when it raises. Every target's parent folder is created at staging.
+    """
+
+    def __init__(self) -> None:
+        self._staged: list[tuple[Path, Path]] = []  # (final, temporary)
+        self._cleaned: set[Path] = set()
+
+    def _stage(self, final: Path, tmp: Path) -> Path:
+        if any(f == final for f, _ in self._staged):
+            raise ValueError(f"{final} is staged twice in one output set")
+        final.parent.mkdir(parents=True, exist_ok=True)
+        parent = final.parent.resolve()
+        if parent not in self._cleaned:
+            self._cleaned.add(parent)
+            for stale in remove_stale_temps(parent):
+                logger.info("removed a temporary file left by an interrupted run: %s", stale)
+        self._staged.append((final, tmp))
+        return tmp
+
+    def file(self, path: str | os.PathLike, *, keep_suffix: bool = True) -> Path:
+        """A temporary path beside ``path`` to write ``path``'s new content to.
+
+        ``keep_suffix`` gives it ``path``'s suffix (for writers that pick the format from it).
+        """
+        final = Path(path)
+        if final.is_dir():
+            raise IsADirectoryError(errno.EISDIR, f"{final} is a folder; a file was expected",
+                                    str(final))
+        return self._stage(final, _temp_name(final, suffix=final.suffix if keep_suffix else ""))
+
+    def folder(self, path: str | os.PathLike) -> Path:
+        """A new, empty temporary folder beside ``path``; on commit it replaces ``path`` whole."""
+        final = Path(path)
+        if final.exists() and not final.is_dir():
+            raise NotADirectoryError(errno.ENOTDIR, f"{final} is a file; a folder was expected",
+                                     str(final))
+        tmp = self._stage(final, _temp_name(final))
+        tmp.mkdir()
+        return tmp
+
+    def commit(self) -> list[Path]:
+        """Move every staged path onto its target; returns the targets.
+
+        If a move fails, the targets already moved get their old content back, the rest of
+        the staged paths are removed and the error is raised.
+        """
+        done: list[tuple[Path, Path | None, Path]] = []  # (final, backup of the old, temporary)
+        try:
+            for _, tmp in self._staged:
+                if not tmp.exists():
+                    raise FileNotFoundError(errno.ENOENT, f"the writer did not create {tmp}",
+                                            str(tmp))
+                _fsync(tmp)
+            for final, tmp in self._staged:
+                done.append((final, self._move(final, tmp), tmp))
+        except BaseException:
+            for final, backup, tmp in reversed(done):
+                self._undo(final, backup, tmp)
+            self.discard()
+            raise
+        for final, backup, tmp in done:
+            if backup not in (None, final, tmp):
+                _remove(backup)
+            if tmp.exists():  # a folder exchange leaves the old folder under the temporary name
+                _remove(tmp)
+        self._staged = []
+        return [final for final, _, _ in done]
+
+    @staticmethod
+    def _move(final: Path, tmp: Path) -> Path | None:
+        """Put ``tmp`` at ``final``; returns where the old content was kept (None: there was
+        none; ``final``: it could not be kept)."""
+        if tmp.is_dir():
+            if not final.exists():
+                os.rename(tmp, final)
+                return None
+            if _exchange(tmp, final):
+                return tmp  # the old folder now lives at tmp
+            backup = _temp_name(final, kind="bak")
+            os.rename(final, backup)
+            os.rename(tmp, final)
+            return backup
+        backup = None
+        if final.is_file():
+            backup = _temp_name(final, kind="bak")
+            try:
+                os.link(final, backup)  # the old file stays at final until the replace
+            except OSError:  # no hard links here: no way back, but never half-written
+                backup = final
+        os.replace(tmp, final)
+        return backup
+
+    @staticmethod
+    def _undo(final: Path, backup: Path | None, tmp: Path) -> None:
+        with contextlib.suppress(OSError):
+            if backup is None:
+                _remove(final)
+            elif backup == final:
+                logger.error("%s: the old content could not be kept, the new one stays", final)
+            elif backup == tmp:
+                _exchange(tmp, final)
+            else:
+                if final.is_dir():
+                    _remove(final)
+                os.replace(backup, final)
+
+    def discard(self) -> None:
+        """Remove every staged temporary path; the targets are not touched."""
+        for _, tmp in self._staged:
+            _remove(tmp)
+        self._staged = []
+
+
+def _raise_exit(signum, frame) -> None:  # noqa: ARG001 - signal handler signature
+    raise SystemExit(128 + signum)
+
+
+@contextlib.contextmanager
+def output_set() -> Iterator[OutputSet]:
+    """An :class:`OutputSet` committed when the block ends, discarded if it raises.
+
+    In the main thread, ``SIGTERM`` inside the block raises ``SystemExit`` (so the staged files
+    are removed and the targets kept, as for Ctrl-C); the previous handler is restored after.
+    """
+    outs = OutputSet()
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _raise_exit) if main else None
+    try:
+        try:
+            yield outs
+        except BaseException:
+            outs.discard()
+            raise
+        outs.commit()
+    finally:
+        if main:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _nearest_existing(path: Path) -> Path:
+    for candidate in [path, *path.parents]:
+        if candidate.exists():
+            return candidate
+    return Path.cwd()
+
+
+def check_writable(path: str | os.PathLike, *, flag: str = "output", folder: bool = False,
+                   suffixes: tuple[str, ...] | None = None) -> Path:
+    """Refuse, before any work, an output that could not be written.
+
+    Checks that the suffix is one of ``suffixes`` (if given), that the target is not a folder
+    (or not a file, for ``folder=True``), and that the nearest existing folder on its way
+    takes a 64 KiB probe file (written, flushed to disk and removed), which catches read-only
+    and full file systems and missing permissions. Nothing is left behind.
+
+    Parameters
+    ----------
+    path
+        The output file or folder.
+    flag
+        How the user named it (e.g. ``"--out"``), for the message.
+    folder
+        The output is a folder.
+    suffixes
+        Allowed suffixes, lower case with the dot (e.g. ``(".parquet", ".csv")``).
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    ValueError
+        A wrong suffix.
+    OSError
+        The target cannot be written; the message names the flag, the path and the reason.
+    """
+    target = Path(path)
+    if suffixes is not None and target.suffix.lower() not in suffixes:
+        raise ValueError(f"{flag} {str(target)!r} must end in {' or '.join(suffixes)}")
+    if not folder and target.is_dir():
+        raise IsADirectoryError(errno.EISDIR, f"{flag} {target} is a folder; give a file name")
+    if folder and target.exists() and not target.is_dir():
+        raise NotADirectoryError(errno.ENOTDIR, f"{flag} {target} is a file; give a folder")
+    base = _nearest_existing(target if folder else target.parent)
+    if not base.is_dir():
+        raise NotADirectoryError(errno.ENOTDIR, f"{flag} {target}: {base} is a file, not a "
+                                 "folder; choose another location")
+    probe = _temp_name(base / (target.name or "probe"))
+    try:
+        fd = os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        try:
+            os.write(fd, b"\0" * _PROBE_BYTES)
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+    except OSError as exc:
+        why = os.strerror(exc.errno) if exc.errno else str(exc)
+        raise OSError(exc.errno, f"{flag} {target}: cannot write in {base} ({why}); free some "
+                      "space or choose a writable location") from None
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            probe.unlink()
+    return target
+
+
 def _pid_alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -71,9 +341,11 @@ def _pid_alive(pid: int) -> bool:
 
 
 def remove_stale_temps(directory: str | os.PathLike) -> list[Path]:
-    """Delete temporary files in ``directory`` left by writers that no longer run.
+    """Delete temporary files and folders in ``directory`` left by writers that no longer run.
 
-    Returns the removed paths. Files of running processes are kept.
+    A stale ``.bak`` (the old content of a folder whose swap a kill interrupted) is moved back
+    to its target if the target is missing, and deleted otherwise. Returns the removed paths.
+    Entries of running processes are kept.
     """
     removed = []
     folder = Path(directory)
@@ -81,8 +353,14 @@ def remove_stale_temps(directory: str | os.PathLike) -> list[Path]:
         return removed
     for entry in folder.iterdir():
         m = _TEMP_RE.match(entry.name)
-        if m and not _pid_alive(int(m.group(1))):
-            with contextlib.suppress(FileNotFoundError):
-                entry.unlink()
-                removed.append(entry)
+        if not m or _pid_alive(int(m.group("pid"))):
+            continue
+        target = folder / m.group("name")
+        if m.group("kind") == "bak" and not target.exists():
+            with contextlib.suppress(OSError):
+                os.rename(entry, target)
+                logger.warning("restored %s from an interrupted swap", target)
+            continue
+        _remove(entry)
+        removed.append(entry)
     return removed

@@ -16,8 +16,10 @@ the bench's ground truth ``x_true_mm``, ``y_true_mm``, ``z_true_mm`` and ``outli
 Other extra columns pass through unchecked.
 
 Files: ``.parquet`` keeps the metadata dict as JSON in the Parquet schema metadata under the
-key ``spa_twin``; ``.csv`` writes the table plus a sidecar ``<name>.csv.meta.json``. All writes
-are atomic.
+key ``spa_twin``; ``.csv`` writes the table plus a sidecar ``<name>.csv.meta.json`` that also
+records the table's row count and SHA-256 (``"table"``), so that a table and a sidecar of
+different writes are refused on reading. All writes are atomic; table and sidecar are written as
+one set (both new or both old).
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from studies.atomic import atomic_path, atomic_write_text
+from studies.atomic import atomic_path, output_set
 
 __all__ = [
     "COLUMNS",
@@ -351,11 +353,39 @@ def write_dataset(
         with atomic_path(path) as tmp:
             pq.write_table(table, tmp)
     else:
-        atomic_write_text(sidecar_path(path), text)
-        with atomic_path(path) as tmp:
+        with output_set() as outs:
+            tmp = outs.file(path)
             table_df.to_csv(tmp, index=False, lineterminator="\n")
+            full = json.loads(text)
+            full[_CSV_TABLE_KEY] = {"rows": len(table_df), "sha256": _sha256(tmp)}
+            outs.file(sidecar_path(path)).write_text(_dumps(full))
     logger.debug("wrote %d rows to %s", len(table_df), path)
     return path
+
+
+_CSV_TABLE_KEY = "table"
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _check_sidecar(path: Path, meta: dict[str, Any], n_rows: int) -> None:
+    """Refuse a CSV table that is not the one its sidecar describes (row count and SHA-256)."""
+    recorded = meta.pop(_CSV_TABLE_KEY, None)
+    if recorded is None:  # a sidecar from before the check, or written by hand
+        return
+    found = {"rows": n_rows, "sha256": _sha256(path)}
+    if found != {k: recorded.get(k) for k in found}:
+        raise ValueError(
+            f"{path}: the table does not match its sidecar {sidecar_path(path).name} (sidecar: "
+            f"{recorded.get('rows')} rows, sha256 {str(recorded.get('sha256'))[:12]}; table: "
+            f"{n_rows} rows, sha256 {found['sha256'][:12]}); they come from different writes. "
+            "Write the dataset again, or delete the sidecar to read the table without metadata")
 
 
 def _read_csv(path: Path) -> pd.DataFrame:
@@ -391,6 +421,7 @@ def read_dataset(
         side = sidecar_path(path)
         meta = json.loads(side.read_text()) if side.is_file() else {}
         df = _read_csv(path)
+        _check_sidecar(path, meta, len(df))
     df = conform(df)
     validate(df, source=str(path), required=required)
     return df, meta

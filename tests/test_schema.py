@@ -136,10 +136,10 @@ def test_bad_suffix_and_metadata_are_refused(tmp_path):
 def test_stale_temps_of_dead_writers_are_removed(tmp_path):
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
                           capture_output=True, text=True, check=True)
+    atomic_write_text(tmp_path / "keep.txt", "ok")
     stale = tmp_path / f".d.parquet.{dead.stdout.strip()}.0badc0de.tmp.parquet"
     stale.write_bytes(b"partial")
     live = tmp_path / f".e.parquet.{os.getpid()}.0badc0de.tmp.parquet"
     live.write_bytes(b"in progress")
-    atomic_write_text(tmp_path / "keep.txt", "ok")
     assert remove_stale_temps(tmp_path) == [stale]
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([live.name, "keep.txt"])
