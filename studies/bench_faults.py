@@ -1,0 +1,100 @@
+"""Bench runs for judging the twin's alarms: clean test runs at any angle, a rest before them,
+and faults injected at a known step (SYNTHETIC: virtual-bench recordings, not lab data).
+
+A clean run replays the shipped bench's test sequences (their pressure programs and hold times)
+on the virtual bench at one angle: every angle in the span of the shipped FEA curves
+(35..145 deg) is reachable, not only the four printed ones. A rest period is one extra
+sequence at 0 MPa before them (the rig sitting still). The faults of :mod:`twin.faults` that
+change the actuator (a leak, a stiffening) are played through the bench's own chain
+(hysteresis, settling, creep) by :func:`bench_responder`.
+
+>>> runs = bench_run(60.0, rest_steps=5)
+>>> runs.groupby("sequence_id").size().iloc[0], float(runs["pressure_mpa"].iloc[0])
+(np.int64(5), 0.0)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from studies.bench import BenchParams, bench_dataset, bench_truth
+from studies.curves import AngleInterpolatedCurves
+from studies.shipped import bench_dataset_path, read_curves_table
+
+__all__ = ["REST_SEQUENCE_ID", "bench_run", "bench_responder", "shipped_bench"]
+
+#: ``sequence_id`` of the rest period placed before a run's sequences (theirs then move up by 1).
+REST_SEQUENCE_ID = 0
+_SEQUENCE_COLUMNS = ["sequence_id", "step", "time_s", "hold_s", "pressure_mpa"]
+
+
+def shipped_bench() -> tuple[pd.DataFrame, AngleInterpolatedCurves]:
+    """The shipped bench dataset and its nominal FEA curves across angles."""
+    path = bench_dataset_path()
+    curves = read_curves_table(path.with_name("bench_curves.parquet"))
+    return pd.read_parquet(path), AngleInterpolatedCurves(curves)
+
+
+def bench_run(
+    theta_deg: float,
+    *,
+    rest_steps: int = 0,
+    rest_hold_s: float = 1.0,
+    split: str = "test",
+    seed: int = 0,
+    params: BenchParams | None = None,
+) -> pd.DataFrame:
+    """The shipped bench's ``split`` sequences recorded again at ``theta_deg``.
+
+    Parameters
+    ----------
+    theta_deg : float
+        Actuator angle, degrees (35..145).
+    rest_steps : int
+        Steps (>= 0) of a rest at 0 MPa before the sequences, one camera frame per
+        ``rest_hold_s`` seconds, as sequence :data:`REST_SEQUENCE_ID` (the sequences' own ids
+        then move up by one).
+    split : {"test", "train"}
+        Which sequences of the shipped bench to replay.
+    seed : int
+        Seed of the camera noise and outliers.
+    params : BenchParams, optional
+        The bench model (default: the shipped one's defaults).
+
+    Returns
+    -------
+    DataFrame
+        Tidy bench table (``x_mm`` ... measured, ``x_true_mm`` ... truth, ``hold_s``), rows in
+        replay order (rest first).
+    """
+    if rest_steps < 0:
+        raise ValueError(f"rest_steps must be >= 0, got {rest_steps!r}")
+    bench, interp = shipped_bench()
+    seqs = bench.loc[bench["split"] == split, _SEQUENCE_COLUMNS]
+    if seqs.empty:
+        raise ValueError(f"split must be 'train' or 'test', got {split!r}")
+    if rest_steps:
+        seqs = seqs.assign(sequence_id=seqs["sequence_id"] + 1)
+        rest = pd.DataFrame({
+            "sequence_id": REST_SEQUENCE_ID, "step": np.arange(rest_steps),
+            "time_s": np.arange(rest_steps) * rest_hold_s, "hold_s": rest_hold_s,
+            "pressure_mpa": 0.0})
+        seqs = pd.concat([rest, seqs], ignore_index=True)
+    df, _ = bench_dataset(interp, seqs.assign(theta_deg=float(theta_deg)), params, seed)
+    return df
+
+
+def bench_responder(theta_deg: float, params: BenchParams | None = None):
+    """``respond(pressure_mpa (n,), hold_s (n,), stiffness_gain (n,)) -> tip (n, 3) mm``: the
+    bench's true tip for one sequence's command path at ``theta_deg``, with the actuator's
+    displacement divided by ``stiffness_gain`` step by step (1 = as built)."""
+    _, interp = shipped_bench()
+    params = BenchParams() if params is None else params
+
+    def respond(pressure_mpa: np.ndarray, hold_s: np.ndarray, gain: np.ndarray) -> np.ndarray:
+        truth = bench_truth(interp, theta_deg, pressure_mpa, hold_s, params)
+        rest = interp.tip_at(theta_deg, [0.0])[0]
+        return rest + (truth - rest) / np.asarray(gain, dtype=float)[:, None]
+
+    return respond
