@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 import scipy.sparse
+import scipy.sparse.csgraph
 import scipy.sparse.linalg
 
 __all__ = ["ReservoirWeights", "make_weights", "recurrent_matrix", "spectral_radius_of"]
@@ -57,28 +58,61 @@ class ReservoirWeights:
 
 
 def spectral_radius_of(W: scipy.sparse.sparray | np.ndarray, rng: np.random.Generator) -> float:
-    """Largest eigenvalue modulus of a square matrix (ARPACK, seeded start vector).
+    """Largest eigenvalue modulus of a square matrix, exact for nilpotent and reducible ones.
 
-    Small matrices (and ARPACK failures, e.g. on a nilpotent draw) use a dense solve.
+    The eigenvalues of a matrix are the union of those of the diagonal blocks of its
+    block-triangular form, whose blocks are its strongly connected components (SCCs). A
+    single-node SCC contributes its diagonal entry (0 without a self-loop), so a matrix whose
+    SCCs are all single nodes with zero diagonal is nilpotent (radius exactly 0). Each larger
+    SCC is solved on its own: densely up to 300 nodes, by ARPACK (seeded start vector, dense
+    fallback up to 3000 nodes) beyond. ARPACK on the whole of a sparse reservoir at sparsity
+    0.999 returned 0.05-0.18 for nilpotent or near-defective draws, which rescaled W 3-20x.
+
+    Parameters
+    ----------
+    W : sparse array or ndarray, shape (N, N)
+    rng : numpy.random.Generator
+        Stream for the ARPACK start vectors.
+
+    Returns
+    -------
+    float
+        The spectral radius, >= 0.
     """
-    n = W.shape[0]
-    if n > _DENSE_EIG_MAX_N and scipy.sparse.issparse(W) and W.nnz > 0:
-        v0 = rng.uniform(-1.0, 1.0, n)
+    W = scipy.sparse.csr_array(W, dtype=np.float64)
+    W.eliminate_zeros()
+    n_comp, labels = scipy.sparse.csgraph.connected_components(
+        W, directed=True, connection="strong")
+    sizes = np.bincount(labels, minlength=n_comp)
+    single = sizes[labels] == 1
+    diag = W.diagonal()
+    radius = float(np.abs(diag[single]).max()) if single.any() else 0.0
+    order = np.argsort(labels, kind="stable")
+    starts = np.r_[0, np.cumsum(sizes)]
+    for c in np.flatnonzero(sizes > 1):
+        idx = order[starts[c] : starts[c + 1]]
+        radius = max(radius, _block_radius(W[idx][:, idx], rng))
+    return radius
+
+
+def _block_radius(B: scipy.sparse.csr_array, rng: np.random.Generator) -> float:
+    """Spectral radius of one strongly connected block (dense solve or ARPACK)."""
+    n = B.shape[0]
+    if n > _DENSE_EIG_MAX_N:
         try:
             lam = scipy.sparse.linalg.eigs(
-                W.astype(np.float64), k=_ARPACK_K, ncv=min(n - 1, _ARPACK_NCV), which="LM",
-                v0=v0, tol=_ARPACK_TOL, return_eigenvectors=False,
+                B, k=_ARPACK_K, ncv=min(n - 1, _ARPACK_NCV), which="LM",
+                v0=rng.uniform(-1.0, 1.0, n), tol=_ARPACK_TOL, return_eigenvectors=False,
             )
             return float(np.abs(lam).max())
         except scipy.sparse.linalg.ArpackNoConvergence as exc:
             if n > _DENSE_FALLBACK_MAX_N:
                 raise RuntimeError(
-                    f"ARPACK found no spectral radius for the N={n} reservoir ({exc}); try "
-                    "another seed"
+                    f"ARPACK found no spectral radius for an N={n} block of the reservoir "
+                    f"({exc}); try another seed"
                 ) from exc
             log.debug("ARPACK did not converge for N=%d; using a dense eigenvalue solve", n)
-    dense = W.toarray() if scipy.sparse.issparse(W) else np.asarray(W)
-    return float(np.abs(scipy.linalg.eigvals(dense.astype(np.float64))).max()) if n else 0.0
+    return float(np.abs(scipy.linalg.eigvals(B.toarray())).max())
 
 
 def _random_positions(n_cells: int, count: int, rng: np.random.Generator) -> np.ndarray:
@@ -118,9 +152,9 @@ def recurrent_matrix(
     -------
     W : csr_array, shape (N, N)
     raw_radius : float
-        Spectral radius before rescaling. A nilpotent draw (possible at very high sparsity and
-        small N, e.g. N = 100 at 0.999 keeps 10 nonzeros) has radius 0 and cannot be rescaled;
-        it is kept as drawn and a warning is logged.
+        Spectral radius before rescaling. A nilpotent draw (common at very high sparsity: 13 of
+        300 seeds at N = 1000, sparsity 0.999) has radius 0 and cannot be rescaled; it is kept
+        as drawn and a warning is logged.
     """
     nnz = max(1, round((1.0 - sparsity) * n * n))
     pos = _random_positions(n * n, nnz, rng)
