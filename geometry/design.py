@@ -8,9 +8,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from geometry.errors import DesignError
 from geometry.hashing import content_hash
 
-THETA_RANGE_DEG = (20.0, 160.0)
+#: Chamber angles a design may have, deg: the study's range (35..145, mirror-symmetric about
+#: 90). The default dimensions are feasible down to 30 deg (see :class:`SPADesign`).
+THETA_RANGE_DEG = (35.0, 145.0)
 
 
 @dataclass(frozen=True)
@@ -68,8 +71,9 @@ class SPADesign:
 
     Raises
     ------
-    ValueError
-        One message per violated rule, naming the parameter, its value and the allowed range.
+    DesignError
+        A ``ValueError``: one message per violated rule, naming the parameter, its value and
+        the allowed range.
 
     Examples
     --------
@@ -102,66 +106,67 @@ class SPADesign:
             if f.name == "n_chambers":
                 ok = isinstance(value, int | float) and not isinstance(value, bool)
                 if not ok or not float(value).is_integer() or value < 1:
-                    raise ValueError(f"n_chambers must be an integer >= 1, got {value!r}")
+                    raise DesignError(f"n_chambers must be an integer >= 1, got {value!r}")
                 object.__setattr__(self, f.name, int(value))
                 continue
             if isinstance(value, bool) or not isinstance(value, int | float):
-                raise ValueError(f"{f.name} must be a number, got {value!r}")
+                raise DesignError(f"{f.name} must be a number, got {value!r}")
             if not math.isfinite(value) or (f.name != "theta_deg" and value <= 0.0):
-                raise ValueError(f"{f.name} must be finite and > 0 mm, got {value!r}")
+                raise DesignError(f"{f.name} must be finite and > 0 mm, got {value!r}")
             object.__setattr__(self, f.name, float(value))
         self._check_feasible()
 
     def _check_feasible(self) -> None:
         lo, hi = THETA_RANGE_DEG
         if not lo <= self.theta_deg <= hi:
-            raise ValueError(f"theta_deg must be in [{lo:g}, {hi:g}], got {self.theta_deg!r}")
+            raise DesignError(f"theta_deg must be in [{lo:g}, {hi:g}] deg (the study's range), "
+                              f"got {self.theta_deg!r}")
         wall = self.wall_thickness_mm
         if 2.0 * wall >= self.width_mm:
-            raise ValueError(
+            raise DesignError(
                 f"wall_thickness_mm must be < width_mm / 2 = {self.width_mm / 2:g}, got {wall!r}"
             )
         max_chamber_h = self.height_mm - self.base_thickness_mm - self.floor_thickness_mm - wall
         if self.chamber_height_mm > max_chamber_h:
-            raise ValueError(
+            raise DesignError(
                 f"chamber_height_mm must be in (0, {max_chamber_h:g}] (height - base - floor - "
                 f"wall), got {self.chamber_height_mm!r}"
             )
         sin_t = math.sin(math.radians(self.theta_deg))
         if self.chamber_gap_mm * sin_t < wall:
-            raise ValueError(
+            raise DesignError(
                 f"chamber_gap_mm must be >= wall_thickness_mm / sin(theta) = {wall / sin_t:.4g} "
                 f"at theta_deg={self.theta_deg:g} (walls between chambers >= {wall:g} mm), "
                 f"got {self.chamber_gap_mm!r}"
             )
         if self.end_margin_mm < wall:
             need = self.length_mm - 2.0 * self.end_margin_mm + 2.0 * wall
-            raise ValueError(
+            raise DesignError(
                 f"n_chambers={self.n_chambers} on a {self.pitch_mm:g} mm pitch with "
                 f"{self.shear_mm:.4g} mm shear at theta_deg={self.theta_deg:g} need length_mm "
                 f">= {need:.4g} (end walls >= {wall:g} mm), got {self.length_mm!r}"
             )
         if self.channel_height_mm >= self.chamber_height_mm:
-            raise ValueError(
+            raise DesignError(
                 f"channel_height_mm must be in (0, {self.chamber_height_mm:g}) "
                 f"(below chamber_height_mm), got {self.channel_height_mm!r}"
             )
         max_cw = min(self.chamber_span_mm, self.chamber_width_mm / max(self._abs_cot, 1e-12))
         if self.channel_width_mm >= max_cw:
-            raise ValueError(
+            raise DesignError(
                 f"channel_width_mm must be in (0, {max_cw:.4g}) at theta_deg={self.theta_deg:g} "
                 f"(inside the chambers' span and ending inside the last chamber), "
                 f"got {self.channel_width_mm!r}"
             )
         max_d = min(self.channel_width_mm, self.channel_height_mm)
         if self.inlet_diameter_mm >= max_d:
-            raise ValueError(
+            raise DesignError(
                 f"inlet_diameter_mm must be in (0, {max_d:g}) (inside the channel section), "
                 f"got {self.inlet_diameter_mm!r}"
             )
         max_inlet = self._first_chamber_x_in_channel_mm - wall
         if self.inlet_length_mm > max_inlet:
-            raise ValueError(
+            raise DesignError(
                 f"inlet_length_mm must be in (0, {max_inlet:.4g}] at theta_deg="
                 f"{self.theta_deg:g} (>= {wall:g} mm of channel before the first chamber), "
                 f"got {self.inlet_length_mm!r}"

@@ -20,6 +20,7 @@ from geometry import (
     mesh_design,
 )
 from geometry.export import REGION_IDS, write_stl, write_volume_mesh
+from geometry.errors import DesignError
 from geometry.orientation import tet_signed_volumes
 
 #: Stated mesh-quality bound: gmsh minSICN (1 = regular tet, <= 0 = inverted) of every tet.
@@ -56,7 +57,9 @@ def test_defaults_feasible_at_every_study_angle(theta):
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"theta_deg": 10.0}, r"theta_deg must be in \[20, 160\], got 10.0"),
+        ({"theta_deg": 10.0}, r"theta_deg must be in \[35, 145\] deg .*, got 10.0"),
+        ({"theta_deg": 34.9}, r"theta_deg must be in \[35, 145\] deg .*, got 34.9"),
+        ({"theta_deg": 145.1}, r"theta_deg must be in \[35, 145\] deg .*, got 145.1"),
         ({"length_mm": -1.0}, r"length_mm must be finite and > 0 mm, got -1.0"),
         ({"width_mm": "20"}, r"width_mm must be a number, got '20'"),
         ({"height_mm": float("nan")}, r"height_mm must be finite"),
@@ -78,7 +81,7 @@ def test_defaults_feasible_at_every_study_angle(theta):
     ],
 )
 def test_invalid_design_raises_its_own_error(kwargs, match):
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises(DesignError, match=match):
         SPADesign(**kwargs)
 
 

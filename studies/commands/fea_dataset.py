@@ -6,25 +6,37 @@ import argparse
 import contextlib
 from pathlib import Path
 
+from studies.commands._args import (
+    DEFAULT_MAX_ELEMENTS,
+    add_mesh_arguments,
+    angle_list,
+    dask_address,
+    positive_float,
+    positive_int,
+)
+
 NAME = "fea-dataset"
 HELP = "FEA dataset over angles: a cached response curve per angle, every sequence evaluated"
 
+#: Seconds to wait for a Dask scheduler to answer before giving up.
+DASK_CONNECT_TIMEOUT_S = 5.0
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--thetas", default="35:145:5",
-                        help="angles, deg: start:stop:step (stop included) or a comma list")
+    parser.add_argument("--thetas", type=angle_list, default="35:145:5",
+                        help="angles, deg: start:stop:step (stop included) or a comma list, "
+                             "each once, in 35..145")
     parser.add_argument("--sequences", type=Path, default=None,
                         help="sequence table (.parquet/.csv, see `spatwin sequences`); "
                              "default: the generator's defaults (52 sequences, seed 0)")
     parser.add_argument("--out", type=Path, required=True, help="output .parquet or .csv")
-    parser.add_argument("--workers", type=int, default=1,
+    parser.add_argument("--workers", type=positive_int, default=1,
                         help="local worker processes (1: run in this process)")
-    parser.add_argument("--dask", metavar="ADDR", default=None,
+    parser.add_argument("--dask", metavar="ADDR", type=dask_address, default=None,
                         help="send each angle to this Dask scheduler, e.g. tcp://host:8786")
-    parser.add_argument("--mesh-size", type=float, default=None, help="element size, mm")
-    parser.add_argument("--order", type=int, choices=(1, 2), default=None,
-                        help="element order of mesh and solver (default: their defaults)")
-    parser.add_argument("--p-max", type=float, default=0.6, help="top of each curve, MPa")
+    add_mesh_arguments(parser, wall=False)
+    parser.add_argument("--p-max", type=positive_float, default=0.6,
+                        help="top of each curve, MPa")
     parser.add_argument("--cache-dir", type=Path, default=None,
                         help="per-angle curve cache (default .cache/fea-curves)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -33,11 +45,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def fea_settings(args: argparse.Namespace, mesh=None, solver=None):
     """``(mesh, solver)``: ``mesh`` and ``solver`` (default: `geometry.MeshSettings()` and
     `fea.SolverSettings()`) with ``--mesh-size``, ``--wall-size`` and ``--order`` applied
-    (order 2 is mixed u-p, order 1 pure displacement)."""
+    (order 2 is mixed u-p, order 1 pure displacement).
+
+    Raises `geometry.errors.MeshTooLargeError` if the mesh of the default design would have
+    more than ``--max-elements`` tetrahedra (the body volume barely changes with theta)."""
     import dataclasses
 
     from fea import SolverSettings
-    from geometry import MeshSettings
+    from geometry import MeshSettings, SPADesign
+    from geometry.estimate import check_mesh_size
 
     mesh = MeshSettings() if mesh is None else mesh
     solver = SolverSettings() if solver is None else solver
@@ -48,16 +64,26 @@ def fea_settings(args: argparse.Namespace, mesh=None, solver=None):
     if args.order is not None:
         mesh = dataclasses.replace(mesh, order=args.order)
         solver = dataclasses.replace(solver, order=args.order, mixed=args.order == 2)
+    max_elements = getattr(args, "max_elements", DEFAULT_MAX_ELEMENTS)
+    check_mesh_size(SPADesign(), mesh.size_mm, mesh.wall_size_mm, max_elements)
     return mesh, solver
 
 
 @contextlib.contextmanager
 def executor_for(workers: int, dask: str | None):
-    """The executor of ``--workers``/``--dask`` (None for one local worker), closed after."""
+    """The executor of ``--workers``/``--dask`` (None for one local worker), closed after.
+
+    A scheduler that does not answer within `DASK_CONNECT_TIMEOUT_S` is an ``OSError``."""
     if dask:
         from distributed import Client
 
-        with Client(dask) as client:
+        try:
+            client = Client(dask, timeout=DASK_CONNECT_TIMEOUT_S)
+        except OSError as exc:
+            raise OSError(
+                f"--dask {dask}: no Dask scheduler answered within {DASK_CONNECT_TIMEOUT_S:g} s "
+                f"({exc}); start one (`dask scheduler`) or leave out --dask") from None
+        with client:
             yield client.get_executor(pure=False)
     elif workers > 1:
         from studies.pool import local_pool
@@ -72,9 +98,9 @@ def executor_for(workers: int, dask: str | None):
 
 def run(args: argparse.Namespace) -> int:
     from studies.sequences import generate_sequences, read_sequences
-    from studies.sweep import DEFAULT_CACHE_DIR, fea_dataset, parse_thetas
+    from studies.sweep import DEFAULT_CACHE_DIR, fea_dataset
 
-    thetas = parse_thetas(args.thetas)
+    thetas = args.thetas
     seqs = read_sequences(args.sequences) if args.sequences else generate_sequences()
     mesh, solver = fea_settings(args)
     with executor_for(args.workers, args.dask) as executor:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
 from geometry import (
     MeshSettings,
@@ -11,7 +12,9 @@ from geometry import (
     cad_cavity_volume_mm3,
     mesh_design,
 )
+from geometry.estimate import check_mesh_size
 from geometry.export import write_all
+from studies.commands._args import add_mesh_arguments, theta_deg
 
 NAME = "geometry"
 HELP = "Mesh an SPA design (theta in degrees) and write STL (mm), VTU/MSH (m) and a PNG."
@@ -19,15 +22,9 @@ HELP = "Mesh an SPA design (theta in degrees) and write STL (mm), VTU/MSH (m) an
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``spatwin geometry`` (lengths in mm, angles in degrees)."""
-    parser.add_argument("--theta", type=float, default=90.0, help="chamber angle, deg (90)")
-    parser.add_argument("--mesh-size", type=float, default=4.0, help="element size, mm (4)")
-    parser.add_argument("--order", type=int, default=2, choices=(1, 2), help="element order (2)")
-    parser.add_argument(
-        "--wall-size",
-        type=float,
-        default=None,
-        help="element size on the cavity walls, mm (default: no wall refinement)",
-    )
+    parser.add_argument("--theta", type=theta_deg, default=90.0,
+                        help="chamber angle, deg (35..145, default 90)")
+    add_mesh_arguments(parser, order_default=2)
     parser.add_argument("--seed", type=int, default=0, help="gmsh random seed (0)")
     parser.add_argument("--cache-dir", default=None, help="mesh cache folder (default: none)")
     parser.add_argument(
@@ -38,9 +35,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Mesh, write the files, print volumes and counts; returns 0."""
     design = SPADesign(theta_deg=args.theta)
-    settings = MeshSettings(
-        size_mm=args.mesh_size, order=args.order, wall_size_mm=args.wall_size, seed=args.seed
-    )
+    settings = MeshSettings(order=args.order, wall_size_mm=args.wall_size, seed=args.seed)
+    if args.mesh_size is not None:
+        settings = dataclasses.replace(settings, size_mm=args.mesh_size)
+    check_mesh_size(design, settings.size_mm, settings.wall_size_mm, args.max_elements)
     spa = mesh_design(design, settings, cache_dir=args.cache_dir)
     paths = write_all(spa, args.out)
     meta = spa.meta
