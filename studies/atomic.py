@@ -44,13 +44,23 @@ from collections.abc import Iterator
 from pathlib import Path
 
 __all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "check_writable",
-           "output_set", "OutputSet", "remove_stale_temps"]
+           "output_set", "OutputNotWritable", "OutputSet", "remove_stale_temps"]
 
 logger = logging.getLogger(__name__)
 
 _TEMP_RE = re.compile(
     r"^\.(?P<name>.+)\.(?P<pid>\d+)(?:\.[0-9a-f]{8})?\.(?P<kind>tmp|bak)(?:\.[A-Za-z0-9]+)?$")
 _PROBE_BYTES = 64 * 1024
+
+
+class OutputNotWritable(OSError):
+    """An output that cannot be written (read-only, full, a folder where a file belongs...).
+
+    ``str()`` is the message alone (no ``[Errno N]``); ``errno`` is kept.
+    """
+
+    def __str__(self) -> str:
+        return str(self.strerror)
 
 
 def _temp_name(final: Path, kind: str = "tmp", suffix: str = "") -> Path:
@@ -162,6 +172,16 @@ class OutputSet:
         tmp = self._stage(final, _temp_name(final))
         tmp.mkdir()
         return tmp
+
+    def drop(self, path: str | os.PathLike) -> None:
+        """Unstage ``path`` (its temporary is removed; its target is left as it is)."""
+        final = Path(path)
+        for i, (f, tmp) in enumerate(self._staged):
+            if f == final:
+                _remove(tmp)
+                del self._staged[i]
+                return
+        raise KeyError(f"{final} is not staged")
 
     def commit(self) -> list[Path]:
         """Move every staged path onto its target; returns the targets.
@@ -298,20 +318,21 @@ def check_writable(path: str | os.PathLike, *, flag: str = "output", folder: boo
     ------
     ValueError
         A wrong suffix.
-    OSError
-        The target cannot be written; the message names the flag, the path and the reason.
+    OutputNotWritable
+        (an ``OSError``) The target cannot be written; the message names the flag, the path
+        and the reason.
     """
     target = Path(path)
     if suffixes is not None and target.suffix.lower() not in suffixes:
         raise ValueError(f"{flag} {str(target)!r} must end in {' or '.join(suffixes)}")
     if not folder and target.is_dir():
-        raise IsADirectoryError(errno.EISDIR, f"{flag} {target} is a folder; give a file name")
+        raise OutputNotWritable(errno.EISDIR, f"{flag} {target} is a folder; give a file name")
     if folder and target.exists() and not target.is_dir():
-        raise NotADirectoryError(errno.ENOTDIR, f"{flag} {target} is a file; give a folder")
+        raise OutputNotWritable(errno.ENOTDIR, f"{flag} {target} is a file; give a folder")
     base = _nearest_existing(target if folder else target.parent)
     if not base.is_dir():
-        raise NotADirectoryError(errno.ENOTDIR, f"{flag} {target}: {base} is a file, not a "
-                                 "folder; choose another location")
+        raise OutputNotWritable(errno.ENOTDIR, f"{flag} {target}: {base} is a file, not a "
+                                "folder; choose another location")
     probe = _temp_name(base / (target.name or "probe"))
     try:
         fd = os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
@@ -322,8 +343,8 @@ def check_writable(path: str | os.PathLike, *, flag: str = "output", folder: boo
             os.close(fd)
     except OSError as exc:
         why = os.strerror(exc.errno) if exc.errno else str(exc)
-        raise OSError(exc.errno, f"{flag} {target}: cannot write in {base} ({why}); free some "
-                      "space or choose a writable location") from None
+        raise OutputNotWritable(exc.errno, f"{flag} {target}: cannot write in {base} ({why}); "
+                                "free some space or choose a writable location") from None
     finally:
         with contextlib.suppress(FileNotFoundError):
             probe.unlink()

@@ -19,6 +19,11 @@ module does the same with our pipeline and goes further:
    marked, trajectories for a few angles, and a Markdown report; every number also in
    Parquet/CSV. The trained models are saved for the twin.
 
+The report folder is all-or-nothing: the study writes into a staged copy beside it and swaps it
+in whole when everything is written (:mod:`studies.atomic`). A study that fails or is killed
+leaves the previous report as it was. Because the folder is replaced whole, an existing folder
+that is not a study report (no ``report.md``) is refused, before anything is computed.
+
 ``run(config) -> GeneralisationResult`` is what the CLI, the tests and anyone's script call.
 """
 
@@ -40,7 +45,7 @@ from geometry import MeshSettings
 from studies.surrogates import Surrogate, SurrogateConfig, train_surrogates
 
 __all__ = ["GeneralisationConfig", "GeneralisationResult", "run", "THETAS_DEG",
-           "sequences_of"]
+           "check_report_folder", "sequences_of"]
 
 logger = logging.getLogger(__name__)
 
@@ -278,13 +283,38 @@ def _score_source(models: list[Surrogate], source: str, df: pd.DataFrame,
     return pooled, by_theta, errors, preds
 
 
+def check_report_folder(path: str | Path, flag: str = "out_dir") -> Path:
+    """Refuse, before any work, a report folder that could not be written or must not be
+    replaced: a file, an unwritable place, or an existing non-empty folder without
+    ``report.md`` (not a study report: replacing it whole would delete the user's files).
+
+    Raises ``OSError`` (:class:`studies.atomic.OutputNotWritable`) or ``StudiesError``.
+    """
+    from studies.atomic import check_writable
+    from studies.errors import StudiesError
+
+    out = check_writable(path, flag=flag, folder=True)
+    if out.is_dir() and any(out.iterdir()) and not (out / "report.md").is_file():
+        raise StudiesError(f"{flag} {out} holds files but no report.md: it is not a study "
+                           "report, and the report folder is replaced whole; give a new or "
+                           "empty folder")
+    return out
+
+
 def run(config: GeneralisationConfig | None = None) -> GeneralisationResult:
     """Run the whole study and write its report; see the module docstring."""
-    from studies.report import write_report
+    from studies.atomic import output_set
 
     cfg = GeneralisationConfig() if config is None else config
-    out = Path(cfg.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_report_folder(cfg.out_dir)
+    with output_set() as outs:
+        return _run(cfg, out, outs.folder(out))
+
+
+def _run(cfg: GeneralisationConfig, out: Path, stage: Path) -> GeneralisationResult:
+    """The study, writing everything into ``stage`` (swapped in at ``out`` by the caller)."""
+    from studies.report import write_report
+
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     exp, exp_meta = _load_experiment(cfg)
@@ -293,11 +323,11 @@ def run(config: GeneralisationConfig | None = None) -> GeneralisationResult:
     timings["load_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    # a fresh tuning study per run: optuna resumes a stored study by adding trials, so a rerun
-    # in the same folder would tune further (and after a config change, on stale trials) and
-    # not reproduce the first run; the file stays as the record of this run's trials
-    db = out / "tuning.db"
-    db.unlink(missing_ok=True)
+    # a fresh tuning study per run (the staged folder starts empty): optuna resumes a stored
+    # study by adding trials, so a rerun on the old file would tune further (and after a
+    # config change, on stale trials) and not reproduce the first run; the file stays as the
+    # record of this run's trials
+    db = stage / "tuning.db"
     storage = f"sqlite:///{db.resolve()}"
     models = train_surrogates(X, Y, T, cfg.surrogates, storage=storage,
                               progress=cfg.progress)
@@ -332,11 +362,11 @@ def run(config: GeneralisationConfig | None = None) -> GeneralisationResult:
                                                    "thetas_done_deg", "failures")}},
     )
     for m in models:
-        m.save(out / "models")
-    (out / "models" / "inputs.json").write_text(json.dumps(
+        m.save(stage / "models")
+    (stage / "models" / "inputs.json").write_text(json.dumps(
         {"inputs": ["pressure_mpa", "theta_rad"], "outputs": POSITION}, indent=2))
     t0 = time.perf_counter()
-    write_report(result, cfg)
+    write_report(result, cfg, folder=stage)
     timings["report_s"] = time.perf_counter() - t0
     return result
 
@@ -352,7 +382,9 @@ def compare_at_theta(model, name: str, cfg: GeneralisationConfig, png: Path) -> 
     fea = _fea_scoring_data(cfg, exp[exp["split"] == "test"], exp_meta)
     if fea.failures:
         raise ValueError(f"FEA failed at theta = {fea.failures}")
+    from studies.atomic import atomic_path
+
     pooled, _, _, preds = _score_source([Surrogate(name, model)], "fea", fea.data)
-    png.parent.mkdir(parents=True, exist_ok=True)
-    plot_trajectories(pd.concat(preds, ignore_index=True), cfg.thetas_deg, png)
+    with atomic_path(png) as tmp:
+        plot_trajectories(pd.concat(preds, ignore_index=True), cfg.thetas_deg, tmp)
     return pd.DataFrame(pooled)

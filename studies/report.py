@@ -1,7 +1,8 @@
 """The generalisation study's report: tables, figures and a Markdown summary.
 
 Everything a reader sees is also written as numbers: ``scores.{parquet,csv}``,
-``scores_by_theta.{parquet,csv}``, ``table3.csv`` and ``errors.parquet``.
+``scores_by_theta.{parquet,csv}``, ``table3.csv`` and ``errors.parquet``. The files are written
+as one set (:mod:`studies.atomic`): all new, or, if writing fails, all as they were.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
-from studies.atomic import atomic_write_text
+from studies.atomic import output_set
 from studies.schema import software_versions
 
 if TYPE_CHECKING:
@@ -148,25 +149,45 @@ def plot_trajectories(traj: pd.DataFrame, thetas: tuple[float, ...], path: Path,
     return path
 
 
-def _write_frame(df: pd.DataFrame, stem: Path) -> None:
-    df.to_parquet(stem.with_suffix(".parquet"), index=False)
-    df.to_csv(stem.with_suffix(".csv"), index=False)
+def write_report(result: GeneralisationResult, cfg: GeneralisationConfig,
+                 folder: Path | None = None) -> Path:
+    """Write tables, figures and ``report.md``; returns the path of ``report.md`` in
+    ``result.out_dir``.
+
+    Parameters
+    ----------
+    result, cfg
+        The study's result and configuration.
+    folder
+        Write into this folder as it is (e.g. the staged copy of the report folder that
+        :func:`studies.generalisation.run` swaps in whole at the end). Default: into
+        ``result.out_dir``, the files replaced together as one set.
+    """
+    with output_set() as outs:
+        def target(name: str) -> Path:
+            return folder / name if folder is not None else outs.file(result.out_dir / name)
+
+        t3 = table3(result.scores)
+        for df, stem in ((result.scores, "scores"), (result.scores_by_theta, "scores_by_theta")):
+            df.to_parquet(target(f"{stem}.parquet"), index=False)
+            df.to_csv(target(f"{stem}.csv"), index=False)
+        t3.to_csv(target("table3.csv"), index=False)
+        result.errors.to_parquet(target("errors.parquet"), index=False)
+        plot_histograms(result.errors, target("error_histograms.png"))
+        plot_rmse_vs_theta(result.scores_by_theta, target("rmse_vs_theta.png"))
+        traj = target("trajectories.png")
+        has_traj = plot_trajectories(result.trajectories, cfg.trajectory_thetas_deg,
+                                     traj) is not None
+        if not has_traj and folder is None:
+            outs.drop(result.out_dir / "trajectories.png")
+        target("report.md").write_text(_report_text(result, cfg, t3, has_traj))
+    path = result.out_dir / "report.md"
+    logger.info("report written to %s", path)
+    return path
 
 
-def write_report(result: GeneralisationResult, cfg: GeneralisationConfig) -> Path:
-    """Write tables, figures and ``report.md`` into ``result.out_dir``; returns the report."""
-    out = result.out_dir
-    t3 = table3(result.scores)
-    _write_frame(result.scores, out / "scores")
-    _write_frame(result.scores_by_theta, out / "scores_by_theta")
-    t3.to_csv(out / "table3.csv", index=False)
-    result.errors.to_parquet(out / "errors.parquet", index=False)
-    figs = {
-        "histograms": plot_histograms(result.errors, out / "error_histograms.png"),
-        "rmse_vs_theta": plot_rmse_vs_theta(result.scores_by_theta, out / "rmse_vs_theta.png"),
-        "trajectories": plot_trajectories(result.trajectories, cfg.trajectory_thetas_deg,
-                                          out / "trajectories.png"),
-    }
+def _report_text(result: GeneralisationResult, cfg: GeneralisationConfig, t3: pd.DataFrame,
+                 has_trajectories: bool) -> str:
     models = "\n".join(
         f"- **{m.name}**: trained in {m.train_time_s:.1f} s; "
         f"{json.dumps(m.info, default=str)}" for m in result.models)
@@ -175,8 +196,8 @@ def write_report(result: GeneralisationResult, cfg: GeneralisationConfig) -> Pat
     rmse_cols = ["source", "model"] + [c for c in t3.columns if "rmse" in c and "nrmse" not in c]
     other_cols = ["source", "model"] + [c for c in t3.columns
                                         if c.startswith(("nrmse", "max_abs"))]
-    traj_png = figs["trajectories"].name if figs["trajectories"] else "-"
-    text = f"""# Generalisation study
+    traj_png = "trajectories.png" if has_trajectories else "-"
+    return f"""# Generalisation study
 
 Train on the printed angles, score on angles never seen. Experimental data:
 `{result.meta['experiment'].get('path')}` (source `{result.meta['experiment'].get('source')}`,
@@ -197,8 +218,8 @@ as the source study's LSTM did); `LSTM-A-free` and the ESNs run free.
 
 ## Figures
 
-- Error histograms (Fig. 9 analogue): `{figs['histograms'].name}`
-- RMSE against theta, printed angles dotted: `{figs['rmse_vs_theta'].name}`
+- Error histograms (Fig. 9 analogue): `error_histograms.png`
+- RMSE against theta, printed angles dotted: `rmse_vs_theta.png`
 - Predicted vs simulated trajectories: `{traj_png}`
 
 ## What was run
@@ -217,7 +238,3 @@ Configuration:
 
 Software: `{json.dumps(software_versions())}`
 """
-    path = out / "report.md"
-    atomic_write_text(path, text)
-    logger.info("report written to %s", path)
-    return path

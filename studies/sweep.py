@@ -10,7 +10,14 @@ angle) + material + mesh settings + solver settings + top pressure + the curve f
 curve is written atomically as soon as it arrives, so an interrupted sweep (even ``kill -9``)
 keeps every finished angle and a rerun computes only the missing ones. An angle whose
 computation raises is listed with its reason in the result's ``failures`` and metadata —
-never silently dropped.
+never silently dropped. A curve that cannot be written to the cache (a full disk) is kept in
+memory for this run's outputs and listed in ``cache_failures``: losing a finished solve because
+the cache, an optimisation, failed would be worse than recomputing it in the next run.
+
+Concurrent sweeps on one cache solve each curve once: a sweep claims an angle
+(:mod:`studies.claims`, a lock file beside the cache entry) before computing it; an angle
+claimed by another run is waited for and then read from the cache (or computed here if that
+run failed or died).
 
 Executors: ``None`` runs the angles one after another in this process; any
 :class:`concurrent.futures.Executor` works, e.g. a ``ProcessPoolExecutor`` (``--workers N``)
@@ -37,7 +44,8 @@ import numpy as np
 import pandas as pd
 
 from fea.curve import CURVE_FORMAT_VERSION
-from studies.atomic import atomic_path, remove_stale_temps
+from studies.atomic import atomic_path, check_writable, remove_stale_temps
+from studies.claims import claim
 from studies.schema import content_id, empty_table, validate, write_dataset
 from studies.sequences import SEQUENCE_COLUMNS
 
@@ -75,6 +83,11 @@ class SweepResult:
         Angles computed in this run and angles taken from the cache, degrees.
     wall_time_s
         Wall time of the sweep, s.
+    cache_failures
+        ``{"theta_deg": ..., "reason": ...}`` per computed curve that could not be cached.
+    written
+        The dataset file, or None when none was asked for or no angle finished (then an
+        existing file is left as it was).
     """
 
     data: pd.DataFrame
@@ -83,6 +96,8 @@ class SweepResult:
     computed: list[float] = field(default_factory=list)
     cached: list[float] = field(default_factory=list)
     wall_time_s: float = 0.0
+    cache_failures: list[dict[str, Any]] = field(default_factory=list)
+    written: Path | None = None
 
 
 def parse_thetas(spec: str) -> list[float]:
@@ -215,6 +230,10 @@ def _defaults(design, material, mesh, solver, compute_curve, load_curve):
     return design, material, mesh, solver, compute_curve, load_curve
 
 
+def _lock_path(entry: Path) -> Path:
+    return entry.with_name(entry.name + ".lock")
+
+
 def _cache_entries(thetas, design, material, mesh, solver, p_max_mpa, compute_curve,
                    cache: Path) -> tuple[dict, dict, dict]:
     """Design, cache key and cache file of every angle."""
@@ -279,6 +298,9 @@ class CurveSweep:
         ``{"theta_deg": ..., "reason": ...}`` per angle that failed, by angle.
     computed, cached
         Angles computed in this run and angles taken from the cache.
+    cache_failures
+        ``{"theta_deg": ..., "reason": ...}`` per computed curve that could not be written to
+        the cache (it is in ``curves`` all the same).
     """
 
     curves: dict[float, Any]
@@ -287,6 +309,35 @@ class CurveSweep:
     failures: list[dict[str, Any]]
     computed: list[float]
     cached: list[float]
+    cache_failures: list[dict[str, Any]] = field(default_factory=list)
+
+    def load_cached(self, theta: float, path: Path, load_curve: Callable[[Path], Any]) -> bool:
+        """Take ``theta``'s curve from the cache file ``path`` if it is there and readable."""
+        if not path.is_file():
+            return False
+        try:
+            self.curves[theta] = load_curve(path)
+        except Exception as exc:  # noqa: BLE001 - an unreadable entry is recomputed
+            logger.warning("cache entry %s unreadable (%s); recomputing", path, exc)
+            return False
+        self.cached.append(theta)
+        self.info[theta] = {"computed": False}
+        return True
+
+    def store(self, theta: float, curve: Any, wall_s: float, path: Path) -> None:
+        """Keep a computed curve and write it to the cache file ``path``; a failed cache write
+        is logged and listed in ``cache_failures``, the curve is kept all the same."""
+        self.curves[theta] = curve
+        self.computed.append(theta)
+        self.info[theta] = {"computed": True, "wall_time_s": wall_s}
+        try:
+            with atomic_path(path) as tmp:
+                curve.save(tmp)
+        except OSError as exc:
+            self.cache_failures.append({"theta_deg": theta, "reason": _reason(exc)})
+            logger.warning("theta %g deg: the curve could not be written to the cache (%s); it "
+                           "is kept for this run's outputs, a rerun will compute it again",
+                           theta, self.cache_failures[-1]["reason"])
 
 
 def sweep_curves(
@@ -310,7 +361,7 @@ def sweep_curves(
     thetas = sorted({float(t) for t in thetas})
     if not thetas:
         raise ValueError("thetas must name at least one angle, got none")
-    cache = Path(cache_dir)
+    cache = check_writable(cache_dir, flag="cache_dir", folder=True)
     cache.mkdir(parents=True, exist_ok=True)
     for stale in remove_stale_temps(cache):
         logger.info("removed a temporary file left by an interrupted run: %s", stale)
@@ -318,39 +369,55 @@ def sweep_curves(
                                           compute_curve, cache)
     done = CurveSweep(curves={}, designs=designs, info={}, failures=[], computed=[], cached=[])
     for t in thetas:
-        if paths[t].is_file():
-            try:
-                done.curves[t] = load_curve(paths[t])
-                done.cached.append(t)
-                done.info[t] = {"computed": False}
-            except Exception as exc:  # noqa: BLE001 - an unreadable entry is recomputed
-                logger.warning("cache entry %s unreadable (%s); recomputing", paths[t], exc)
+        done.load_cached(t, paths[t], load_curve)
     # longest first, so that a pool does not end on one slow angle while the other workers
     # idle: the more slanted the chambers, the longer their walls and the larger the mesh
     # (θ = 35°: 66,899 DOFs and 1.7x the time of θ = 90° on the default mesh)
-    todo = [(t, (compute_curve, designs[t], material, p_max_mpa, mesh, solver))
-            for t in sorted(thetas, key=lambda t: -abs(t - 90.0)) if t not in done.curves]
-    logger.info("%d angle(s): %d cached, %d to compute", len(thetas), len(done.cached), len(todo))
+    pending = [t for t in sorted(thetas, key=lambda t: -abs(t - 90.0)) if t not in done.curves]
+    logger.info("%d angle(s): %d cached, %d to compute", len(thetas), len(done.cached),
+                len(pending))
 
     from tqdm.auto import tqdm
 
     with tqdm(total=len(thetas), initial=len(done.cached), desc="FEA angles", unit="angle",
               disable=not progress) as bar:
-        for t, result, error in _run(executor, todo):
-            if error is not None:
-                done.failures.append({"theta_deg": t, "reason": _reason(error)})
-                logger.error("theta %g deg failed: %s", t, done.failures[-1]["reason"])
-            else:
-                curve, wall_s = result
-                with atomic_path(paths[t]) as tmp:
-                    curve.save(tmp)
-                done.curves[t] = curve
-                done.computed.append(t)
-                done.info[t] = {"computed": True, "wall_time_s": wall_s}
-            bar.set_postfix_str(f"last {t:g} deg")
-            bar.update(1)
+        waited = False
+        while pending:
+            # claim what no other run is computing; when nothing was free last round, wait
+            # for the first angle another run holds
+            claims, busy = {}, []
+            for t in pending:
+                held = claim(_lock_path(paths[t]), wait=waited and not claims and not busy)
+                if held is None:
+                    busy.append(t)
+                elif done.load_cached(t, paths[t], load_curve):  # finished by the other run
+                    held.release()
+                    bar.update(1)
+                else:
+                    claims[t] = held
+            if busy and not claims:
+                logger.info("%d angle(s) being computed by another run on %s; waiting",
+                            len(busy), cache)
+            waited = not claims
+            tasks = [(t, (compute_curve, designs[t], material, p_max_mpa, mesh, solver))
+                     for t in claims]
+            try:
+                for t, result, error in _run(executor, tasks):
+                    if error is not None:
+                        done.failures.append({"theta_deg": t, "reason": _reason(error)})
+                        logger.error("theta %g deg failed: %s", t, done.failures[-1]["reason"])
+                    else:
+                        done.store(t, *result, paths[t])
+                    claims.pop(t).release()
+                    bar.set_postfix_str(f"last {t:g} deg")
+                    bar.update(1)
+            finally:
+                for held in claims.values():
+                    held.release()
+            pending = busy
     for t in done.curves:
-        done.info[t].update(cache_file=paths[t].name, key=keys[t])
+        cached = t not in {f["theta_deg"] for f in done.cache_failures}
+        done.info[t].update(cache_file=paths[t].name if cached else None, key=keys[t])
     done.failures.sort(key=lambda f: f["theta_deg"])
     done.computed.sort()
     return done
@@ -399,7 +466,9 @@ def fea_dataset(
         Where the angles run (see the module docstring); ``None``: serially, here.
     out
         If given, the dataset is written there (``.parquet`` or ``.csv``), atomically, even
-        when some angles failed (they are listed in its metadata).
+        when some angles failed (they are listed in its metadata) — but not when no angle
+        finished: then an existing file is left as it was (``result.written`` is None). Its
+        suffix and writability are checked before any angle is computed.
     progress
         Show a progress bar over angles with ETA.
 
@@ -408,6 +477,8 @@ def fea_dataset(
     SweepResult
     """
     start = time.perf_counter()
+    if out is not None:
+        check_writable(out, flag="out", suffixes=(".parquet", ".csv"))
     validate(sequences, required=tuple(c for c in SEQUENCE_COLUMNS if c != "hold_s"))
     p_top = float(sequences["pressure_mpa"].max())
     if p_top > p_max_mpa:
@@ -440,10 +511,14 @@ def fea_dataset(
         "sequences": {"n_sequences": int(sequences["sequence_id"].nunique()),
                       "n_steps": len(sequences), "hash": _sequences_hash(sequences)},
         "angles": {f"{t:g}": sweep.info[t] for t in sorted(sweep.curves)},
+        "cache_failures": sweep.cache_failures,
     })
     result = SweepResult(data=data, meta=meta, failures=sweep.failures,
                          computed=sweep.computed, cached=sweep.cached,
-                         wall_time_s=time.perf_counter() - start)
-    if out is not None:
-        write_dataset(data, out, meta)
+                         wall_time_s=time.perf_counter() - start,
+                         cache_failures=sweep.cache_failures)
+    if out is not None and sweep.curves:
+        result.written = write_dataset(data, out, meta)
+    elif out is not None:
+        logger.error("no angle finished; %s not written", out)
     return result

@@ -28,9 +28,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from esn import load_model
+    from studies.atomic import check_writable
     from studies.commands.fea_dataset import fea_settings
     from studies.generalisation import GeneralisationConfig, compare_at_theta
 
+    out = args.out or Path("out") / f"compare-{args.theta:g}.png"
+    check_writable(out, flag="--out", suffixes=(".png",))
+    if args.cache_dir is not None:
+        check_writable(args.cache_dir, flag="--cache-dir", folder=True)
     if not args.model.is_file():
         raise FileNotFoundError(
             f"{args.model}: no such model; `spatwin study generalisation` saves them under "
@@ -40,7 +45,6 @@ def run(args: argparse.Namespace) -> int:
                                         ("cache_dir", args.cache_dir)) if v is not None}
     mesh, solver = fea_settings(args, base.mesh, base.solver)
     cfg = dataclasses.replace(base, **overrides, mesh=mesh, solver=solver)
-    out = args.out or Path("out") / f"compare-{args.theta:g}.png"
     scores = compare_at_theta(load_model(args.model), args.model.stem, cfg, out)
     print(f"{args.model.stem} vs FEA at theta = {args.theta:g} deg (test pressure sequences):")
     print(scores[["axis", "rmse_mm", "nrmse", "max_abs_mm"]].round(3).to_string(index=False))

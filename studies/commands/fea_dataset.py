@@ -97,20 +97,32 @@ def executor_for(workers: int, dask: str | None):
 
 
 def run(args: argparse.Namespace) -> int:
+    from studies.atomic import check_writable
+    from studies.errors import SolverFailure
     from studies.sequences import generate_sequences, read_sequences
     from studies.sweep import DEFAULT_CACHE_DIR, fea_dataset
 
+    cache_dir = args.cache_dir or DEFAULT_CACHE_DIR
+    check_writable(args.out, flag="--out", suffixes=(".parquet", ".csv"))
+    check_writable(cache_dir, flag="--cache-dir", folder=True)
     thetas = args.thetas
     seqs = read_sequences(args.sequences) if args.sequences else generate_sequences()
     mesh, solver = fea_settings(args)
     with executor_for(args.workers, args.dask) as executor:
         result = fea_dataset(thetas, seqs, mesh=mesh, solver=solver, p_max_mpa=args.p_max,
-                             cache_dir=args.cache_dir or DEFAULT_CACHE_DIR, executor=executor,
-                             out=args.out, progress=not args.no_progress)
+                             cache_dir=cache_dir, executor=executor, out=args.out,
+                             progress=not args.no_progress)
     done = len(result.meta["thetas_done_deg"])
     print(f"{done}/{len(thetas)} angles done ({len(result.computed)} computed, "
           f"{len(result.cached)} from the cache) in {result.wall_time_s:.1f} s; "
-          f"{len(result.data)} rows written to {args.out}")
+          + (f"{len(result.data)} rows written to {args.out}" if result.written else
+             "nothing written"))
     for failure in result.failures:
         print(f"  FAILED theta {failure['theta_deg']:g} deg: {failure['reason']}")
+    for failure in result.cache_failures:
+        print(f"  not cached: theta {failure['theta_deg']:g} deg ({failure['reason']}); the "
+              "dataset has it, a rerun will compute it again")
+    if result.written is None:
+        raise SolverFailure(f"none of the {len(thetas)} angles finished; {args.out} was not "
+                            "written (an existing file is left as it was)")
     return 1 if result.failures else 0

@@ -31,9 +31,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from studies.atomic import check_writable
     from studies.commands.fea_dataset import fea_settings
-    from studies.generalisation import GeneralisationConfig
+    from studies.generalisation import GeneralisationConfig, check_report_folder
     from studies.generalisation import run as run_study
+
+    check_report_folder(args.out, flag="--out")
+    if args.cache_dir is not None:
+        check_writable(args.cache_dir, flag="--cache-dir", folder=True)
 
     overrides = {"out_dir": str(args.out), "progress": not args.no_progress}
     if args.workers is not None:
