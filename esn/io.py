@@ -2,7 +2,9 @@
 
 The header (array ``__meta__``, UTF-8 JSON) holds the format name and version, the model class,
 its constructor parameters and its fitted scalars; the arrays hold the weights. Files are
-written atomically (temporary file + ``os.replace``).
+written atomically (temporary file + ``os.replace``). :func:`load_model` checks the header and
+the arrays against each other before rebuilding (:mod:`esn.io_checks`) and also reads an LSTM
+folder (``config.json`` + ``weights.pt``, :mod:`esn.lstm_io`).
 
 >>> import numpy as np, tempfile, pathlib
 >>> from esn import ESN
@@ -27,7 +29,9 @@ import numpy as np
 import scipy.sparse
 
 from esn.baseline import WindowedLinear
+from esn.errors import ModelFileError
 from esn.estimator import check_is_fitted
+from esn.io_checks import check_model_file
 from esn.model import ESN
 from esn.per_axis import PerAxisESN
 
@@ -135,43 +139,63 @@ def save_model(model: Model, path: str | os.PathLike) -> None:
         raise
 
 
-def load_model(path: str | os.PathLike) -> Model:
-    """Read a model written by :func:`save_model`.
+def load_model(path: str | os.PathLike) -> Any:
+    """Read a model written by :func:`save_model` (``.npz``), or an LSTM folder written by
+    :meth:`esn.lstm.LSTMRegressor.save` (imports torch).
 
     Raises
     ------
     FileNotFoundError
-        No such file.
-    ValueError
-        The file is not a readable .npz (corrupt or truncated), is not a spa-twin model file,
-        was written in a newer format version, or lacks an array its header announces.
+        No such file or folder.
+    ModelFileError
+        A ``ValueError`` naming the file and the field: the file is not a readable .npz
+        (corrupt or truncated), is not a spa-twin model file, was written in a newer format
+        version, or its header and arrays do not fit together (types, ranges, shapes, NaN);
+        or the folder is not a readable LSTM folder.
     """
     path = Path(path)
+    if path.is_dir():
+        from esn.lstm import LSTMRegressor  # torch only when an LSTM is asked for
+
+        try:
+            return LSTMRegressor.load(path)
+        except ModelFileError:
+            raise
+        except (RuntimeError, TypeError, ValueError, KeyError) as exc:
+            raise ModelFileError(f"{path}: config.json and weights.pt do not fit together "
+                                 f"({' '.join(str(exc).split())[:200]}); save the model again"
+                                 ) from None
     if not path.is_file():
-        raise FileNotFoundError(f"no model file at {path}")
+        raise FileNotFoundError(f"no model file at {path} (nor an LSTM folder)")
     try:
         with np.load(path, allow_pickle=False) as npz:
             arrays = {k: npz[k] for k in npz.files}
     except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
-        raise ValueError(f"{path} is not a readable .npz model file (corrupt?): {exc}") from exc
+        raise ModelFileError(f"{path}: not a readable .npz model file (corrupt or truncated: "
+                             f"{exc}); save the model again") from exc
     not_arrays = [k for k, v in arrays.items() if not isinstance(v, np.ndarray)]
     if not_arrays:
-        raise ValueError(f"{path} is not a readable .npz model file: {not_arrays} are not arrays")
+        raise ModelFileError(f"{path}: not a readable .npz model file: {not_arrays} are not "
+                             "arrays")
     if _META_KEY not in arrays:
-        raise ValueError(f"{path} is not a spa-twin model file (no {_META_KEY} header)")
+        raise ModelFileError(f"{path}: not a spa-twin model file (no {_META_KEY} header; a "
+                             "response table or another .npz?)")
     try:
         meta = json.loads(arrays.pop(_META_KEY).tobytes().decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{path} has a corrupt header: {exc}") from exc
+        raise ModelFileError(f"{path}: corrupt header ({exc}); save the model again") from exc
     if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
-        raise ValueError(f"{path} is not a spa-twin model file (format is not {FORMAT_NAME!r})")
+        raise ModelFileError(f"{path}: not a spa-twin model file (header format is not "
+                             f"{FORMAT_NAME!r})")
     version = meta.get("format_version")
     if not isinstance(version, int) or version > FORMAT_VERSION:
-        raise ValueError(
-            f"{path} has format version {version!r}; this spa-twin reads versions up to "
-            f"{FORMAT_VERSION} (upgrade spa-twin)"
+        raise ModelFileError(
+            f"{path}: header field format_version: format version {version!r}, this "
+            f"spa-twin reads versions up to {FORMAT_VERSION} (upgrade spa-twin)"
         )
+    check_model_file(meta, arrays, path)
     try:
         return _decode(meta["model"], "", arrays)
-    except (KeyError, TypeError) as exc:
-        raise ValueError(f"{path} is corrupt: missing or bad entry {exc}") from exc
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ModelFileError(f"{path}: corrupt model entry {exc}; save the model again"
+                             ) from exc

@@ -92,7 +92,7 @@ def test_missing_array_is_corrupt(data, tmp_path):
     with np.load(path) as npz:
         arrays = {k: npz[k] for k in npz.files if k != "readout"}
     np.savez(path, **arrays)
-    with pytest.raises(ValueError, match="corrupt: missing or bad entry 'readout'"):
+    with pytest.raises(ValueError, match="m.npz: array 'readout': missing"):
         load_model(path)
 
 
