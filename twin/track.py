@@ -6,10 +6,11 @@ should be at the end of step k's hold (where a camera records it). Two ways to t
 
 - **Model-based inversion** (:func:`receding_horizon`): a forward model (inputs
   ``[pressure_mpa, theta_rad]``, outputs the tip in mm, e.g. the study's ESN) is stepped from
-  rest. At each step the pressure held over the next ``horizon`` steps is chosen to minimise
-  ``sum_j |tip(k + j) - target(k + j)|^2`` through the model (a grid over the feasible
-  pressures, refined by a bounded scalar search); the first pressure is applied, the model
-  advances one step and the horizon recedes.
+  rest. At each step the pressures of the next ``horizon`` steps are chosen to minimise
+  ``sum_j |tip(k + j) - target(k + j)|^2`` through the model: started from the better of the
+  best constant pressure on a grid and the previous plan shifted by one step, refined by a
+  bounded quasi-Newton search (L-BFGS-B, box bounds from the valve and the slew limit); the
+  first pressure is applied, the model advances one step and the horizon recedes.
 - **Inverse ESN** (:class:`InverseESN`): an ESN fitted the other way round, from the recorded
   tip (and the angle) to the commanded pressure, as the electrostrictive-actuator study did.
   Its inputs are standardised with the training data's mean and spread.
@@ -35,7 +36,7 @@ from typing import Any, Self
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import minimize_scalar
+from scipy.optimize import minimize
 
 from twin.inverse import VALVE_RANGE_MPA, InverseInputError, check_pressure_range, check_theta
 
@@ -114,13 +115,14 @@ def receding_horizon(
     target_mm : array_like, shape (T, 3)
         Tip wanted at the end of each step, mm.
     horizon : int
-        Steps looked ahead (the pressure is held over them), >= 1.
+        Steps planned ahead, >= 1 (1: the one-step inverse through the model).
     pressure_range_mpa : (lo, hi)
         Valve limits, MPa.
     slew_mpa : float, optional
         Largest change between consecutive commands, MPa per step (the first command is free).
     n_candidates : int
-        Grid over the feasible pressures before the scalar refinement, >= 3.
+        Grid over the feasible first pressures (held over the horizon) that seeds the plan,
+        >= 3.
 
     Returns
     -------
@@ -136,26 +138,29 @@ def receding_horizon(
     n = len(path)
     state = model.initial_state()
     pressures, predicted = np.empty(n), np.empty((n, 3))
-    prev = None
+    plan: NDArray | None = None
     for k in range(n):
         goals = path[np.minimum(np.arange(k, k + horizon), n - 1)]
 
-        def cost(p: float, state=state, goals=goals) -> float:
+        def cost(q: NDArray, state=state, goals=goals) -> float:
             s, total = state, 0.0
-            for goal in goals:
+            for p, goal in zip(np.broadcast_to(q, len(goals)), goals, strict=True):
                 s, y = model.step(s, np.array([p, theta_rad]))
                 total += float(np.sum((y - goal) ** 2))
             return total
 
-        a, b = (lo, hi) if prev is None else (max(lo, prev - slew), min(hi, prev + slew))
-        grid = np.linspace(a, b, n_candidates)
-        costs = np.array([cost(p) for p in grid])
-        i = int(np.argmin(costs))
-        found = minimize_scalar(cost, bounds=(grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]),
-                                method="bounded", options={"xatol": 1e-5})
-        p = float(found.x) if found.fun < costs[i] else float(grid[i])
-        state, y = model.step(state, np.array([p, theta_rad]))
-        pressures[k], predicted[k], prev = p, y, p
+        prev = None if k == 0 else pressures[k - 1]
+        bounds = [(lo, hi) if prev is None else
+                  (max(lo, prev - (j + 1) * slew), min(hi, prev + (j + 1) * slew))
+                  for j in range(horizon)]
+        grid = np.linspace(*bounds[0], n_candidates)
+        start = np.full(horizon, grid[int(np.argmin([cost(p) for p in grid]))])
+        if plan is not None:
+            shifted = np.clip(np.append(plan[1:], plan[-1]), *np.array(bounds).T)
+            start = min(start, shifted, key=cost)
+        plan = minimize(cost, start, method="L-BFGS-B", bounds=bounds).x
+        state, y = model.step(state, np.array([plan[0], theta_rad]))
+        pressures[k], predicted[k] = plan[0], y
     log.debug("receding horizon: %d steps, horizon %d", n, horizon)
     return TrackResult(pressures, predicted)
 
