@@ -384,7 +384,8 @@ def compare_at_theta(model, name: str, cfg: GeneralisationConfig, png: Path) -> 
         raise ValueError(f"FEA failed at theta = {fea.failures}")
     from studies.atomic import atomic_path
 
-    pooled, _, _, preds = _score_source([Surrogate(name, model)], "fea", fea.data)
+    surrogate = Surrogate(name, model, needs_true_past=getattr(model, "protocol", None) == "A")
+    pooled, _, _, preds = _score_source([surrogate], "fea", fea.data)
     with atomic_path(png) as tmp:
         plot_trajectories(pd.concat(preds, ignore_index=True), cfg.thetas_deg, tmp)
     return pd.DataFrame(pooled)

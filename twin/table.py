@@ -18,6 +18,7 @@ import json
 import logging
 import os
 import tempfile
+import zipfile
 from bisect import bisect_right
 from collections.abc import Sequence
 from pathlib import Path
@@ -25,6 +26,7 @@ from typing import Any, Self
 
 import numpy as np
 
+from twin.errors import TableFileError
 from twin.pchip import evaluate_piecewise, hermite_coefficients, pchip_slopes
 from twin.simulator import SimulatorReading
 
@@ -35,6 +37,7 @@ log = logging.getLogger(__name__)
 _MIRROR_DEG = 180.0
 _NODE_TOL = 1e-9  # nodes closer than this (MPa or deg) are one node
 _CACHE_SIZE = 64
+_ARRAYS = ("theta_deg", "pressures_mpa", "tip_mm", "meta")
 
 # One pressure interval at a fixed angle: power-basis coefficients (c0, c1, c2, c3) per axis.
 _Cubics = tuple[tuple[float, float, float, float], ...]
@@ -263,12 +266,45 @@ class ResponseTableSimulator:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Self:
-        """Read a table written by :meth:`save` (mirrored angles are already in it)."""
-        with np.load(Path(path), allow_pickle=False) as data:
-            return cls(
-                data["theta_deg"],
-                data["pressures_mpa"],
-                data["tip_mm"],
-                mirror=False,
-                meta=json.loads(str(data["meta"])),
-            )
+        """Read a table written by :meth:`save` (mirrored angles are already in it).
+
+        Raises
+        ------
+        FileNotFoundError
+            No such file.
+        TableFileError
+            A ``ValueError`` naming the file and the array: not a readable .npz (truncated),
+            a saved model instead of a table, a missing array, or arrays that are not a table
+            (dtypes, shapes, NaN, pressures not increasing).
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"no response table at {path}")
+        rebuild = f"rebuild it with `spatwin twin --make-table --table {path}`"
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                arrays = {k: data[k] for k in data.files}
+        except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+            raise TableFileError(f"{path}: not a readable .npz response table (truncated or "
+                                 f"corrupt: {exc}); {rebuild}") from None
+        if "__meta__" in arrays:
+            raise TableFileError(f"{path}: a saved model, not a response table (give it as "
+                                 f"--model); {rebuild}")
+        for key in _ARRAYS:
+            if key not in arrays:
+                raise TableFileError(f"{path}: array {key!r} missing, not a response table; "
+                                     f"{rebuild}")
+            kind = "U" if key == "meta" else "f"
+            if arrays[key].dtype.kind != kind:
+                raise TableFileError(f"{path}: array {key!r} has dtype {arrays[key].dtype}, "
+                                     f"not a response table; {rebuild}")
+        try:
+            meta = json.loads(str(arrays["meta"]))
+        except json.JSONDecodeError as exc:
+            raise TableFileError(f"{path}: array 'meta' is not JSON ({exc}); {rebuild}"
+                                 ) from None
+        try:
+            return cls(arrays["theta_deg"], arrays["pressures_mpa"], arrays["tip_mm"],
+                       mirror=False, meta=meta if isinstance(meta, dict) else {})
+        except ValueError as exc:
+            raise TableFileError(f"{path}: {exc}; {rebuild}") from None

@@ -6,21 +6,21 @@ import argparse
 import dataclasses
 from pathlib import Path
 
+from studies.commands._args import add_mesh_arguments, theta_deg
+
 NAME = "compare"
 HELP = "score a saved model against the FEA at one angle (numbers and a PNG)"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--theta", type=float, required=True, help="angle, deg (35..145)")
+    parser.add_argument("--theta", type=theta_deg, required=True, help="angle, deg (35..145)")
     parser.add_argument("--model", type=Path, required=True,
-                        help="saved ESN (.npz, e.g. out/generalisation/models/ESN-tuned.npz)")
+                        help="saved model: .npz (ESN, PerAxisESN, WindowedLinear; e.g. "
+                             "out/generalisation/models/ESN-tuned.npz) or an LSTM folder")
     parser.add_argument("--experiment", type=Path, default=None,
                         help="dataset whose test pressure sequences are replayed "
                              "(default: shipped bench data)")
-    parser.add_argument("--mesh-size", type=float, default=None, help="FEA element size, mm")
-    parser.add_argument("--wall-size", type=float, default=None,
-                        help="FEA element size at the cavity walls, mm")
-    parser.add_argument("--order", type=int, choices=(1, 2), default=None)
+    add_mesh_arguments(parser)
     parser.add_argument("--cache-dir", type=Path, default=None, help="FEA curve cache")
     parser.add_argument("--out", type=Path, default=None,
                         help="PNG path (default out/compare-THETA.png)")
@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     check_writable(out, flag="--out", suffixes=(".png",))
     if args.cache_dir is not None:
         check_writable(args.cache_dir, flag="--cache-dir", folder=True)
-    if not args.model.is_file():
+    if not args.model.exists():
         raise FileNotFoundError(
             f"{args.model}: no such model; `spatwin study generalisation` saves them under "
             "out/generalisation/models/")

@@ -6,6 +6,8 @@ import argparse
 import dataclasses
 from pathlib import Path
 
+from studies.commands._args import add_mesh_arguments, positive_int
+
 NAME = "study"
 HELP = "run a study (generalisation: train on printed angles, score on 22 FEA angles)"
 
@@ -19,12 +21,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="report folder (default out/generalisation)")
     parser.add_argument("--experiment", type=Path, default=None,
                         help="tidy dataset with a split column (default: shipped bench data)")
-    parser.add_argument("--mesh-size", type=float, default=None, help="FEA element size, mm")
-    parser.add_argument("--wall-size", type=float, default=None,
-                        help="FEA element size at the cavity walls, mm")
-    parser.add_argument("--order", type=int, choices=(1, 2), default=None,
-                        help="FEA element order (1: fast, locks; 2: the accurate default)")
-    parser.add_argument("--workers", type=int, default=None,
+    add_mesh_arguments(parser)
+    parser.add_argument("--workers", type=positive_int, default=None,
                         help="local FEA worker processes (default 1; 2 with --quick)")
     parser.add_argument("--cache-dir", type=Path, default=None, help="FEA curve cache")
     parser.add_argument("--no-progress", action="store_true")

@@ -9,8 +9,15 @@ from FEA response curves (cached; shared with ``spatwin fea-dataset``).
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
+
+from studies.commands._args import (
+    add_mesh_arguments,
+    angle_list,
+    positive_float,
+    positive_int,
+    theta_deg,
+)
 
 NAME = "twin"
 HELP = "replay a run through the digital twin (model beside FEA table or live FEA), log + PNG"
@@ -20,7 +27,7 @@ _THETA_TOL_DEG = 1e-6
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--theta", type=float, help="actuator angle, deg (35..145)")
+    parser.add_argument("--theta", type=theta_deg, help="actuator angle, deg (35..145)")
     parser.add_argument("--model", type=Path, help="saved ESN/PerAxisESN (.npz)")
     parser.add_argument("--replay", type=Path, help="run to replay: tidy table (.parquet/.csv)")
     parser.add_argument("--table", type=Path, default=DEFAULT_TABLE,
@@ -30,12 +37,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--curves", type=Path, default=None,
                         help="for --make-table: a curves table (.parquet, e.g. the shipped "
                              "studies/data/bench_curves.parquet) instead of solving the FEA")
-    parser.add_argument("--thetas", default="35:90:5",
+    parser.add_argument("--thetas", type=angle_list, default="35:90:5",
                         help="angles for --make-table (mirrored to 180 - theta), deg")
-    parser.add_argument("--p-max", type=float, default=0.6, help="table top pressure, MPa")
-    parser.add_argument("--mesh-size", type=float, default=None, help="FEA element size, mm")
-    parser.add_argument("--order", type=int, choices=(1, 2), default=None,
-                        help="FEA element order (default: the FEA defaults)")
+    parser.add_argument("--p-max", type=positive_float, default=0.6,
+                        help="table top pressure, MPa")
+    add_mesh_arguments(parser, wall=False)
     parser.add_argument("--cache-dir", type=Path, default=None,
                         help="FEA curve cache (default: the one of `spatwin fea-dataset`)")
     parser.add_argument("--dtype", choices=("float64", "float32"), default="float64",
@@ -44,12 +50,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--live-fea", action="store_true",
                         help="simulator: sfepy in a background process instead of the table")
     parser.add_argument("--realtime", action="store_true", help="keep the recorded pace")
-    parser.add_argument("--speed", type=float, default=1.0, help="pace factor for --realtime")
+    parser.add_argument("--speed", type=positive_float, default=1.0,
+                        help="pace factor for --realtime")
     parser.add_argument("--adapt", action="store_true",
                         help="adapt the readout to the measurements (RLS)")
-    parser.add_argument("--forgetting", type=float, default=0.999, help="RLS forgetting factor")
-    parser.add_argument("--alarm-k", type=float, default=4.0, help="alarm threshold, sigmas")
-    parser.add_argument("--window", type=int, default=200, help="alarm history, steps")
+    parser.add_argument("--forgetting", type=positive_float, default=0.999,
+                        help="RLS forgetting factor, in (0, 1]")
+    parser.add_argument("--alarm-k", type=positive_float, default=4.0,
+                        help="alarm threshold, sigmas")
+    parser.add_argument("--window", type=positive_int, default=200, help="alarm history, steps")
     parser.add_argument("--sequences", default=None,
                         help="replay only these sequence ids (comma list)")
     parser.add_argument("--out", type=Path, default=None,
@@ -63,7 +72,7 @@ def _make_table(args: argparse.Namespace) -> int:
     from fea.curve import response_curve
     from geometry import SPADesign
     from studies.commands.fea_dataset import fea_settings
-    from studies.sweep import DEFAULT_CACHE_DIR, parse_thetas
+    from studies.sweep import DEFAULT_CACHE_DIR
     from twin import ResponseTableSimulator
 
     if args.curves is not None:
@@ -73,7 +82,7 @@ def _make_table(args: argparse.Namespace) -> int:
     else:
         mesh, solver = fea_settings(args)
         cache = args.cache_dir or DEFAULT_CACHE_DIR
-        thetas = parse_thetas(args.thetas)
+        thetas = args.thetas
         curves = [
             response_curve(SPADesign(theta_deg=t), None, args.p_max, mesh, solver, cache)
             for t in tqdm(thetas, desc="FEA curves", disable=args.no_progress)
@@ -89,10 +98,14 @@ def _make_table(args: argparse.Namespace) -> int:
 
 def _missing(args: argparse.Namespace) -> None:
     """Refuse missing inputs, saying what makes them."""
+    from studies.errors import UsageError
+
     for flag in ("theta", "model", "replay"):
         if getattr(args, flag) is None:
-            raise ValueError(f"--{flag} is required (or use --make-table)")
-    if not args.model.is_file():
+            raise UsageError(f"--{flag} is required (or use --make-table)")
+    if not 0.0 < args.forgetting <= 1.0:
+        raise UsageError(f"--forgetting must be in (0, 1], got {args.forgetting:g}")
+    if not args.model.exists():
         raise FileNotFoundError(
             f"{args.model}: no such model; `spatwin study generalisation` saves fitted models "
             "under out/generalisation/models/ (e.g. ESN-tuned.npz)")
@@ -109,18 +122,40 @@ def _missing(args: argparse.Namespace) -> None:
 
 
 def _select(run, theta: float, sequences: str | None):
+    from studies.errors import UsageError
+
     available = sorted(float(t) for t in run["theta_deg"].unique())
     rows = run[(run["theta_deg"] - theta).abs() < _THETA_TOL_DEG]
     if rows.empty:
-        raise ValueError(f"--theta {theta:g}: the run has no rows at that angle; it has "
+        raise UsageError(f"--theta {theta:g}: the run has no rows at that angle; it has "
                          f"{available} deg")
     if sequences:
-        wanted = [int(s) for s in sequences.split(",")]
+        try:
+            wanted = [int(s) for s in sequences.split(",")]
+        except ValueError:
+            raise UsageError(f"--sequences must be a comma list of sequence ids (integers), "
+                             f"got {sequences!r}") from None
         rows = rows[rows["sequence_id"].isin(wanted)]
         if rows.empty:
-            raise ValueError(f"--sequences {sequences}: none of them is in the run at "
+            raise UsageError(f"--sequences {sequences}: none of them is in the run at "
                              f"{theta:g} deg")
     return rows
+
+
+def _check_model(model, path: Path) -> None:
+    """Refuse a model that cannot step beside the simulator (the twin's contract)."""
+    from twin.errors import ModelKindError
+
+    fix = ("give a saved ESN or PerAxisESN fitted on [pressure_mpa, theta_rad] -> tip "
+           "[x_mm, y_mm, z_mm] (e.g. out/generalisation/models/ESN-tuned.npz)")
+    if not (callable(getattr(model, "step", None))
+            and callable(getattr(model, "initial_state", None))):
+        raise ModelKindError(f"--model {path}: a {type(model).__name__} has no online step, so "
+                             f"it cannot run in the twin; {fix}")
+    widths = (getattr(model, "n_inputs_", None), getattr(model, "n_outputs_", None))
+    if widths != (2, 3):
+        raise ModelKindError(f"--model {path}: the model has {widths[0]} inputs and "
+                             f"{widths[1]} outputs, the twin needs 2 and 3; {fix}")
 
 
 def _simulator(args: argparse.Namespace):
@@ -200,9 +235,8 @@ def run(args: argparse.Namespace) -> int:
     from twin import Twin
     from twin.replay import replay
 
-    if not math.isfinite(args.theta):
-        raise ValueError(f"--theta must be finite, got {args.theta!r}")
     model = load_model(args.model)
+    _check_model(model, args.model)
     if args.dtype != "float64":
         model = model.astype(args.dtype)
     run_table, _ = read_dataset(args.replay)
