@@ -18,6 +18,7 @@ True
 The LSTM lives in :mod:`esn.lstm` (imports torch; not imported here).
 """
 
+from esn.arx import ARX, ARXState, arx_lags_by_cv
 from esn.baseline import WindowedLinear
 from esn.cv import CVResult, cross_validate, kfold_sequences
 from esn.estimator import NotFittedError, clone
@@ -28,6 +29,8 @@ from esn.per_axis import PerAxisESN
 from esn.tuning import SearchSpace, TuningResult, tune
 
 __all__ = [
+    "ARX",
+    "ARXState",
     "CVResult",
     "ESN",
     "ESNState",
@@ -36,6 +39,7 @@ __all__ = [
     "SearchSpace",
     "TuningResult",
     "WindowedLinear",
+    "arx_lags_by_cv",
     "clone",
     "cross_validate",
     "kfold_sequences",

@@ -14,8 +14,33 @@ import numpy as np
 from esn.estimator import ParamsMixin, RegressorMixin, check_is_fitted
 from esn.ridge import RidgeAccumulator
 from esn.sequences import as_sequences, check_pairs
+from esn.warmstart import check_warmup, fill_warmup
 
-__all__ = ["WindowedLinear"]
+__all__ = ["WindowedLinear", "lag_matrix"]
+
+
+def lag_matrix(a: np.ndarray, n_lags: int, first_lag: int = 0) -> np.ndarray:
+    """Row n holds ``[a(n - first_lag); a(n - first_lag - 1); ...]``, ``n_lags`` blocks.
+
+    Parameters
+    ----------
+    a : (T, d) array
+    n_lags : int
+        Number of lagged copies, >= 0.
+    first_lag : int
+        Lag of the first block (0: the current step).
+
+    Returns
+    -------
+    (T, n_lags * d) array; values from before the start of the sequence are 0 (at rest).
+    """
+    T, d = a.shape
+    Z = np.zeros((T, n_lags * d))
+    for k in range(n_lags):
+        lag = first_lag + k
+        if lag < T:
+            Z[lag:, k * d : (k + 1) * d] = a[: T - lag]
+    return Z
 
 
 class WindowedLinear(ParamsMixin, RegressorMixin):
@@ -43,13 +68,8 @@ class WindowedLinear(ParamsMixin, RegressorMixin):
         self.intercept = intercept
 
     def _lagged(self, u: np.ndarray) -> np.ndarray:
-        T, d = u.shape
-        Z = np.zeros((T, int(self.intercept) + self.window * d))
-        off = int(self.intercept)
-        Z[:, :off] = 1.0
-        for k in range(min(self.window, T)):  # lags beyond the start stay 0 (at rest)
-            Z[k:, off + k * d : off + (k + 1) * d] = u[: T - k]
-        return Z
+        lags = lag_matrix(u, self.window)
+        return np.hstack([np.ones((len(u), 1)), lags]) if self.intercept else lags
 
     def fit(
         self,
@@ -69,13 +89,21 @@ class WindowedLinear(ParamsMixin, RegressorMixin):
         self.coef_ = acc.solve(self.ridge)
         return self
 
-    def predict(self, X_list: np.ndarray | Sequence[np.ndarray]) -> list[np.ndarray]:
-        """List of (T_i, n_out) predictions."""
+    def predict(
+        self, X_list: np.ndarray | Sequence[np.ndarray], *,
+        warmup: np.ndarray | Sequence[np.ndarray] | None = None,
+    ) -> list[np.ndarray]:
+        """List of (T_i, n_out) predictions.
+
+        The model has no output state: a ``warmup`` (list of (K_i, n_out) measured outputs,
+        :mod:`esn.warmstart`) only fills the first K_i rows with the measured values.
+        """
         check_is_fitted(self, "coef_")
         X = as_sequences(X_list, "X_list", np.float64)
         if X[0].shape[1] != self.n_inputs_:
             raise ValueError(
                 f"X_list has {X[0].shape[1]} features, the model was fitted with {self.n_inputs_}"
             )
-        return [self._lagged(x) @ self.coef_.T for x in X]
+        W = check_warmup(warmup, [len(x) for x in X], self.n_outputs_)
+        return fill_warmup([self._lagged(x) @ self.coef_.T for x in X], W)
 

@@ -11,6 +11,7 @@ import numpy as np
 from esn.estimator import ParamsMixin, clone
 from esn.metrics import nrmse, rmse
 from esn.sequences import as_sequences, check_pairs
+from esn.warmstart import after_warmup, warmup_of
 
 __all__ = ["CVResult", "cross_validate", "kfold_sequences"]
 
@@ -64,6 +65,7 @@ def cross_validate(
     *,
     n_folds: int = 5,
     seed: int = 0,
+    warmup: int = 0,
 ) -> CVResult:
     """Fit a clone of ``model`` on each fold's training sequences, score its validation ones.
 
@@ -75,6 +77,10 @@ def cross_validate(
         Number of folds, in [2, number of sequences].
     seed : int
         Seed of the fold assignment.
+    warmup : int
+        Measured steps K a validation run starts from (``predict(..., warmup=...)``, see
+        :mod:`esn.warmstart`); the score covers the free run after them. 0: from rest, all
+        steps scored.
     """
     X = as_sequences(X_list, "X_list", np.float64)
     Y = as_sequences(Y_list, "Y_list", np.float64)
@@ -83,7 +89,12 @@ def cross_validate(
     for train, val in kfold_sequences(len(X), n_folds, seed=seed):
         fitted = clone(model).fit([X[i] for i in train], [Y[i] for i in train])
         y_val = [Y[i] for i in val]
-        pred = fitted.predict([X[i] for i in val])
+        x_val = [X[i] for i in val]
+        if warmup:
+            pred = after_warmup(fitted.predict(x_val, warmup=warmup_of(y_val, warmup)), warmup)
+            y_val = after_warmup(y_val, warmup)
+        else:
+            pred = fitted.predict(x_val)
         errs.append(rmse(y_val, pred))
         nerrs.append(nrmse(y_val, pred))
     return CVResult(rmse=np.array(errs), nrmse=np.array(nerrs))

@@ -28,12 +28,14 @@ from typing import Any
 import numpy as np
 import scipy.sparse
 
+from esn.arx import ARX
 from esn.baseline import WindowedLinear
 from esn.errors import ModelFileError
-from esn.estimator import check_is_fitted
+from esn.estimator import check_is_fitted, clone
 from esn.io_checks import check_model_file
 from esn.model import ESN
 from esn.per_axis import PerAxisESN
+from esn.scaled import Standardized
 
 __all__ = ["FORMAT_NAME", "FORMAT_VERSION", "load_model", "save_model"]
 
@@ -41,7 +43,8 @@ FORMAT_NAME = "spa-twin.esn-model"
 FORMAT_VERSION = 1
 _META_KEY = "__meta__"
 
-Model = ESN | PerAxisESN | WindowedLinear
+Model = ESN | PerAxisESN | WindowedLinear | ARX | Standardized
+_LINEAR = {"WindowedLinear": WindowedLinear, "ARX": ARX}  # models that are params + coef_
 
 
 # ---------------------------------------------------------------------- encoding
@@ -76,17 +79,27 @@ def _encode(model: Model, prefix: str, arrays: dict[str, np.ndarray]) -> dict[st
             "n_outputs": model.n_outputs_,
             "raw_spectral_radius": model.raw_spectral_radius_,
         }
-    if isinstance(model, WindowedLinear):
+    if isinstance(model, Standardized):
+        check_is_fitted(model, "estimator_")
+        for name in ("x_mean", "x_scale", "y_mean", "y_scale"):
+            arrays[f"{prefix}{name}"] = getattr(model, f"{name}_")
+        return {
+            "class": "Standardized",
+            "n_inputs": model.n_inputs_,
+            "n_outputs": model.n_outputs_,
+            "estimator": _encode(model.estimator_, f"{prefix}inner.", arrays),
+        }
+    if isinstance(model, WindowedLinear | ARX):
         check_is_fitted(model, "coef_")
         arrays[f"{prefix}coef"] = model.coef_
         return {
-            "class": "WindowedLinear",
+            "class": type(model).__name__,
             "params": model.get_params(),
             "n_inputs": model.n_inputs_,
             "n_outputs": model.n_outputs_,
         }
-    raise TypeError(f"cannot save a {type(model).__name__}; expected ESN, PerAxisESN or "
-                    "WindowedLinear")
+    raise TypeError(f"cannot save a {type(model).__name__}; expected ESN, PerAxisESN, "
+                    "WindowedLinear, ARX or Standardized")
 
 
 def _decode(meta: dict[str, Any], prefix: str, arrays: Any) -> Model:
@@ -112,9 +125,15 @@ def _decode(meta: dict[str, Any], prefix: str, arrays: Any) -> Model:
         model.raw_spectral_radius_ = meta["raw_spectral_radius"]
         model.n_features_ = int(model.readout == "1_u_x") + meta["n_inputs"] + n
         model.readout_ = arr("readout")
-    elif kind == "WindowedLinear":
-        model = WindowedLinear(**meta["params"])
+    elif kind in _LINEAR:
+        model = _LINEAR[kind](**meta["params"])
         model.coef_ = arr("coef")
+    elif kind == "Standardized":
+        inner = _decode(meta["estimator"], f"{prefix}inner.", arrays)
+        model = Standardized(clone(inner))
+        model.estimator_ = inner
+        for name in ("x_mean", "x_scale", "y_mean", "y_scale"):
+            setattr(model, f"{name}_", arr(name))
     else:
         raise KeyError(f"class {kind!r}")
     model.n_inputs_, model.n_outputs_ = meta["n_inputs"], meta["n_outputs"]

@@ -8,7 +8,11 @@ Update, for input u(n) (n_in,), reservoir state x(n) (N,) and output y(n) (n_out
 
 Every sequence starts from :meth:`ESN.initial_state` (x = 0, y = 0). In :meth:`ESN.fit` the
 feedback y(n-1) is the true previous target (teacher forcing); in :meth:`ESN.predict` and
-:meth:`ESN.step` it is the model's own previous output (free running).
+:meth:`ESN.step` it is the model's own previous output (free running). A warm start
+(:mod:`esn.warmstart`) teacher-forces the first K steps on measured outputs, then runs free:
+``predict(X, warmup=Y_measured_first_K)``, or :meth:`ESN.warm_state` for stepping. Without
+feedback the outputs never enter the reservoir, and a warm start only copies the K measured
+values into the prediction.
 
 The sequences of a call are run together as the columns of one (N, B) block, longest first, so
 the recurrent update is one sparse matrix times a dense block per time step (see
@@ -29,6 +33,7 @@ from esn.reservoir import make_weights
 from esn.ridge import RidgeAccumulator
 from esn.sequences import SequenceBatch, as_sequences, check_pairs
 from esn.spmv import CSRKernel
+from esn.warmstart import check_warmup, fill_warmup
 
 __all__ = ["ESN", "ESNState"]
 
@@ -230,7 +235,8 @@ class ESN(ParamsMixin, RegressorMixin):
 
     # ------------------------------------------------------------------ batch running
     def _run(
-        self, batch: SequenceBatch, U: np.ndarray, teacher: np.ndarray | None
+        self, batch: SequenceBatch, U: np.ndarray, teacher: np.ndarray | None,
+        warm: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> Iterator[tuple[int, int, int, np.ndarray, np.ndarray | None]]:
         """Run all sequences of ``batch`` through the reservoir, block by block in time.
 
@@ -243,6 +249,9 @@ class ESN(ParamsMixin, RegressorMixin):
         U : (T_max, B, n_in) padded inputs
         teacher : (T_max, B, n_out) padded previous targets, or None. With feedback weights
             and no teacher the model runs free (its own outputs are fed back).
+        warm : (Y_meas (T_max, B, n_out) padded warm-up outputs, K (B,) their lengths), or
+            None. When free running, column j feeds back Y_meas instead of its own output
+            for its first K[j] steps.
 
         Yields
         ------
@@ -253,6 +262,7 @@ class ESN(ParamsMixin, RegressorMixin):
         dtype = self.W_in_.dtype
         head, n_in, n_out = self._n_head, self.n_inputs_, self.n_outputs_
         free = self.W_fb_ is not None and teacher is None
+        k_max = 0 if warm is None else int(warm[1].max(initial=0))
         kernel = self._kernel()
         W_u = self.W_in_[:, :n_in]
         X = np.zeros((self.n_reservoir, U.shape[1]), dtype=dtype)  # state, columns = sequences
@@ -285,6 +295,9 @@ class ESN(ParamsMixin, RegressorMixin):
                 if free:
                     y_prev = R_x @ X
                     y_prev += y_head[k].T
+                    if warm is not None and t0 + k < k_max:
+                        forced = warm[1][:b] > t0 + k
+                        y_prev[:, forced] = warm[0][t0 + k, :b][forced].T
                     Y[k] = y_prev.T
             Z[..., head:] = S.transpose(0, 2, 1)
             yield t0, t1, b, Z, Y
@@ -325,24 +338,37 @@ class ESN(ParamsMixin, RegressorMixin):
         return pre
 
     # ------------------------------------------------------------------ prediction
-    def predict(self, X_list: np.ndarray | Sequence[np.ndarray]) -> list[np.ndarray]:
+    def predict(
+        self, X_list: np.ndarray | Sequence[np.ndarray], *,
+        warmup: np.ndarray | Sequence[np.ndarray] | None = None,
+    ) -> list[np.ndarray]:
         """Predicted outputs, free running, each sequence from :meth:`initial_state`.
 
         Parameters
         ----------
         X_list : (T, n_in) array or list of (T_i, n_in) arrays
+        warmup : list of (K_i, n_out) arrays, optional
+            Measured outputs of the first K_i steps of each sequence: fed back instead of the
+            model's own for those steps (teacher forcing), then the model runs free. See
+            :mod:`esn.warmstart`.
 
         Returns
         -------
-        list of (T_i, n_out) arrays (one per sequence, also for a single array input)
+        list of (T_i, n_out) arrays (one per sequence, also for a single array input); with a
+        warm-up the first K_i rows are the warm-up values
         """
         check_is_fitted(self, "readout_")
         X = self._inputs(X_list)
+        dtype = self.readout_.dtype
+        W = check_warmup(warmup, [len(x) for x in X], self.n_outputs_, dtype)
         batch = SequenceBatch([len(x) for x in X])
-        out = np.zeros((batch.t_max, len(X), self.n_outputs_), dtype=self.readout_.dtype)
-        for t0, t1, b, Z, Y in self._run(batch, batch.pad(X), None):
+        warm = None
+        if W is not None and self.W_fb_ is not None:
+            warm = (batch.pad(W), np.array([len(W[i]) for i in batch.order]))
+        out = np.zeros((batch.t_max, len(X), self.n_outputs_), dtype=dtype)
+        for t0, t1, b, Z, Y in self._run(batch, batch.pad(X), None, warm):
             out[t0:t1, :b] = Y if Y is not None else Z @ self.readout_.T
-        return batch.unpad(out)
+        return fill_warmup(batch.unpad(out), W)
 
     def _inputs(self, X_list: np.ndarray | Sequence[np.ndarray]) -> list[np.ndarray]:
         X = as_sequences(X_list, "X_list", self.W_in_.dtype)
@@ -360,6 +386,38 @@ class ESN(ParamsMixin, RegressorMixin):
         check_is_fitted(self, "readout_")
         dtype = self.readout_.dtype
         return ESNState(np.zeros(self.n_reservoir, dtype), np.zeros(self.n_outputs_, dtype))
+
+    def warm_state(self, u_warm: np.ndarray, y_warm: np.ndarray) -> ESNState:
+        """The state after a teacher-forced warm-up on K measured steps.
+
+        Stepping on from it with :meth:`step` reproduces ``predict(X, warmup=[y_warm])`` from
+        step K on.
+
+        Parameters
+        ----------
+        u_warm : (K, n_in) array
+            Inputs of the first K steps.
+        y_warm : (K, n_out) array
+            Measured outputs of the same steps.
+
+        Returns
+        -------
+        ESNState
+            x(K-1) driven by the inputs and the measured feedback; y = y_warm[K-1] (the
+            initial state when K = 0).
+        """
+        state = self.initial_state()
+        dtype = self.readout_.dtype
+        u_warm = np.asarray(u_warm, dtype=dtype).reshape(-1, self.n_inputs_)
+        (y_warm,) = check_warmup([y_warm], [len(u_warm)], self.n_outputs_, dtype)
+        if len(y_warm) != len(u_warm):
+            raise ValueError(
+                f"u_warm has {len(u_warm)} steps but y_warm has {len(y_warm)}; give the inputs "
+                "and the measured outputs of the same warm-up steps"
+            )
+        for u, y in zip(u_warm, y_warm, strict=True):
+            state = ESNState(self.step(state, u)[0].x, y.copy())
+        return state
 
     def step(self, state: ESNState, u: np.ndarray) -> tuple[ESNState, np.ndarray]:
         """One free-running time step; ``state`` is not modified.

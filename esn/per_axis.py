@@ -12,6 +12,7 @@ import scipy.linalg
 from esn.estimator import ParamsMixin, RegressorMixin, check_is_fitted, clone
 from esn.model import ESN, ESNState
 from esn.sequences import as_sequences, check_pairs
+from esn.warmstart import check_warmup
 
 __all__ = ["PerAxisESN"]
 
@@ -80,11 +81,37 @@ class PerAxisESN(ParamsMixin, RegressorMixin):
         self.n_inputs_, self.n_outputs_ = X[0].shape[1], n_out
         return self
 
-    def predict(self, X_list: np.ndarray | Sequence[np.ndarray]) -> list[np.ndarray]:
-        """List of (T_i, n_out) predictions, column k from model k."""
+    def predict(
+        self, X_list: np.ndarray | Sequence[np.ndarray], *,
+        warmup: np.ndarray | Sequence[np.ndarray] | None = None,
+    ) -> list[np.ndarray]:
+        """List of (T_i, n_out) predictions, column k from model k.
+
+        ``warmup`` (list of (K_i, n_out) measured outputs) warm-starts every axis model on its
+        own column (:meth:`ESN.predict`).
+        """
         check_is_fitted(self, "estimators_")
-        per_axis = [est.predict(X_list) for est in self.estimators_]
+        X = as_sequences(X_list, "X_list", np.float64)
+        W = check_warmup(warmup, [len(x) for x in X], self.n_outputs_)
+        per_axis = [
+            est.predict(X, warmup=None if W is None else [w[:, k : k + 1] for w in W])
+            for k, est in enumerate(self.estimators_)
+        ]
         return [np.hstack(cols) for cols in zip(*per_axis, strict=True)]
+
+    def warm_state(self, u_warm: np.ndarray, y_warm: np.ndarray) -> tuple[ESNState, ...]:
+        """Per-axis states after a teacher-forced warm-up (:meth:`ESN.warm_state`).
+
+        Parameters
+        ----------
+        u_warm : (K, n_in) array
+        y_warm : (K, n_out) array
+            Measured outputs; column k warms model k.
+        """
+        check_is_fitted(self, "estimators_")
+        y_warm = np.asarray(y_warm, dtype=np.float64).reshape(len(u_warm), self.n_outputs_)
+        return tuple(est.warm_state(u_warm, y_warm[:, k : k + 1])
+                     for k, est in enumerate(self.estimators_))
 
 
     def initial_state(self) -> tuple[ESNState, ...]:
