@@ -58,7 +58,7 @@ def read_path(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise InverseInputError(f"{path}: missing column(s) {missing}; need {list(_PATH_COLUMNS)}"
                                 " (+ optional hold_s)")
     cols = list(_PATH_COLUMNS) + (["hold_s"] if "hold_s" in frame.columns else [])
-    values = frame[cols].to_numpy(dtype=float)
+    values = frame[cols].apply(pd.to_numeric, errors="coerce").to_numpy(dtype=float)
     bad = np.argwhere(~np.isfinite(values))
     if bad.size:
         row, col = bad[0]
