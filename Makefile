@@ -34,8 +34,10 @@ preflight:
 	  echo "setup: the Python headers (Python.h) are missing, needed to build sfepy; install them (Debian: apt-get install -y python3-dev)"; exit 2; }
 	@command -v cc >/dev/null 2>&1 || command -v gcc >/dev/null 2>&1 || { \
 	  echo "setup: no C compiler (cc/gcc), needed to build sfepy from source; install one (Debian: apt-get install -y build-essential)"; exit 2; }
-	@for f in $(LOCK) $(BUILD_CONSTRAINTS); do test -f $$f || { \
-	  echo "setup: $$f is missing; restore it (git checkout -- $$f) or regenerate it (make lock)"; exit 2; }; done
+	@test -f $(LOCK) || { \
+	  echo "setup: $(LOCK) is missing; restore it (git checkout -- $(LOCK)) or regenerate it (make lock)"; exit 2; }
+	@test -f $(BUILD_CONSTRAINTS) || { \
+	  echo "setup: $(BUILD_CONSTRAINTS) is missing (sfepy's pinned build tools); restore it: git checkout -- $(BUILD_CONSTRAINTS)"; exit 2; }
 
 syslibs:
 	@missing=""; for p in $(GMSH_LIBS); do \
