@@ -37,7 +37,7 @@ from esn.model import ESN
 from esn.per_axis import PerAxisESN
 from esn.scaled import Standardized
 
-__all__ = ["FORMAT_NAME", "FORMAT_VERSION", "load_model", "save_model"]
+__all__ = ["FORMAT_NAME", "FORMAT_VERSION", "load_model", "model_info", "save_model"]
 
 FORMAT_NAME = "spa-twin.esn-model"
 FORMAT_VERSION = 1
@@ -141,12 +141,16 @@ def _decode(meta: dict[str, Any], prefix: str, arrays: Any) -> Model:
 
 
 # ---------------------------------------------------------------------- public
-def save_model(model: Model, path: str | os.PathLike) -> None:
-    """Write a fitted ESN, PerAxisESN or WindowedLinear to ``path`` (.npz), atomically."""
+def save_model(model: Model, path: str | os.PathLike, *, info: dict | None = None) -> None:
+    """Write a fitted model to ``path`` (.npz), atomically.
+
+    ``info`` is any JSON-serialisable dict stored in the header beside the model (e.g. the
+    names of the channels it was fitted on); :func:`model_info` reads it back.
+    """
     path = Path(path)
     arrays: dict[str, np.ndarray] = {}
     meta = {"format": FORMAT_NAME, "format_version": FORMAT_VERSION,
-            "model": _encode(model, "", arrays)}
+            "model": _encode(model, "", arrays), "info": dict(info or {})}
     arrays[_META_KEY] = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
@@ -156,6 +160,32 @@ def save_model(model: Model, path: str | os.PathLike) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def model_info(path: str | os.PathLike) -> dict:
+    """The ``info`` dict saved with a model file ({} for an LSTM folder or a file without one).
+
+    Reads only the header; raises like :func:`load_model` for a file that is not a model.
+    """
+    path = Path(path)
+    if path.is_dir():
+        return {}
+    if not path.is_file():
+        raise FileNotFoundError(f"no model file at {path} (nor an LSTM folder)")
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            raw = npz[_META_KEY] if _META_KEY in npz.files else None
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+        raise ModelFileError(f"{path}: not a readable .npz model file (corrupt or truncated: "
+                             f"{exc}); save the model again") from exc
+    try:
+        info = json.loads(raw.tobytes().decode("utf-8")).get("info", {}) if raw is not None else {}
+    except (UnicodeDecodeError, json.JSONDecodeError, AttributeError) as exc:
+        raise ModelFileError(f"{path}: corrupt header ({exc}); save the model again") from exc
+    if not isinstance(info, dict):
+        raise ModelFileError(f"{path}: header field info: expected an object, got "
+                             f"{type(info).__name__}; save the model again")
+    return info
 
 
 def load_model(path: str | os.PathLike) -> Any:
