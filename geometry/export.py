@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import meshio
@@ -12,6 +13,8 @@ from geometry.plot import plot_design
 from geometry.spamesh import SPAMesh
 from geometry.store import atomic_write
 
+#: The files :func:`write_all` writes, by suffix.
+EXPORT_KINDS = ("stl", "vtu", "msh", "png")
 #: Integer region ids written as ``gmsh:physical`` (MSH) and ``region`` (VTU) cell data.
 REGION_IDS = {"body": 1, "clamp": 2, "tip": 3, "cavity": 4, "outer": 5}
 
@@ -64,19 +67,37 @@ def _region_ids(spa: SPAMesh) -> list[np.ndarray]:
     return [np.full(len(spa.tetra), REGION_IDS["body"], dtype=np.int32), tri]
 
 
-def write_all(spa: SPAMesh, prefix: str | Path) -> dict[str, Path]:
+def output_paths(prefix: str | Path) -> dict[str, Path]:
+    """The files of :func:`write_all`: kind (``"stl"``, ``"vtu"``, ``"msh"``, ``"png"``) to
+    ``<prefix>.<kind>``."""
+    prefix = Path(prefix)
+    return {kind: prefix.with_name(f"{prefix.name}.{kind}") for kind in EXPORT_KINDS}
+
+
+def write_all(spa: SPAMesh, prefix: str | Path,
+              stage: Callable[[Path], Path] | None = None) -> dict[str, Path]:
     """Write ``<prefix>.stl`` (mm), ``.vtu`` and ``.msh`` (m) and the ``.png`` drawing.
+
+    Parameters
+    ----------
+    spa
+        The meshed design.
+    prefix
+        Output prefix.
+    stage
+        ``stage(final) -> path to write final's content to`` (keeping final's suffix), e.g.
+        ``studies.atomic.OutputSet.file`` to write the four files as one all-or-nothing set.
+        Default: each file is written to its place directly (each atomically).
 
     Returns
     -------
     dict
-        Kind (``"stl"``, ``"vtu"``, ``"msh"``, ``"png"``) to the written path.
+        Kind to the final path (see :func:`output_paths`).
     """
-    prefix = Path(prefix)
-    paths = {kind: prefix.with_name(f"{prefix.name}.{kind}") for kind in ("stl", "vtu", "msh")}
-    write_stl(spa, paths["stl"])
-    write_volume_mesh(spa, paths["vtu"])
-    write_volume_mesh(spa, paths["msh"])
-    paths["png"] = prefix.with_name(f"{prefix.name}.png")
-    plot_design(spa.design, paths["png"])
+    paths = output_paths(prefix)
+    to = {kind: (stage or Path)(path) for kind, path in paths.items()}
+    write_stl(spa, to["stl"])
+    write_volume_mesh(spa, to["vtu"])
+    write_volume_mesh(spa, to["msh"])
+    plot_design(spa.design, to["png"])
     return paths

@@ -51,6 +51,7 @@ logger = logging.getLogger(__name__)
 _TEMP_RE = re.compile(
     r"^\.(?P<name>.+)\.(?P<pid>\d+)(?:\.[0-9a-f]{8})?\.(?P<kind>tmp|bak)(?:\.[A-Za-z0-9]+)?$")
 _PROBE_BYTES = 64 * 1024
+_FULL = (errno.ENOSPC, errno.EDQUOT)
 
 
 class OutputNotWritable(OSError):
@@ -232,7 +233,12 @@ class OutputSet:
                 os.link(final, backup)  # the old file stays at final until the replace
             except OSError:  # no hard links here: no way back, but never half-written
                 backup = final
-        os.replace(tmp, final)
+        try:
+            os.replace(tmp, final)
+        except BaseException:
+            if backup not in (None, final):
+                _remove(backup)
+            raise
         return backup
 
     @staticmethod
@@ -337,16 +343,20 @@ def check_writable(path: str | os.PathLike, *, flag: str = "output", folder: boo
     try:
         fd = os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
         try:
-            os.write(fd, b"\0" * _PROBE_BYTES)
+            block = memoryview(b"\0" * _PROBE_BYTES)
+            while block:  # a short write is how a filling disk first shows; go on to ENOSPC
+                block = block[os.write(fd, block):]
             os.fsync(fd)
         finally:
             os.close(fd)
     except OSError as exc:
         why = os.strerror(exc.errno) if exc.errno else str(exc)
+        fix = ("free some space or choose another location" if exc.errno in _FULL else
+               "choose a writable location")
         raise OutputNotWritable(exc.errno, f"{flag} {target}: cannot write in {base} ({why}); "
-                                "free some space or choose a writable location") from None
+                                f"{fix}") from None
     finally:
-        with contextlib.suppress(FileNotFoundError):
+        with contextlib.suppress(OSError):
             probe.unlink()
     return target
 

@@ -24,6 +24,7 @@ one set (both new or both old).
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
@@ -39,7 +40,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from studies.atomic import atomic_path, output_set
+from studies.atomic import OutputSet, output_set
 
 __all__ = [
     "COLUMNS",
@@ -317,6 +318,7 @@ def write_dataset(
     meta: dict | None = None,
     *,
     required: Sequence[str] = tuple(COLUMNS),
+    outputs: OutputSet | None = None,
 ) -> Path:
     """Validate ``df`` and write it atomically as Parquet or CSV (chosen by the suffix).
 
@@ -332,29 +334,31 @@ def write_dataset(
         version, column units and software versions are added unless given.
     required
         Columns that must be present (see :func:`validate`).
+    outputs
+        Stage the file(s) in this output set of the caller (committed with the command's
+        other outputs); default: a set of their own, committed before returning.
 
     Returns
     -------
     Path
-        The written file.
+        The written file (with ``outputs``: where it will be once the set is committed).
     """
     path = Path(path)
     fmt = _format(path)
     validate(df, source=str(path), required=required)
     table_df = conform(df)
     text = _dumps(_full_meta(meta))
-    if fmt == "parquet":
-        import pyarrow as pa
-        import pyarrow.parquet as pq
+    with output_set() if outputs is None else contextlib.nullcontext(outputs) as outs:
+        tmp = outs.file(path)
+        if fmt == "parquet":
+            import pyarrow as pa
+            import pyarrow.parquet as pq
 
-        table = pa.Table.from_pandas(table_df, preserve_index=False)
-        table = table.replace_schema_metadata({**(table.schema.metadata or {}),
-                                               META_KEY: text.encode()})
-        with atomic_path(path) as tmp:
+            table = pa.Table.from_pandas(table_df, preserve_index=False)
+            table = table.replace_schema_metadata({**(table.schema.metadata or {}),
+                                                   META_KEY: text.encode()})
             pq.write_table(table, tmp)
-    else:
-        with output_set() as outs:
-            tmp = outs.file(path)
+        else:
             table_df.to_csv(tmp, index=False, lineterminator="\n")
             full = json.loads(text)
             full[_CSV_TABLE_KEY] = {"rows": len(table_df), "sha256": _sha256(tmp)}

@@ -65,6 +65,7 @@ def _command(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from studies.atomic import check_writable, output_set
     from studies.bench import BenchParams, bench_dataset
     from studies.commands.fea_dataset import executor_for, fea_settings
     from studies.curves import AngleInterpolatedCurves
@@ -73,6 +74,14 @@ def run(args: argparse.Namespace) -> int:
     from studies.shipped import write_curves_table
     from studies.sweep import DEFAULT_CACHE_DIR, parse_thetas, settings_hash, sweep_curves
 
+    curves_out = args.curves_out or args.out.with_name(args.out.stem + "_curves.parquet")
+    png = None
+    if args.plot is not None:
+        png = Path(args.plot) if args.plot else args.out.with_suffix(".png")
+        check_writable(png, flag="--plot", suffixes=(".png",))
+    check_writable(args.out, flag="--out", suffixes=(".parquet", ".csv"))
+    check_writable(curves_out, flag="--curves-out", suffixes=(".parquet",))
+    check_writable(args.cache_dir or DEFAULT_CACHE_DIR, flag="--cache-dir", folder=True)
     params = BenchParams(**{f.name: getattr(args, f.name)
                             for f in dataclasses.fields(BenchParams)})
     thetas = parse_thetas(args.thetas)
@@ -97,16 +106,16 @@ def run(args: argparse.Namespace) -> int:
     meta["fea"] = {"mesh": dataclasses.asdict(mesh), "solver": dataclasses.asdict(solver),
                    "curves": {f"{t:g}": getattr(c, "meta", {}) for t, c in sweep.curves.items()}}
     meta["regenerate"] = _command(args)
-    curves_out = args.curves_out or args.out.with_name(args.out.stem + "_curves.parquet")
     meta["curves_file"] = curves_out.name
-    write_curves_table(sweep.curves, curves_out, meta["fea"])
-    write_dataset(df, args.out, meta)
+    with output_set() as outs:  # dataset, its curves and the plot together, or none
+        write_curves_table(sweep.curves, outs.file(curves_out), meta["fea"])
+        write_dataset(df, args.out, meta, outputs=outs)
+        if png is not None:
+            from studies.plots_data import plot_bench
+
+            plot_bench(df, seqs, interp, params, outs.file(png))
     print(f"wrote {len(df)} steps in {df['sequence_id'].nunique()} sequences at "
           f"{', '.join(f'{t:g}' for t in thetas)} deg to {args.out} (synthetic bench data)")
-    if args.plot is not None:
-        from studies.plots_data import plot_bench
-
-        png = Path(args.plot) if args.plot else args.out.with_suffix(".png")
-        plot_bench(df, seqs, interp, params, png)
+    if png is not None:
         print(f"plot: {png}")
     return 0

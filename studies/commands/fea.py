@@ -48,10 +48,8 @@ def _plot(curve, path: Path) -> None:
     ax2.set(xlabel="pressure (MPa)", ylabel="cavity volume (cm^3)", title="cavity volume")
     ax2.grid(True)
     fig.tight_layout()
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=120)
+    fig.savefig(path, dpi=120)
     plt.close(fig)
-    tmp.replace(path)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -62,7 +60,10 @@ def run(args: argparse.Namespace) -> int:
     from fea import SolverSettings, presets, solve
     from fea.curve import curve_from_result, curve_pressures_mpa
     from geometry import MeshSettings, SPADesign, mesh_design
+    from studies.atomic import check_writable, output_set
 
+    check_writable(args.out, flag="--out", folder=True)
+    check_writable(args.mesh_cache, flag="--mesh-cache", folder=True)
     if args.steps < 1:
         raise ValueError(f"--steps must be >= 1, got {args.steps}")
     if not hasattr(presets, args.material):
@@ -82,18 +83,20 @@ def run(args: argparse.Namespace) -> int:
           f"{len(pressures) - 1} levels to {args.pmax:g} MPa")
     result = solve(spa, material, pressures[1:] * 1e6, settings=solver)
     print(result.summary())
-    args.out.mkdir(parents=True, exist_ok=True)
-    if not args.no_vtu and result.n_converged:
-        print(f"VTU series: {result.write_vtu_series(args.out / 'vtu')}")
-    if not result.converged:
-        return 1
-    curve = curve_from_result(design, result, material, mesh, solver, spa.meta)
-    curve.save(args.out / "tip_curve.parquet")
-    frame = curve.to_frame()
-    tmp = args.out / ".tip_curve.csv.tmp"
-    frame.to_csv(tmp, index=False, float_format="%.6f")
-    tmp.replace(args.out / "tip_curve.csv")
-    _plot(curve, args.out / "tip_curve.png")
+    # all outputs as one set; a failed solve keeps the last good run's files and puts the
+    # converged levels (to see where it failed) in vtu-failed/
+    vtu = args.out / ("vtu" if result.converged else "vtu-failed")
+    with output_set() as outs:
+        if not args.no_vtu and result.n_converged:
+            result.write_vtu_series(outs.folder(vtu))
+            print(f"VTU series: {vtu / 'level.pvd'}")
+        if not result.converged:
+            return 1
+        curve = curve_from_result(design, result, material, mesh, solver, spa.meta)
+        curve.save(outs.file(args.out / "tip_curve.parquet"))
+        curve.to_frame().to_csv(outs.file(args.out / "tip_curve.csv"), index=False,
+                                float_format="%.6f")
+        _plot(curve, outs.file(args.out / "tip_curve.png"))
     travel = np.linalg.norm(curve.tip_mm[-1] - curve.tip_mm[0])
     print(f"tip travel at {args.pmax:g} MPa: {travel:.2f} mm "
           f"(x {curve.tip_mm[-1, 0]:.2f}, y {curve.tip_mm[-1, 1]:.2f}, "

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import tempfile
 from pathlib import Path
 
 NAME = "fit-material"
@@ -42,7 +40,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Fit every CSV, print a summary, write the JSON and PNG if asked."""
     from fea.fit import fit_mooney_rivlin, fit_record, plot_fit, read_uniaxial_csv
+    from studies.atomic import check_writable, output_set
 
+    if args.json is not None:
+        check_writable(args.json, flag="--json", suffixes=(".json",))
+    if args.plot is not None:
+        check_writable(args.plot, flag="--plot", suffixes=(".png",))
     records, plotted = {}, {}
     for path in args.csv:
         lam, sig = read_uniaxial_csv(path)
@@ -59,14 +62,12 @@ def run(args: argparse.Namespace) -> int:
               f"mu0={records[label]['shear_modulus_mpa']:.4g} MPa; rmse={res.rmse_mpa:.3g} MPa "
               f"max rel err={res.max_rel_error:.3g} on {res.n_points} points in "
               f"[{res.stretch_range[0]:.3f}, {res.stretch_range[1]:.3f}]")
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(suffix=".json", dir=args.json.parent)
-        with os.fdopen(fd, "w") as fh:
-            json.dump(records, fh, indent=2)
-            fh.write("\n")
-        os.replace(tmp, args.json)
-        print(f"wrote {args.json}")
-    if args.plot is not None:
-        print(f"wrote {plot_fit(plotted, args.plot)}")
+    with output_set() as outs:  # the JSON and the PNG together, or neither
+        if args.json is not None:
+            outs.file(args.json).write_text(json.dumps(records, indent=2) + "\n")
+        if args.plot is not None:
+            plot_fit(plotted, outs.file(args.plot))
+    for path in (args.json, args.plot):
+        if path is not None:
+            print(f"wrote {path}")
     return 0

@@ -13,7 +13,7 @@ from geometry import (
     mesh_design,
 )
 from geometry.estimate import check_mesh_size
-from geometry.export import write_all
+from geometry.export import output_paths, write_all
 from studies.commands._args import add_mesh_arguments, theta_deg
 
 NAME = "geometry"
@@ -34,13 +34,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Mesh, write the files, print volumes and counts; returns 0."""
+    from studies.atomic import check_writable, output_set
+
+    for path in output_paths(args.out).values():
+        check_writable(path, flag="--out")
+    if args.cache_dir is not None:
+        check_writable(args.cache_dir, flag="--cache-dir", folder=True)
     design = SPADesign(theta_deg=args.theta)
     settings = MeshSettings(order=args.order, wall_size_mm=args.wall_size, seed=args.seed)
     if args.mesh_size is not None:
         settings = dataclasses.replace(settings, size_mm=args.mesh_size)
     check_mesh_size(design, settings.size_mm, settings.wall_size_mm, args.max_elements)
     spa = mesh_design(design, settings, cache_dir=args.cache_dir)
-    paths = write_all(spa, args.out)
+    with output_set() as outs:  # all four files or none
+        paths = write_all(spa, args.out, stage=outs.file)
     meta = spa.meta
     how = "from cache" if meta["cache_hit"] else f"meshed in {meta['mesh_time_s']:.1f} s"
     print(f"design {design.content_hash()[:12]}  theta {design.theta_deg:g} deg")

@@ -35,8 +35,10 @@ def _mapping(items: list[str]) -> dict[str, str]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from studies.atomic import check_writable
     from studies.importer import import_csv
 
+    check_writable(args.out, flag="--out", suffixes=(".parquet", ".csv"))
     df, meta = import_csv(args.files, theta_deg=args.theta, length_unit=args.length_unit,
                           pressure_unit=args.pressure_unit, time_unit=args.time_unit,
                           columns=_mapping(args.map), design_id=args.design_id, out=args.out)

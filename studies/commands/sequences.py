@@ -22,8 +22,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from studies.atomic import check_writable
     from studies.sequences import generate_sequences, write_sequences
 
+    check_writable(args.out, flag="--out", suffixes=(".parquet", ".csv"))
     options = dict(n_sequences=args.n_sequences, n_steps=args.n_steps, p_min_mpa=args.p_min,
                    p_max_mpa=args.p_max, p_step_mpa=args.p_step,
                    hold_range_s=tuple(args.hold), seed=args.seed)

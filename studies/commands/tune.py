@@ -39,9 +39,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from esn import SearchSpace, save_model, tune
+    from studies.atomic import check_writable
     from studies.generalisation import POSITION, sequences_of
     from studies.schema import read_dataset
 
+    if args.out is not None:
+        check_writable(args.out, flag="--out", suffixes=(".npz",))
+    if args.storage.startswith("sqlite:///"):
+        check_writable(args.storage.removeprefix("sqlite:///"), flag="--storage")
     df, _ = read_dataset(args.data)
     if args.split != "all" and "split" in df.columns:
         df = df[df["split"] == args.split]

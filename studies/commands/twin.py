@@ -73,8 +73,12 @@ def _make_table(args: argparse.Namespace) -> int:
     from geometry import SPADesign
     from studies.commands.fea_dataset import fea_settings
     from studies.sweep import DEFAULT_CACHE_DIR
+    from studies.atomic import check_writable
     from twin import ResponseTableSimulator
 
+    check_writable(args.table, flag="--table", suffixes=(".npz",))
+    if args.curves is None:
+        check_writable(args.cache_dir or DEFAULT_CACHE_DIR, flag="--cache-dir", folder=True)
     if args.curves is not None:
         from studies.shipped import read_curves_table
 
@@ -230,18 +234,19 @@ def run(args: argparse.Namespace) -> int:
         return _make_table(args)
     _missing(args)
     from esn import load_model
-    from studies.atomic import atomic_path
+    from studies.atomic import check_writable, output_set
     from studies.schema import read_dataset
     from twin import Twin
     from twin.replay import replay
 
+    out = args.out or Path("out") / f"twin-{args.theta:g}"
+    check_writable(out, flag="--out", folder=True)
     model = load_model(args.model)
     _check_model(model, args.model)
     if args.dtype != "float64":
         model = model.astype(args.dtype)
     run_table, _ = read_dataset(args.replay)
     rows = _select(run_table, args.theta, args.sequences)
-    out = args.out or Path("out") / f"twin-{args.theta:g}"
     simulator = _simulator(args)
     try:
         twin = Twin(model, simulator, args.theta, adapt=args.adapt, forgetting=args.forgetting,
@@ -252,13 +257,13 @@ def run(args: argparse.Namespace) -> int:
         close = getattr(simulator, "close", None)
         if close is not None:
             close()
-    log_path = out / "twin-log.parquet"
-    with atomic_path(log_path) as tmp:
-        log.to_parquet(tmp, index=False)
+    log_path, png = out / "twin-log.parquet", out / "twin.png"
     source = "live FEA" if args.live_fea else "FEA table"
-    png = plot_log(log, out / "twin.png",
-                   f"twin at theta = {args.theta:g} deg: {args.model.stem} vs {source} vs "
-                   f"{args.replay.name}" + (" (adapting)" if args.adapt else ""))
+    with output_set() as outs:  # the log and its plot together, or neither
+        log.to_parquet(outs.file(log_path), index=False)
+        plot_log(log, outs.file(png),
+                 f"twin at theta = {args.theta:g} deg: {args.model.stem} vs {source} vs "
+                 f"{args.replay.name}" + (" (adapting)" if args.adapt else ""))
     counts = twin.alarm_counts
     lat = log["step_latency_us"]
     print(f"replayed {len(log)} steps ({log['sequence_id'].nunique()} sequences) at "
