@@ -29,12 +29,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from studies.errors import InputFileError
+
 __all__ = ["ChannelDataError", "Trial", "expand_paths", "read_trials"]
 
 _SUFFIXES = (".csv", ".parquet")
 
 
-class ChannelDataError(ValueError):
+class ChannelDataError(InputFileError):
     """A channel recording that cannot be used; the message names file, row and column."""
 
 
