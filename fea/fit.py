@@ -9,13 +9,20 @@ Uniaxial data alone cannot pin five constants, so the fit is constrained:
   order terms no larger than the data need;
 - stability (Drucker-type): ``d²W/dλ²`` must stay above ``stability_margin * E0`` (``E0 = 6
   (c10 + c01)``, the small-strain Young's modulus) along incompressible uniaxial, equibiaxial
-  and planar paths for every ``λ`` in ``stable_range``; this includes ``λ = 1``, hence
-  ``mu0 = 2 (c10 + c01) > 0``; checked again after the fit (``ValueError`` if it fails);
+  and planar paths for every ``λ`` in ``stable_range`` and in
+  `fea.material.STABLE_STRETCH_RANGE` (every material must be stable there); this includes
+  ``λ = 1``, hence ``mu0 = 2 (c10 + c01) > 0``; checked again after the fit (``ValueError`` if
+  it fails);
 - sanity bounds ``|c_ij| <= 10 σ_scale``.
 
 Model and constraints being linear in the constants, the fit is a linearly constrained linear
 least-squares problem: started from the unconstrained ridge solution (``numpy.linalg.lstsq``) and
 solved with ``scipy.optimize.minimize(method="SLSQP")`` with a ``LinearConstraint``.
+
+Implausible data are refused (:class:`fea.errors.FitDataError`) before fitting: stresses above
+`MAX_PLAUSIBLE_STRESS_MPA` or stretches above `MAX_PLAUSIBLE_STRETCH` (a unit mix-up, e.g. Pa
+read as MPa), and so is a fit that misses a data point by more than `MAX_FIT_ERROR` times the
+largest stress.
 """
 
 from __future__ import annotations
@@ -31,9 +38,20 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import LinearConstraint, minimize
 
-from fea.material import INCOMPRESSIBLE_PATHS, MooneyRivlin, path_derivatives
+from fea.errors import FitDataError
+from fea.material import (
+    INCOMPRESSIBLE_PATHS,
+    STABLE_STRETCH_RANGE,
+    MooneyRivlin,
+    path_derivatives,
+    path_stiffness,
+    stability_grid,
+)
 
 __all__ = [
+    "MAX_PLAUSIBLE_STRESS_MPA",
+    "MAX_PLAUSIBLE_STRETCH",
+    "MAX_FIT_ERROR",
     "FitResult",
     "fit_mooney_rivlin",
     "fit_record",
@@ -44,7 +62,14 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-_N_STABILITY_POINTS = 41
+#: True stress above which uniaxial data are refused, MPa: elastomers (TPU breaks at 30-60 MPa)
+#: never get near it, data in Pa or kPa read as MPa do.
+MAX_PLAUSIBLE_STRESS_MPA = 1.0e3
+#: Stretch above which uniaxial data are refused (elastomers break below ~10).
+MAX_PLAUSIBLE_STRETCH = 20.0
+#: Largest error of the fit at a data point, relative to the largest stress, before the fit is
+#: refused.
+MAX_FIT_ERROR = 1.0
 
 
 @dataclass(frozen=True)
@@ -81,52 +106,58 @@ class FitResult:
 def read_uniaxial_csv(path: str | Path) -> tuple[NDArray, NDArray]:
     """Read a CSV with columns ``stretch`` and ``true_stress_mpa``.
 
+    A UTF-8 byte-order mark (Excel's "CSV UTF-8" export) is accepted.
+
     Returns
     -------
     stretch, true_stress_mpa : ndarray, shape (n,)
 
     Raises
     ------
-    ValueError
-        Naming the file, row and column for a missing column or a non-numeric/NaN value.
+    FitDataError
+        A ``ValueError`` naming the file, row and column for a missing column, a row with
+        more or fewer fields than the header, or a non-numeric/NaN value.
     """
     path = Path(path)
-    with path.open(newline="") as fh:
-        reader = csv.DictReader(fh)
-        missing = {"stretch", "true_stress_mpa"} - set(reader.fieldnames or [])
-        if missing:
-            raise ValueError(f"{path}: missing column(s) {sorted(missing)}, "
-                             f"found {reader.fieldnames}")
-        rows = []
-        for irow, row in enumerate(reader, start=2):
-            values = []
-            for col in ("stretch", "true_stress_mpa"):
-                try:
-                    value = float(row[col])
-                except (TypeError, ValueError):
-                    value = float("nan")
-                if not np.isfinite(value):
-                    raise ValueError(f"{path}: row {irow}, column {col!r}: expected a finite "
-                                     f"number, got {row[col]!r}")
-                values.append(value)
-            rows.append(values)
+    try:
+        with path.open(newline="", encoding="utf-8-sig") as fh:
+            reader = csv.DictReader(fh)
+            header = [h.strip() for h in reader.fieldnames or []]
+            reader.fieldnames = header
+            missing = {"stretch", "true_stress_mpa"} - set(header)
+            if missing:
+                raise FitDataError(f"{path}: missing column(s) {sorted(missing)}, "
+                                   f"found {header}")
+            rows = [_row(path, irow, row, len(header))
+                    for irow, row in enumerate(reader, start=2)]
+    except UnicodeDecodeError as exc:
+        raise FitDataError(f"{path}: not a UTF-8 text file ({exc}); save it as CSV UTF-8"
+                           ) from None
     data = np.array(rows, dtype=float).reshape(-1, 2)
     return data[:, 0], data[:, 1]
 
 
+def _row(path: Path, irow: int, row: dict, n_fields: int) -> list[float]:
+    """The (stretch, stress) of one CSV row (``irow``: line number), checked."""
+    if None in row or None in row.values():
+        n = n_fields + len(row.get(None, ())) - sum(v is None for v in row.values())
+        raise FitDataError(f"{path}: row {irow}: {n} fields but the header has {n_fields} "
+                           "(an extra or a missing field, or a truncated file)")
+    values = []
+    for col in ("stretch", "true_stress_mpa"):
+        try:
+            value = float(row[col])
+        except ValueError:
+            value = float("nan")
+        if not np.isfinite(value):
+            raise FitDataError(f"{path}: row {irow}, column {col!r}: expected a finite "
+                               f"number, got {row[col]!r}")
+        values.append(value)
+    return values
+
+
 def _true_stress_mpa(constants_mpa: NDArray, stretch: NDArray) -> NDArray:
     return stretch * path_derivatives(constants_mpa, stretch, "uniaxial")[0]
-
-
-def _path_stiffness_mpa(constants_mpa: NDArray, stretch: NDArray) -> NDArray:
-    """(n_paths, n) ``d²W/dλ²`` in MPa along every incompressible path."""
-    return np.array([path_derivatives(constants_mpa, stretch, mode)[1]
-                     for mode in INCOMPRESSIBLE_PATHS])
-
-
-def _stability_grid(stable_range: tuple[float, float]) -> NDArray:
-    lo, hi = stable_range
-    return np.union1d(np.linspace(lo, hi, _N_STABILITY_POINTS), [1.0])
 
 
 def stability_check(material: MooneyRivlin, stable_range: tuple[float, float] = (0.7, 2.0)
@@ -134,7 +165,7 @@ def stability_check(material: MooneyRivlin, stable_range: tuple[float, float] = 
     """Smallest ``d²W/dλ²`` (MPa) over ``stable_range`` (and λ = 1) along the uniaxial,
     equibiaxial and planar incompressible paths; the material is stable there if it is > 0."""
     constants_mpa = material.constants_pa * 1e-6
-    return float(_path_stiffness_mpa(constants_mpa, _stability_grid(stable_range)).min())
+    return float(path_stiffness(constants_mpa, stability_grid(stable_range)).min())
 
 
 def _check_inputs(stretch: NDArray, stress: NDArray, min_stretch: float, max_stretch: float,
@@ -148,6 +179,13 @@ def _check_inputs(stretch: NDArray, stress: NDArray, min_stretch: float, max_str
                              f"{int(np.flatnonzero(~np.isfinite(arr))[0])}")
     if np.any(stretch <= 0.0):
         raise ValueError(f"stretch must be > 0, got min {stretch.min()!r}")
+    for name, arr, limit in (("stretch", stretch, MAX_PLAUSIBLE_STRETCH),
+                             ("true_stress_mpa", np.abs(stress), MAX_PLAUSIBLE_STRESS_MPA)):
+        if arr.max() > limit:
+            raise FitDataError(
+                f"{name} {arr.max():.4g} (index {int(np.argmax(arr))}) is implausible for an "
+                f"elastomer (limit {limit:g}); check the units (stress in MPa, stretch = L/L0, "
+                "not strain in %)")
     if not 0.0 <= min_stretch < max_stretch:
         raise ValueError(f"need 0 <= min_stretch < max_stretch, got {min_stretch!r}, "
                          f"{max_stretch!r}")
@@ -207,7 +245,7 @@ def fit_mooney_rivlin(
         raise ValueError(f"need >= 2 data points with stretch in [{min_stretch}, {max_stretch}] "
                          f"and != 1, got {lam.size}")
     scale = float(np.max(np.abs(sig)))
-    grid = _stability_grid(stable_range)
+    grid = np.union1d(stability_grid(stable_range), stability_grid(STABLE_STRETCH_RANGE))
 
     # The model and the stability measures are linear in c: columns for unit constants.
     unit = np.eye(5)
@@ -215,7 +253,7 @@ def fit_mooney_rivlin(
     fit_matrix = np.vstack([basis, np.sqrt(regularization) * unit[2:]])
     target = np.concatenate([sig / scale, np.zeros(3)])
     young = 6.0 * (unit[0] + unit[1])  # E0 = 6 (c10 + c01) per unit c
-    stiffness = np.vstack([_path_stiffness_mpa(e, grid).ravel() for e in unit]).T
+    stiffness = np.vstack([path_stiffness(e, grid).ravel() for e in unit]).T
     constraint = LinearConstraint(stiffness - stability_margin * young[None, :], lb=0.0)
     x0 = np.linalg.lstsq(fit_matrix, target, rcond=None)[0]
     bound = 10.0
@@ -226,12 +264,19 @@ def fit_mooney_rivlin(
         options={"ftol": 1e-15, "maxiter": 500},
     )
     c = sol.x * scale
-    min_stiff = float(_path_stiffness_mpa(c, grid).min())
+    min_stiff = float(path_stiffness(c, grid).min())
     if not (c[0] + c[1] > 0.0 and min_stiff > 0.0):
         raise ValueError(f"no stable Mooney-Rivlin fit over stretch {stable_range}: best "
                          f"constants {c.tolist()} MPa have min d2W/dlambda2 {min_stiff:.4g} MPa")
     material = MooneyRivlin.from_mpa(*c, bulk_modulus=bulk_modulus)
     err = _true_stress_mpa(c, lam) - sig
+    worst = np.abs(err) / scale
+    if worst.max() > MAX_FIT_ERROR:
+        raise FitDataError(
+            f"the best stable Mooney-Rivlin fit misses the data by {worst.max():.3g} x their "
+            f"largest stress at stretch {lam[np.argmax(worst)]:.4g} (limit {MAX_FIT_ERROR:g}): "
+            "the data are not a uniaxial tension curve of a stable elastomer in this range; "
+            "check the data or narrow --max-stretch")
     result = FitResult(
         material=material,
         rmse_mpa=float(np.sqrt(np.mean(err**2))),

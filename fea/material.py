@@ -19,6 +19,12 @@ components (no factor 2 on shear), which is what sfepy's hyperelastic kernels pr
 
 The incompressible closed forms (uniaxial, equibiaxial, planar/plane-strain) evaluate ``W`` on
 isochoric principal stretches, where ``Ī1 = I1`` and ``Ī2 = I2``.
+
+Stability (Drucker-type): ``d²W/dλ² > 0`` along the incompressible uniaxial, equibiaxial and
+planar paths. A material is refused (:class:`fea.errors.MaterialError`) unless it holds for
+every stretch in ``STABLE_STRETCH_RANGE`` (0.7..2.0, the range the actuator walls reach and the
+fits of :mod:`fea.fit` are required stable on); ``stable_range=None`` skips the check, for
+deliberately unstable materials (e.g. a limit-point test).
 """
 
 from __future__ import annotations
@@ -27,17 +33,22 @@ import hashlib
 import json
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import InitVar, asdict, dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from fea.errors import MaterialError
+
 __all__ = [
     "DEFAULT_BULK_TO_SHEAR",
     "INCOMPRESSIBLE_PATHS",
+    "STABLE_STRETCH_RANGE",
     "MooneyRivlin",
     "invariant_derivatives",
     "path_derivatives",
+    "path_stiffness",
+    "stability_grid",
     "to_voigt_stress",
     "to_voigt_tangent",
 ]
@@ -49,6 +60,11 @@ DEFAULT_BULK_TO_SHEAR = 100.0
 VOIGT_INDEX = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
 
 _CONSTANT_NAMES = ("c10_pa", "c01_pa", "c20_pa", "c11_pa", "c02_pa")
+
+#: Stretches over which every material must be stable (see the module doc).
+STABLE_STRETCH_RANGE = (0.7, 2.0)
+_N_STABILITY_POINTS = 41
+_STABLE_SEARCH = (0.2, 5.0)  # where the stable interval of a refused material is looked for
 
 
 def invariant_derivatives(
@@ -137,6 +153,34 @@ def path_derivatives(
     return dw, ddw
 
 
+def path_stiffness(constants: ArrayLike, stretch: ArrayLike) -> NDArray:
+    """``d²W/dλ²`` along every incompressible path, shape (n_paths, *stretch.shape), in the
+    unit of ``constants`` (order of `INCOMPRESSIBLE_PATHS`)."""
+    return np.array([path_derivatives(constants, stretch, mode)[1]
+                     for mode in INCOMPRESSIBLE_PATHS])
+
+
+def stability_grid(stable_range: tuple[float, float]) -> NDArray:
+    """Stretches at which stability over ``stable_range`` is checked (41 points and 1.0)."""
+    lo, hi = stable_range
+    return np.union1d(np.linspace(lo, hi, _N_STABILITY_POINTS), [1.0])
+
+
+def _stable_interval(constants: NDArray) -> tuple[float, float] | None:
+    """The stretch interval around 1 where all paths are stable (None if not even at 1)."""
+    grid = np.union1d(np.geomspace(*_STABLE_SEARCH, 400), [1.0])
+    ok = (path_stiffness(constants, grid) > 0.0).all(axis=0)
+    i = int(np.flatnonzero(grid == 1.0)[0])
+    if not ok[i]:
+        return None
+    lo, hi = i, i
+    while lo > 0 and ok[lo - 1]:
+        lo -= 1
+    while hi < grid.size - 1 and ok[hi + 1]:
+        hi += 1
+    return float(grid[lo]), float(grid[hi])
+
+
 def _is_finite_number(value: object) -> bool:
     return isinstance(value, int | float | np.integer | np.floating) and math.isfinite(value)
 
@@ -173,12 +217,17 @@ class MooneyRivlin:
         Constants of the isochoric energy in Pa.
     bulk_modulus_pa : float, optional
         Bulk modulus ``K`` (Pa) of ``U(J) = K/2 (J-1)^2``. Default ``100 * shear_modulus_pa``.
+    stable_range : (float, float) or None
+        Stretches over which the material must be Drucker-stable (not stored: not part of the
+        material's identity or hash). None: no check.
 
     Raises
     ------
-    ValueError
-        If a constant is not finite, the initial shear modulus ``2 (c10 + c01)`` is not > 0, or
-        the bulk modulus is not > 0.
+    MaterialError
+        A ``ValueError``: a constant is not finite, the initial shear modulus ``2 (c10 + c01)``
+        is not > 0, the bulk modulus is not > 0, or the material is unstable in
+        ``stable_range`` (the message says on which path, at which stretch, and the stable
+        interval).
     """
 
     c10_pa: float
@@ -187,16 +236,17 @@ class MooneyRivlin:
     c11_pa: float = 0.0
     c02_pa: float = 0.0
     bulk_modulus_pa: float | None = None
+    stable_range: InitVar[tuple[float, float] | None] = STABLE_STRETCH_RANGE
 
-    def __post_init__(self) -> None:
+    def __post_init__(self, stable_range: tuple[float, float] | None) -> None:
         for name in _CONSTANT_NAMES:
             value = getattr(self, name)
             if not _is_finite_number(value):
-                raise ValueError(f"{name} must be a finite number in Pa, got {value!r}")
+                raise MaterialError(f"{name} must be a finite number in Pa, got {value!r}")
             object.__setattr__(self, name, float(value))
         mu0 = 2.0 * (self.c10_pa + self.c01_pa)
         if not mu0 > 0.0:
-            raise ValueError(
+            raise MaterialError(
                 "initial shear modulus 2*(c10_pa + c01_pa) must be > 0 for a stable material, "
                 f"got {mu0!r} Pa (c10_pa={self.c10_pa!r}, c01_pa={self.c01_pa!r})"
             )
@@ -204,8 +254,30 @@ class MooneyRivlin:
         if bulk is None:
             bulk = DEFAULT_BULK_TO_SHEAR * mu0
         if not (_is_finite_number(bulk) and bulk > 0.0):
-            raise ValueError(f"bulk_modulus_pa must be finite and > 0 Pa, got {bulk!r}")
+            raise MaterialError(f"bulk_modulus_pa must be finite and > 0 Pa, got {bulk!r}")
         object.__setattr__(self, "bulk_modulus_pa", float(bulk))
+        if stable_range is not None:
+            self._check_stable(tuple(stable_range))
+
+    def _check_stable(self, stable_range: tuple[float, float]) -> None:
+        """Raise MaterialError if d²W/dλ² <= 0 on a path somewhere in ``stable_range``."""
+        grid = stability_grid(stable_range)
+        stiff = path_stiffness(self.constants_pa, grid) * 1e-6  # MPa
+        if (stiff > 0.0).all():
+            return
+        mode_i, lam_i = np.unravel_index(np.argmin(stiff), stiff.shape)
+        constants = ", ".join(f"{n.removesuffix('_pa')}={getattr(self, n) * 1e-6:g}"
+                              for n in _CONSTANT_NAMES)
+        interval = _stable_interval(self.constants_pa)
+        stable = ("not even at stretch 1" if interval is None else
+                  "only for stretches in [{:.3g}, {:.3g}]".format(*interval))
+        raise MaterialError(
+            f"Mooney-Rivlin constants {constants} MPa are Drucker-unstable: d2W/dlambda2 = "
+            f"{stiff[mode_i, lam_i]:.4g} MPa < 0 on the {list(INCOMPRESSIBLE_PATHS)[mode_i]} "
+            f"path at stretch {grid[lam_i]:.3g}; they are stable {stable}, and must be for "
+            f"[{stable_range[0]:g}, {stable_range[1]:g}] (the range the actuator walls reach); "
+            "fit constants with `spatwin fit-material` (it enforces this) or use a preset of "
+            "fea.presets")
 
     @classmethod
     def from_mpa(
@@ -216,11 +288,13 @@ class MooneyRivlin:
         c11: float = 0.0,
         c02: float = 0.0,
         bulk_modulus: float | None = None,
+        stable_range: tuple[float, float] | None = STABLE_STRETCH_RANGE,
     ) -> MooneyRivlin:
-        """Build from constants in MPa (bulk modulus too; ``None`` -> 100 x shear modulus)."""
+        """Build from constants in MPa (bulk modulus too; ``None`` -> 100 x shear modulus);
+        ``stable_range`` as in the class."""
         mpa = 1.0e6
         return cls(c10 * mpa, c01 * mpa, c20 * mpa, c11 * mpa, c02 * mpa,
-                   None if bulk_modulus is None else bulk_modulus * mpa)
+                   None if bulk_modulus is None else bulk_modulus * mpa, stable_range)
 
     # ------------------------------------------------------------------ scalars, identity
     @property

@@ -86,7 +86,8 @@ def test_levels_on_a_decimal_grid_take_one_increment_each():
 
 def test_pressure_beyond_the_limit_point_is_a_reported_failure():
     # c20 < 0 softens the material: the tube has a maximum pressure, above it no equilibrium
-    soft = MooneyRivlin.from_mpa(c10=1.0, c01=0.0, c20=-0.05, bulk_modulus=500.0)
+    soft = MooneyRivlin.from_mpa(c10=1.0, c01=0.0, c20=-0.05, bulk_modulus=500.0,
+                                stable_range=None)  # unstable beyond stretch ~1.6
     mesh = tube_sector_mesh(0.010, 0.012, 0.002, (1, 6, 1))
     settings = SolverSettings(order=1, max_step_pa=0.5e6, min_step_pa=0.01e6, max_newton=8)
     res = solve(mesh, soft, [0.1e6, 20e6], pressure_on="inner", fixed=TUBE_SUPPORTS,

@@ -354,7 +354,7 @@ def test_fit_recovers_known_constants_from_synthetic_data():
 def test_fit_constrains_an_unstable_optimum():
     """Data from an unstable material (softening to a negative slope by λ = 1.8) are fitted
     with a model that stays stable over the requested range."""
-    unstable = MooneyRivlin.from_mpa(c10=1.0, c01=0.2, c20=-0.25)
+    unstable = MooneyRivlin.from_mpa(c10=1.0, c01=0.2, c20=-0.25, stable_range=None)
     lam = np.linspace(1.05, 2.0, 20)
     assert path_derivatives(unstable.constants_pa, lam, "uniaxial")[1].min() < 0
     sig = unstable.uniaxial_true_stress_pa(lam) * 1e-6

@@ -12,6 +12,8 @@ import argparse
 import json
 from pathlib import Path
 
+from studies.commands._args import finite_float, positive_float
+
 NAME = "fit-material"
 HELP = "fit Mooney-Rivlin constants to uniaxial tension CSVs (stretch, true_stress_mpa)"
 
@@ -25,13 +27,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of the subcommand."""
     parser.add_argument("csv", nargs="+", type=Path, help="CSV file(s) with stretch, "
                         "true_stress_mpa; the label is the file stem")
-    parser.add_argument("--max-stretch", type=float, default=2.0,
+    parser.add_argument("--max-stretch", type=positive_float, default=2.0,
                         help="fit points up to this stretch (default 2.0)")
-    parser.add_argument("--stable-range", type=float, nargs=2, default=(0.7, 2.0),
+    parser.add_argument("--stable-range", type=positive_float, nargs=2, default=(0.7, 2.0),
                         metavar=("LO", "HI"), help="stretch range that must stay stable")
-    parser.add_argument("--regularization", type=float, default=1e-3,
+    parser.add_argument("--regularization", type=finite_float, default=1e-3,
                         help="ridge weight on c20, c11, c02 (default 1e-3)")
-    parser.add_argument("--bulk-modulus-mpa", type=float, default=None,
+    parser.add_argument("--bulk-modulus-mpa", type=positive_float, default=None,
                         help="bulk modulus (default 100 x fitted shear modulus)")
     parser.add_argument("--json", type=Path, default=None, help="write the fit records here")
     parser.add_argument("--plot", type=Path, default=None, help="write a PNG of fit vs data")
@@ -39,6 +41,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Fit every CSV, print a summary, write the JSON and PNG if asked."""
+    from fea.errors import FitDataError
     from fea.fit import fit_mooney_rivlin, fit_record, plot_fit, read_uniaxial_csv
     from studies.atomic import check_writable, output_set
 
@@ -49,10 +52,13 @@ def run(args: argparse.Namespace) -> int:
     records, plotted = {}, {}
     for path in args.csv:
         lam, sig = read_uniaxial_csv(path)
-        res = fit_mooney_rivlin(lam, sig, max_stretch=args.max_stretch,
-                                bulk_modulus=args.bulk_modulus_mpa,
-                                stable_range=tuple(args.stable_range),
-                                regularization=args.regularization)
+        try:
+            res = fit_mooney_rivlin(lam, sig, max_stretch=args.max_stretch,
+                                    bulk_modulus=args.bulk_modulus_mpa,
+                                    stable_range=tuple(args.stable_range),
+                                    regularization=args.regularization)
+        except FitDataError as exc:  # the data's fault: say which file
+            raise FitDataError(f"{path}: {exc}") from None
         label = path.stem
         records[label] = fit_record(res, lam, sig, source=f"{path.name}: {_SOURCE}")
         plotted[label] = (res, lam, sig)
