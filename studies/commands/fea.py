@@ -6,6 +6,8 @@ import argparse
 import logging
 from pathlib import Path
 
+from studies.commands._args import add_mesh_arguments, positive_float, positive_int, theta_deg
+
 NAME = "fea"
 HELP = "solve one actuator 0 -> p_max: tip curve (Parquet/CSV), ParaView VTU series, plot"
 
@@ -13,17 +15,17 @@ log = logging.getLogger(__name__)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--theta", type=float, default=90.0, help="chamber angle, deg")
-    parser.add_argument("--pmax", type=float, default=0.6, help="highest pressure, MPa")
-    parser.add_argument("--steps", type=int, default=12, help="recorded pressure levels")
+    parser.add_argument("--theta", type=theta_deg, default=90.0,
+                        help="chamber angle, deg (35..145)")
+    parser.add_argument("--pmax", type=positive_float, default=0.6,
+                        help="highest pressure, MPa (at most where the walls leave the "
+                             "material's fitted range: 4.2 MPa for the default design)")
+    parser.add_argument("--steps", type=positive_int, default=12,
+                        help="recorded pressure levels")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     parser.add_argument("--material", default="TPU_95A",
                         help="preset in fea.presets (e.g. TPU_95A, PROTOTYPE_TPU)")
-    parser.add_argument("--mesh-size", type=float, default=None, help="element size, mm")
-    parser.add_argument("--wall-size", type=float, default=None,
-                        help="element size on the cavity walls, mm")
-    parser.add_argument("--order", type=int, choices=(1, 2), default=2,
-                        help="displacement order (1: pure displacement, locks; 2: mixed u-p)")
+    add_mesh_arguments(parser, order_default=2)
     parser.add_argument("--linear-solver", choices=("pardiso", "superlu"), default="pardiso")
     parser.add_argument("--mesh-cache", type=Path, default=Path(".cache/meshes"))
     parser.add_argument("--no-vtu", action="store_true", help="skip the VTU series")
@@ -59,22 +61,26 @@ def run(args: argparse.Namespace) -> int:
 
     from fea import SolverSettings, presets, solve
     from fea.curve import curve_from_result, curve_pressures_mpa
+    from fea.pressure_limit import check_pressure
     from geometry import MeshSettings, SPADesign, mesh_design
+    from geometry.estimate import check_mesh_size
+    from studies.errors import UsageError
     from studies.atomic import check_writable, output_set
 
     check_writable(args.out, flag="--out", folder=True)
     check_writable(args.mesh_cache, flag="--mesh-cache", folder=True)
-    if args.steps < 1:
-        raise ValueError(f"--steps must be >= 1, got {args.steps}")
-    if not hasattr(presets, args.material):
-        raise ValueError(f"--material must name a preset in fea.presets, got {args.material!r}")
+    if args.material not in presets.__all__:
+        raise UsageError(f"--material must name a preset of fea.presets "
+                         f"({', '.join(presets.__all__)}), got {args.material!r}")
     material = getattr(presets, args.material)
     design = SPADesign(theta_deg=args.theta)
+    check_pressure(args.pmax, design, material, flag="--pmax")
     mesh = MeshSettings()
     if args.mesh_size is not None:
         mesh = dataclasses.replace(mesh, size_mm=args.mesh_size)
     if args.wall_size is not None:
         mesh = dataclasses.replace(mesh, wall_size_mm=args.wall_size)
+    check_mesh_size(design, mesh.size_mm, mesh.wall_size_mm, args.max_elements)
     solver = SolverSettings(order=args.order, mixed=args.order == 2,
                             linear_solver=args.linear_solver)
     pressures = curve_pressures_mpa(args.pmax, args.pmax / args.steps)
