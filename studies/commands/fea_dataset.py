@@ -100,12 +100,17 @@ def run(args: argparse.Namespace) -> int:
     from studies.atomic import check_writable
     from studies.errors import SolverFailure
     from studies.sequences import generate_sequences, read_sequences
+    from fea.presets import TPU_95A
+    from fea.pressure_limit import check_pressure
+    from geometry import SPADesign
     from studies.sweep import DEFAULT_CACHE_DIR, fea_dataset
 
     cache_dir = args.cache_dir or DEFAULT_CACHE_DIR
     check_writable(args.out, flag="--out", suffixes=(".parquet", ".csv"))
     check_writable(cache_dir, flag="--cache-dir", folder=True)
     thetas = args.thetas
+    for theta in thetas:  # the sweep's material is fea.TPU_95A
+        check_pressure(args.p_max, SPADesign(theta_deg=theta), TPU_95A, flag="--p-max")
     seqs = read_sequences(args.sequences) if args.sequences else generate_sequences()
     mesh, solver = fea_settings(args)
     with executor_for(args.workers, args.dask) as executor:

@@ -70,6 +70,8 @@ def _make_table(args: argparse.Namespace) -> int:
     from tqdm.auto import tqdm
 
     from fea.curve import response_curve
+    from fea.presets import TPU_95A
+    from fea.pressure_limit import check_pressure
     from geometry import SPADesign
     from studies.commands.fea_dataset import fea_settings
     from studies.sweep import DEFAULT_CACHE_DIR
@@ -87,6 +89,8 @@ def _make_table(args: argparse.Namespace) -> int:
         mesh, solver = fea_settings(args)
         cache = args.cache_dir or DEFAULT_CACHE_DIR
         thetas = args.thetas
+        for theta in thetas:  # response_curve's material is fea.TPU_95A
+            check_pressure(args.p_max, SPADesign(theta_deg=theta), TPU_95A, flag="--p-max")
         curves = [
             response_curve(SPADesign(theta_deg=t), None, args.p_max, mesh, solver, cache)
             for t in tqdm(thetas, desc="FEA curves", disable=args.no_progress)
