@@ -392,7 +392,30 @@ def _check_sidecar(path: Path, meta: dict[str, Any], n_rows: int) -> None:
             "Write the dataset again, or delete the sidecar to read the table without metadata")
 
 
+def _check_csv_rows(path: Path) -> None:
+    """Refuse a CSV with a row of more or fewer fields than its header (a truncated file, an
+    extra field), naming the line: pandas would say "Error tokenizing data" or "cannot safely
+    convert passed user dtype of bool"."""
+    import csv
+
+    from studies.errors import InputFileError
+
+    with open(path, newline="", encoding="utf-8-sig") as fh:
+        reader = csv.reader(fh)
+        header = next(reader, None)
+        if not header:
+            raise InputFileError(f"{path}: empty file (no header line)")
+        for row in reader:
+            if row and len(row) != len(header):
+                raise InputFileError(
+                    f"{path}: line {reader.line_num} has {len(row)} fields but the header has "
+                    f"{len(header)} (a truncated file or an extra field); repair or rewrite it")
+
+
 def _read_csv(path: Path) -> pd.DataFrame:
+    from studies.errors import InputFileError
+
+    _check_csv_rows(path)
     header = pd.read_csv(path, nrows=0).columns
     dtypes = {}
     na_values = {}
@@ -403,7 +426,11 @@ def _read_csv(path: Path) -> pd.DataFrame:
         dtypes[name] = str if col.kind == "str" else _DTYPES[col.kind]
         if col.kind == "float":
             na_values[name] = ["", "nan", "NaN"]
-    return pd.read_csv(path, dtype=dtypes, keep_default_na=False, na_values=na_values)
+    try:
+        return pd.read_csv(path, dtype=dtypes, keep_default_na=False, na_values=na_values)
+    except (ValueError, pd.errors.ParserError) as exc:  # e.g. a word in a number column
+        raise InputFileError(f"{path}: a value does not fit its column's type "
+                             f"({' '.join(str(exc).split())}); repair or rewrite it") from None
 
 
 def read_dataset(
@@ -415,9 +442,16 @@ def read_dataset(
     if not path.is_file():
         raise FileNotFoundError(f"dataset {str(path)!r} does not exist")
     if fmt == "parquet":
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
-        table = pq.read_table(path)
+        from studies.errors import InputFileError
+
+        try:
+            table = pq.read_table(path)
+        except (pa.ArrowException, OSError) as exc:
+            raise InputFileError(f"{path}: not a readable Parquet file (truncated or corrupt: "
+                                 f"{exc}); write it again") from None
         raw = (table.schema.metadata or {}).get(META_KEY)
         meta = json.loads(raw) if raw else {}
         df = table.to_pandas()
