@@ -83,7 +83,7 @@ lock:
 	  .cache/lock-tools/bin/pip install -q uv==$(UV_VERSION); }
 	.cache/lock-tools/bin/uv pip compile pyproject.toml --extra dev --python-version 3.11 \
 	  $(if $(wildcard $(TORCH_WHEELS)),--find-links $(TORCH_WHEELS)) \
-	  --build-constraints $(BUILD_CONSTRAINTS) --custom-compile-command "make lock" -o $(LOCK)
+	  --build-constraints $(BUILD_CONSTRAINTS) --custom-compile-command "make lock" --quiet -o $(LOCK)
 
 clean:
 	rm -rf $(VENV) .cache out
