@@ -7,11 +7,12 @@ case-insensitively by name (``time``/``t``, ``pressure``/``p``, ``x``/``tip_x``,
 (``x_mm``, ``x [m]``, ``p (kPa)``, ``t_ms``). Units: length mm/m, pressure MPa/kPa/bar, time
 s/ms, angle deg.
 
-Bad input is refused with a ``ValueError`` naming the file, the line (header = line 1), the
-data row and the column, and nothing is written: empty files, missing or duplicated columns,
-ragged rows, non-numeric or empty cells, NaN/inf, time not increasing within a sequence,
-pressure or theta out of range, and mixed units (between the x, y, z columns, between files,
-or a header unit that contradicts the one given).
+Bad input is refused with an :class:`studies.errors.InputFileError` (a ``ValueError``) naming
+the file, the line (header = line 1), the data row and the column, and nothing is written:
+empty files, missing or duplicated columns, ragged rows, non-numeric or empty cells, NaN/inf,
+time not increasing within a sequence, pressure or theta out of range, and mixed units
+(between the x, y, z columns, between files, or a header unit that contradicts the one given).
+A UTF-8 byte-order mark (an Excel export) is accepted.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from studies.errors import InputFileError
 from studies.schema import COLUMNS, content_id, validate, write_dataset
 
 __all__ = ["UNITS", "import_csv"]
@@ -85,7 +87,7 @@ def _quantity_key(key: str) -> str:
         return _TIDY[k]
     if k in _ALIASES:
         return k
-    raise ValueError(f"column mapping key {key!r} is not one of {sorted(_ALIASES)} "
+    raise InputFileError(f"column mapping key {key!r} is not one of {sorted(_ALIASES)} "
                      f"(or {sorted(_TIDY)})")
 
 
@@ -94,14 +96,14 @@ def _match_columns(name: str, header: list[str], mapping: Mapping[str, str]) -> 
     seen: dict[str, int] = {}
     for i, h in enumerate(lowered):
         if h in seen:
-            raise ValueError(f"{name}: line 1: duplicated column {header[i].strip()!r} "
+            raise InputFileError(f"{name}: line 1: duplicated column {header[i].strip()!r} "
                              f"(columns {seen[h] + 1} and {i + 1})")
         seen[h] = i
     explicit = {_quantity_key(k): v for k, v in mapping.items()}
     found: dict[str, _Column] = {}
     for quantity, wanted in explicit.items():
         if wanted.strip().lower() not in seen:
-            raise ValueError(f"{name}: line 1: missing column {wanted!r} mapped to {quantity} "
+            raise InputFileError(f"{name}: line 1: missing column {wanted!r} mapped to {quantity} "
                              f"(header: {[h.strip() for h in header]})")
         i = seen[wanted.strip().lower()]
         found[quantity] = _Column(i, header[i].strip(), quantity, _split_unit(header[i])[1])
@@ -114,12 +116,12 @@ def _match_columns(name: str, header: list[str], mapping: Mapping[str, str]) -> 
             if quantity in explicit or base not in aliases:
                 continue
             if quantity in found:
-                raise ValueError(f"{name}: line 1: duplicated column for {quantity}: "
+                raise InputFileError(f"{name}: line 1: duplicated column for {quantity}: "
                                  f"{found[quantity].header!r} and {h.strip()!r}")
             found[quantity] = _Column(i, h.strip(), quantity, unit)
     for quantity in _REQUIRED:
         if quantity not in found:
-            raise ValueError(
+            raise InputFileError(
                 f"{name}: line 1: missing column for {quantity} (looked for "
                 f"{list(_ALIASES[quantity])} with an optional unit; map it with columns=/--map)")
     return found
@@ -139,17 +141,17 @@ def _resolve_units(name: str, cols: dict[str, _Column], given: dict[str, str | N
             continue
         unit = col.unit
         if unit is not None and unit not in UNITS[kind]:
-            raise ValueError(f"{name}: line 1, column {col.header!r}: unit {unit!r} is not a "
+            raise InputFileError(f"{name}: line 1, column {col.header!r}: unit {unit!r} is not a "
                              f"{kind} unit {sorted(UNITS[kind])}")
         option = given.get(kind)
         if unit is not None and option is not None and unit != option:
-            raise ValueError(f"{name}: line 1, column {col.header!r}: mixed units: the header "
+            raise InputFileError(f"{name}: line 1, column {col.header!r}: mixed units: the header "
                              f"says {unit!r} but {kind} unit {option!r} was given")
         unit = unit or option
         if unit is None:
             unit = next(iter(UNITS[kind]))
         if kind in chosen and chosen[kind][0] != unit:
-            raise ValueError(f"{name}: line 1, column {col.header!r}: mixed units: {kind} in "
+            raise InputFileError(f"{name}: line 1, column {col.header!r}: mixed units: {kind} in "
                              f"{unit!r} here but in {chosen[kind][0]!r} in {chosen[kind][1]}")
         chosen.setdefault(kind, (unit, f"{name} column {col.header!r}"))
         factors[quantity] = UNITS[kind][unit]
@@ -161,7 +163,7 @@ def _check_range(name, line, row, col: _Column, value: float, tidy: str, shown: 
     lo = -math.inf if spec.low is None else spec.low
     hi = math.inf if spec.high is None else spec.high
     if not lo <= value <= hi:
-        raise ValueError(f"{name}: line {line} (data row {row}), column {col.header!r}: "
+        raise InputFileError(f"{name}: line {line} (data row {row}), column {col.header!r}: "
                          f"{shown!r} = {value!r} {spec.unit} is outside [{lo}, {hi}] {spec.unit}")
 
 
@@ -171,16 +173,16 @@ def _read_file(path: Path, mapping, given, chosen, theta_option: float | None):
         rows = list(csv.reader(fh))
     numbered = [(i + 1, r) for i, r in enumerate(rows) if any(c.strip() for c in r)]
     if not numbered:
-        raise ValueError(f"{name}: empty file (no header, no data)")
+        raise InputFileError(f"{name}: empty file (no header, no data)")
     (_, header), body = numbered[0], numbered[1:]
     if not body:
-        raise ValueError(f"{name}: empty file (a header but no data rows)")
+        raise InputFileError(f"{name}: empty file (a header but no data rows)")
     cols = _match_columns(name, header, mapping)
     if "theta" in cols and theta_option is not None:
-        raise ValueError(f"{name}: line 1, column {cols['theta'].header!r}: theta given twice "
+        raise InputFileError(f"{name}: line 1, column {cols['theta'].header!r}: theta given twice "
                          f"(a theta column and theta_deg={theta_option!r})")
     if "theta" not in cols and theta_option is None:
-        raise ValueError(f"{name}: no theta: add a theta column or give theta_deg/--theta")
+        raise InputFileError(f"{name}: no theta: add a theta column or give theta_deg/--theta")
     factors = _resolve_units(name, cols, given, chosen)
     numeric = [q for q in ("time", "pressure", "x", "y", "z", "theta") if q in cols]
     tidy = {"time": "time_s", "pressure": "pressure_mpa", "x": "x_mm", "y": "y_mm",
@@ -192,22 +194,24 @@ def _read_file(path: Path, mapping, given, chosen, theta_option: float | None):
     for row, (line, cells) in enumerate(body, start=1):
         where = f"{name}: line {line} (data row {row})"
         if len(cells) != len(header):
-            raise ValueError(f"{where}: {len(cells)} fields but the header has {len(header)}")
+            raise InputFileError(f"{where}: {len(cells)} fields but the header has {len(header)}")
         label = cells[cols["sequence"].index].strip() if "sequence" in cols else ""
         if "sequence" in cols and not label:
-            raise ValueError(f"{where}, column {cols['sequence'].header!r}: empty sequence label")
+            raise InputFileError(f"{where}, column {cols['sequence'].header!r}: empty sequence "
+                                 "label")
         for q in numeric:
             col = cols[q]
             text = cells[col.index].strip()
             if not text:
-                raise ValueError(f"{where}, column {col.header!r}: empty cell")
+                raise InputFileError(f"{where}, column {col.header!r}: empty cell")
             try:
                 raw = float(text)
             except ValueError:
-                raise ValueError(f"{where}, column {col.header!r}: non-numeric value "
+                raise InputFileError(f"{where}, column {col.header!r}: non-numeric value "
                                  f"{text!r}") from None
             if not math.isfinite(raw):
-                raise ValueError(f"{where}, column {col.header!r}: value {text!r} is not finite")
+                raise InputFileError(f"{where}, column {col.header!r}: value {text!r} is not "
+                                     "finite")
             mul, div = factors[q]
             value = raw * mul / div
             _check_range(name, line, row, col, value, tidy[q], raw)
@@ -215,13 +219,13 @@ def _read_file(path: Path, mapping, given, chosen, theta_option: float | None):
         t = out["time"][-1]
         if label in last and t <= last[label][0]:
             seq = f" of sequence {label!r}" if label else ""
-            raise ValueError(f"{where}, column {cols['time'].header!r}: time {t!r} s does not "
+            raise InputFileError(f"{where}, column {cols['time'].header!r}: time {t!r} s does not "
                              f"increase (line {last[label][1]}{seq} has {last[label][0]!r} s)")
         last[label] = (t, line)
         if "theta" in cols:
             th = out["theta"][-1]
             if theta_of.setdefault(label, th) != th:
-                raise ValueError(f"{where}, column {cols['theta'].header!r}: theta {th!r} "
+                raise InputFileError(f"{where}, column {cols['theta'].header!r}: theta {th!r} "
                                  f"changes within sequence {label!r} (was {theta_of[label]!r})")
         out["sequence"].append(label)
     frame = pd.DataFrame({tidy[q]: out[q] for q in numeric})
@@ -241,13 +245,13 @@ def _theta_options(paths: list[Path], theta_deg) -> list[float | None]:
         if len(values) == 1:
             values *= len(paths)
         if len(values) != len(paths):
-            raise ValueError(f"theta_deg needs one angle or one per file ({len(paths)}), "
+            raise InputFileError(f"theta_deg needs one angle or one per file ({len(paths)}), "
                              f"got {len(values)}")
     for p, v in zip(paths, values, strict=True):
         if v is not None:
             lo, hi = COLUMNS["theta_deg"].low, COLUMNS["theta_deg"].high
             if not lo <= float(v) <= hi:
-                raise ValueError(f"{p}: theta_deg must be in [{lo}, {hi}], got {v!r}")
+                raise InputFileError(f"{p}: theta_deg must be in [{lo}, {hi}], got {v!r}")
     return [None if v is None else float(v) for v in values]
 
 
@@ -292,11 +296,12 @@ def import_csv(
         paths = [paths]
     paths = [Path(p) for p in paths]
     if not paths:
-        raise ValueError("paths must name at least one CSV file, got none")
+        raise InputFileError("paths must name at least one CSV file, got none")
     given = {}
     for kind, unit in (("length", length_unit), ("pressure", pressure_unit), ("time", time_unit)):
         if unit is not None and unit.lower() not in UNITS[kind]:
-            raise ValueError(f"{kind}_unit must be one of {sorted(UNITS[kind])}, got {unit!r}")
+            raise InputFileError(f"{kind}_unit must be one of {sorted(UNITS[kind])}, "
+                                 f"got {unit!r}")
         given[kind] = None if unit is None else unit.lower()
     for p in paths:
         if not p.is_file():

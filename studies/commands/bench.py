@@ -7,6 +7,8 @@ import dataclasses
 import shlex
 from pathlib import Path
 
+from studies.commands._args import add_mesh_arguments, angle_list, finite_float, positive_int
+
 NAME = "bench"
 HELP = ("virtual-bench recordings with ground truth at the printed angles "
         "(synthetic; 52 sequences, 1128 steps, 36/16 split)")
@@ -18,9 +20,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="output .parquet or .csv")
     parser.add_argument("--plot", nargs="?", const="", default=None, metavar="PNG",
                         help="also draw the recordings (default file: OUT with .png)")
-    parser.add_argument("--thetas", default=",".join(f"{t:g}" for t in PRINTED_THETAS_DEG),
+    parser.add_argument("--thetas", type=angle_list,
+                        default=",".join(f"{t:g}" for t in PRINTED_THETAS_DEG),
                         help="printed angles, deg (comma list or start:stop:step)")
-    parser.add_argument("--curve-thetas", default="35:145:5",
+    parser.add_argument("--curve-thetas", type=angle_list, default="35:145:5",
                         help="angles of the nominal FEA curves the ground truth is "
                              "interpolated over, deg (must include the printed angles)")
     parser.add_argument("--curves-out", type=Path, default=None,
@@ -28,22 +31,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "default OUT with _curves.parquet")
     parser.add_argument("--seed", type=int, default=0, help="camera noise, outliers, split")
     parser.add_argument("--sequence-seed", type=int, default=0, help="pressure sequences")
-    parser.add_argument("--n-sequences", type=int, default=52)
-    parser.add_argument("--n-steps", type=int, default=1128)
+    parser.add_argument("--n-sequences", type=positive_int, default=52)
+    parser.add_argument("--n-steps", type=positive_int, default=1128)
     parser.add_argument("--n-test", type=int, default=16, help="test sequences")
     parser.add_argument("--n-test-steps", type=int, default=334,
                         help="steps in the test sequences (-1: any)")
     for f in dataclasses.fields(BenchParams):
-        parser.add_argument(f"--{f.name.replace('_', '-')}", type=type(f.default),
+        kind = finite_float if isinstance(f.default, float) else type(f.default)
+        parser.add_argument(f"--{f.name.replace('_', '-')}", type=kind,
                             default=f.default, help=f"bench parameter (default {f.default})")
-    parser.add_argument("--mesh-size", type=float, default=None, help="FEA element size, mm")
-    parser.add_argument("--wall-size", type=float, default=None,
-                        help="FEA element size at the cavity walls, mm")
-    parser.add_argument("--order", type=int, choices=(1, 2), default=None,
-                        help="FEA element order (default: the FEA defaults)")
+    add_mesh_arguments(parser)
     parser.add_argument("--cache-dir", type=Path, default=None,
                         help="FEA curve cache (default .cache/fea-curves)")
-    parser.add_argument("--workers", type=int, default=1, help="local FEA worker processes")
+    parser.add_argument("--workers", type=positive_int, default=1,
+                        help="local FEA worker processes")
     parser.add_argument("--no-progress", action="store_true")
 
 
@@ -59,6 +60,8 @@ def _command(args: argparse.Namespace) -> str:
     words = ["spatwin", "bench", "--out", str(args.out)]
     for name in names:
         value = getattr(args, name)
+        if isinstance(value, list):  # angles
+            value = ",".join(f"{v:g}" for v in value)
         if value is not None:
             words += [f"--{name.replace('_', '-')}", str(value)]
     return shlex.join(words)
@@ -72,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     from studies.schema import write_dataset
     from studies.sequences import generate_sequences
     from studies.shipped import write_curves_table
-    from studies.sweep import DEFAULT_CACHE_DIR, parse_thetas, settings_hash, sweep_curves
+    from studies.sweep import DEFAULT_CACHE_DIR, settings_hash, sweep_curves
 
     curves_out = args.curves_out or args.out.with_name(args.out.stem + "_curves.parquet")
     png = None
@@ -84,8 +87,8 @@ def run(args: argparse.Namespace) -> int:
     check_writable(args.cache_dir or DEFAULT_CACHE_DIR, flag="--cache-dir", folder=True)
     params = BenchParams(**{f.name: getattr(args, f.name)
                             for f in dataclasses.fields(BenchParams)})
-    thetas = parse_thetas(args.thetas)
-    curve_thetas = sorted(set(parse_thetas(args.curve_thetas)) | set(thetas))
+    thetas = args.thetas
+    curve_thetas = sorted(set(args.curve_thetas) | set(thetas))
     seqs = generate_sequences(args.n_sequences, args.n_steps, seed=args.sequence_seed)
     mesh, solver = fea_settings(args)
     with executor_for(args.workers, None) as executor:

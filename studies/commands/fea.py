@@ -64,8 +64,8 @@ def run(args: argparse.Namespace) -> int:
     from fea.pressure_limit import check_pressure
     from geometry import MeshSettings, SPADesign, mesh_design
     from geometry.estimate import check_mesh_size
-    from studies.errors import UsageError
     from studies.atomic import check_writable, output_set
+    from studies.errors import UsageError
 
     check_writable(args.out, flag="--out", folder=True)
     check_writable(args.mesh_cache, flag="--mesh-cache", folder=True)

@@ -97,12 +97,12 @@ def executor_for(workers: int, dask: str | None):
 
 
 def run(args: argparse.Namespace) -> int:
-    from studies.atomic import check_writable
-    from studies.errors import SolverFailure
-    from studies.sequences import generate_sequences, read_sequences
     from fea.presets import TPU_95A
     from fea.pressure_limit import check_pressure
     from geometry import SPADesign
+    from studies.atomic import check_writable
+    from studies.errors import SolverFailure
+    from studies.sequences import generate_sequences, read_sequences
     from studies.sweep import DEFAULT_CACHE_DIR, fea_dataset
 
     cache_dir = args.cache_dir or DEFAULT_CACHE_DIR

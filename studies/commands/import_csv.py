@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from studies.commands._args import finite_float
+
 NAME = "import"
 HELP = "import tracking CSV files (time, pressure, tip x y z) as an experiment dataset"
 
@@ -12,7 +14,7 @@ HELP = "import tracking CSV files (time, pressure, tip x y z) as an experiment d
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("files", type=Path, nargs="+", help="CSV files")
     parser.add_argument("--out", type=Path, required=True, help="output .parquet or .csv")
-    parser.add_argument("--theta", type=float, action="append", default=None,
+    parser.add_argument("--theta", type=finite_float, action="append", default=None,
                         help="angle, deg: once for all files or once per file, in order "
                              "(omit when the files have a theta column)")
     parser.add_argument("--length-unit", choices=("mm", "m"), default=None)
@@ -25,11 +27,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _mapping(items: list[str]) -> dict[str, str]:
+    from studies.errors import UsageError
+
     mapping = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key.strip() or not value.strip():
-            raise ValueError(f"--map needs QUANTITY=HEADER, got {item!r}")
+            raise UsageError(f"--map needs QUANTITY=HEADER, got {item!r}")
         mapping[key.strip()] = value.strip()
     return mapping
 

@@ -5,18 +5,21 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from studies.commands._args import positive_float, positive_int
+
 NAME = "sequences"
 HELP = "write seeded irregular pressure-step sequences (default 52 sequences, 1128 steps)"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="output .parquet or .csv")
-    parser.add_argument("--n-sequences", type=int, default=52)
-    parser.add_argument("--n-steps", type=int, default=1128, help="steps in all")
-    parser.add_argument("--p-min", type=float, default=0.1, help="lowest pressure, MPa")
-    parser.add_argument("--p-max", type=float, default=0.6, help="highest pressure, MPa")
-    parser.add_argument("--p-step", type=float, default=0.05, help="pressure grid, MPa")
-    parser.add_argument("--hold", type=float, nargs=2, default=(1.0, 12.0),
+    parser.add_argument("--n-sequences", type=positive_int, default=52)
+    parser.add_argument("--n-steps", type=positive_int, default=1128, help="steps in all")
+    parser.add_argument("--p-min", type=positive_float, default=0.1, help="lowest pressure, MPa")
+    parser.add_argument("--p-max", type=positive_float, default=0.6,
+                        help="highest pressure, MPa")
+    parser.add_argument("--p-step", type=positive_float, default=0.05, help="pressure grid, MPa")
+    parser.add_argument("--hold", type=positive_float, nargs=2, default=(1.0, 12.0),
                         metavar=("MIN_S", "MAX_S"), help="hold-time range, s (log-uniform)")
     parser.add_argument("--seed", type=int, default=0)
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from studies.commands._args import finite_float, positive_int
+
 NAME = "tune"
 HELP = ("tune ESN hyperparameters (optuna, k-fold CV by sequence, per axis, SPA-study "
         "rounds); the study lives in --storage and resumes")
@@ -20,14 +22,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="optuna RDB URL shared by all workers (default SQLite file); "
                              "'memory' for none")
     parser.add_argument("--study-name", default="esn", help="per axis: NAME-axisK")
-    parser.add_argument("--trials", type=int, default=20, help="optimiser trials per round")
-    parser.add_argument("--rounds", type=int, default=5, help="most rounds")
-    parser.add_argument("--min-improvement", type=float, default=0.01,
+    parser.add_argument("--trials", type=positive_int, default=20,
+                        help="optimiser trials per round")
+    parser.add_argument("--rounds", type=positive_int, default=5, help="most rounds")
+    parser.add_argument("--min-improvement", type=finite_float, default=0.01,
                         help="stop when a round improves by less than this fraction")
-    parser.add_argument("--folds", type=int, default=5, help="k-fold CV by sequence")
+    parser.add_argument("--folds", type=positive_int, default=5, help="k-fold CV by sequence")
     parser.add_argument("--sampler", choices=("tpe", "gp"), default="tpe")
     parser.add_argument("--metric", choices=("rmse", "nrmse"), default="rmse")
-    parser.add_argument("--size-range", type=int, nargs=2, default=(10, 2500),
+    parser.add_argument("--size-range", type=positive_int, nargs=2, default=(10, 2500),
                         metavar=("LO", "HI"), help="reservoir sizes searched (log scale)")
     parser.add_argument("--joint", action="store_true",
                         help="one model for x, y, z instead of one per axis")
