@@ -73,9 +73,9 @@ def _make_table(args: argparse.Namespace) -> int:
     from fea.presets import TPU_95A
     from fea.pressure_limit import check_pressure
     from geometry import SPADesign
+    from studies.atomic import check_writable
     from studies.commands.fea_dataset import fea_settings
     from studies.sweep import DEFAULT_CACHE_DIR
-    from studies.atomic import check_writable
     from twin import ResponseTableSimulator
 
     check_writable(args.table, flag="--table", suffixes=(".npz",))
