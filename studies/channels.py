@@ -136,6 +136,18 @@ def _split_groups(path: Path, frame: pd.DataFrame, group: str | None):
         yield f"{path.stem}:{value}", part
 
 
+def _keep(path: Path, frame: pd.DataFrame, column: str, value: str) -> pd.DataFrame:
+    if column not in frame.columns:
+        raise ChannelDataError(
+            f"{path}: no column {column!r} to select rows by; the file has "
+            f"{', '.join(map(repr, map(str, frame.columns)))}"
+        )
+    kept = frame[frame[column].astype(str) == value]
+    if kept.empty:
+        raise ChannelDataError(f"{path}: no row has {column} = {value!r}")
+    return kept
+
+
 def _check_time(name: str, path: Path, part: pd.DataFrame, t: np.ndarray, column: str) -> None:
     steps = np.diff(t)
     if (steps <= 0).any():
@@ -154,6 +166,7 @@ def read_trials(
     outputs: Sequence[str] | None,
     time: str | None = None,
     group: str | None = None,
+    where: tuple[str, str] | None = None,
     min_samples: int = 2,
 ) -> list[Trial]:
     """Read recordings as trials of input and output arrays.
@@ -168,6 +181,9 @@ def read_trials(
         Optional time column (s); its samples must increase strictly within each trial.
     group
         Optional column whose values split a file into trials.
+    where
+        Optional ``(column, value)``: keep only the rows whose column reads ``value``
+        (e.g. ``("split", "train")``).
     min_samples
         Fewest samples a trial may have.
 
@@ -188,6 +204,8 @@ def read_trials(
         if frame.empty:
             raise ChannelDataError(f"{path}: no data rows")
         frame = frame.reset_index(drop=True)
+        if where is not None:
+            frame = _keep(path, frame, *where)
         for name, part in _split_groups(path, frame, group):
             if len(part) < min_samples:
                 raise ChannelDataError(
