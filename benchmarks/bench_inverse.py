@@ -15,9 +15,11 @@
    inversion through a forward ESN, (b) the inverse ESN and (c) the per-step static inverse
    through the FEA curves (which ignores the bench's stiffer print, hysteresis and settling)
    are run through the bench; figure: tracking RMSE (acceptance <= 1.0 mm for (a)). The
-   forward ESN is fitted here on the shipped bench dataset's train split (the study's
-   fixed-parameter ESN, N = 300); ``--model`` adds a saved one (e.g. the study's ESN-tuned).
-   The bench is SYNTHETIC.
+   forward ESNs (the study's fixed-parameter ESN, N = 300) and the inverse ESNs are fitted
+   here on bench recordings: the shipped dataset's train split (4 printed angles) and a
+   fresh bench dataset at all 23 FEA angles; ``--model`` adds a saved forward model (e.g.
+   the study's ESN-tuned). (a) also runs with a slew limit of 0.05 MPa/step at horizons 1
+   and 4. The bench is SYNTHETIC.
 3. **Design inverse** (``--n-design`` targets on the surface at random theta and pressure):
    :func:`twin.inverse.design_search` and one fresh FEA solve at the chosen design; figures:
    the FEA tip's distance from the target (acceptance <= 1.0 mm) and the time per search,
@@ -35,8 +37,8 @@ from pathlib import Path
 import numpy as np
 
 from esn import ESN, load_model
-from studies.commands.inverse import load_table
 from studies.bench_params import PRINTED_THETAS_DEG
+from studies.commands.inverse import load_table
 from studies.commands.track import bench_tip_mm
 from studies.schema import read_dataset
 from studies.shipped import bench_dataset_path
@@ -45,6 +47,8 @@ from twin.track import InverseESN, receding_horizon, tracking_rmse_mm
 
 log = logging.getLogger("bench_inverse")
 _SEED = 2026
+#: Slew limit of the rate-limited runs, MPa per step (the smooth paths need up to ~0.07).
+SLEW_MPA = 0.05
 
 
 def _draws(rng: np.random.Generator, n: int) -> list[tuple[float, float]]:
@@ -146,6 +150,12 @@ def track_part(table, thetas: list[float], rng: np.random.Generator, models: dic
             row[f"mpc[{name}]"] = tracking_rmse_mm(bench_tip_mm(theta, result.pressures_mpa,
                                                                 holds), target)
             row[f"mpc_model[{name}]"] = tracking_rmse_mm(result.predicted_mm, target)
+        slewed = next(k for k in models if "23" in k)  # the valve's rate limit, two horizons
+        for horizon in (1, 4):
+            result = receding_horizon(models[slewed], theta, target, horizon=horizon,
+                                      slew_mpa=SLEW_MPA)
+            row[f"mpc_slew_h{horizon}[{slewed}]"] = tracking_rmse_mm(
+                bench_tip_mm(theta, result.pressures_mpa, holds), target)
         for name, inverse in inverses.items():
             p_inv = inverse.predict(target, theta)
             row[f"inverse[{name}]"] = tracking_rmse_mm(bench_tip_mm(theta, p_inv, holds),

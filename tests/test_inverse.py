@@ -11,8 +11,7 @@ import pytest
 from studies.cli import main
 from studies.shipped import read_curves_table
 from twin import ResponseTableSimulator
-from twin.inverse import (InverseInputError, design_search, model_inverse, static_inverse,
-                          workspace)
+from twin.inverse import InverseInputError, design_search, model_inverse, static_inverse, workspace
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ import pytest
 
 from studies.cli import main
 from twin.inverse import InverseInputError
-from twin.track import (InverseESN, limit_pressures, receding_horizon, tracking_rmse_mm)
+from twin.track import InverseESN, limit_pressures, receding_horizon, tracking_rmse_mm
 
 
 class Lag:

@@ -124,8 +124,8 @@ def check_target(target_mm: ArrayLike, name: str = "target") -> NDArray:
     """The target as a finite (3,) array in mm, or :class:`InverseInputError`."""
     t = np.asarray(target_mm, dtype=float).ravel()
     if t.size != 3 or not np.all(np.isfinite(t)):
-        raise InverseInputError(
-            f"{name} must be three finite numbers X,Y,Z in mm, got {np.asarray(target_mm).tolist()}")
+        got = np.asarray(target_mm).tolist()
+        raise InverseInputError(f"{name} must be three finite numbers X,Y,Z in mm, got {got}")
     return t
 
 

@@ -14,8 +14,14 @@ from pathlib import Path
 
 import numpy as np
 
-from studies.commands.inverse import (add_common, confirm_into, load_table, parse_range,
-                                      parse_triple, report)
+from studies.commands.inverse import (
+    add_common,
+    confirm_into,
+    load_table,
+    parse_range,
+    parse_triple,
+    report,
+)
 
 NAME = "design-search"
 HELP = "angle and pressure that reach a target X,Y,Z, FEA-confirmed, with a workspace PNG"
