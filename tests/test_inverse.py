@@ -211,3 +211,11 @@ def test_fea_confirms_a_static_inverse_within_half_a_millimetre(table):
     answer = static_inverse(table, 60.0, target)
     confirmed = confirm_tip_mm(answer.theta_deg, answer.pressure_mpa)
     assert np.linalg.norm(confirmed - target) < 0.5
+
+
+def test_module_walkthrough_runs():
+    import doctest
+
+    import twin.inverse
+
+    assert doctest.testmod(twin.inverse).failed == 0

@@ -158,3 +158,11 @@ def test_track_cli_refuses_a_bad_path_in_one_line(frame, match, tmp_path, capsys
     assert main(["track", "--theta", "60", "--target", str(csv), "--method", "inverse-esn"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("spatwin track: error:") and match in err[0]
+
+
+def test_module_walkthrough_runs():
+    import doctest
+
+    import twin.track
+
+    assert doctest.testmod(twin.track).failed == 0
