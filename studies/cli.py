@@ -77,6 +77,16 @@ def _one_line(exc: BaseException) -> str:
     return text
 
 
+def _classify(exc: Exception) -> tuple[int, str]:
+    """Exit code and message of a failed command."""
+    if isinstance(exc, ValueError | OSError):  # the user's input or environment
+        return 2, f"error: {_one_line(exc)}"
+    if isinstance(exc, SolverFailure):
+        return 1, f"solver failure: {_one_line(exc)}"
+    return 1, (f"internal error: {type(exc).__name__}: {_one_line(exc)} "  # a bug
+               "(rerun with -v for the traceback, and please report it)")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``spatwin`` console script; returns the exit code."""
     parser = build_parser()
@@ -94,17 +104,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
-    except (ValueError, OSError) as exc:
-        code, message = 2, f"error: {_one_line(exc)}"
-    except SolverFailure as exc:
-        code, message = 1, f"solver failure: {_one_line(exc)}"
-    except Exception as exc:  # a bug: say so in one line, the traceback is one -v away
-        code, message = 1, (f"internal error: {type(exc).__name__}: {_one_line(exc)} "
-                            "(rerun with -v for the traceback, and please report it)")
-    if args.verbose:
-        traceback.print_exc()
-    print(f"{prog}: {message}", file=sys.stderr)
-    return code
+    except Exception as exc:
+        code, message = _classify(exc)
+        if args.verbose:
+            traceback.print_exc()
+        print(f"{prog}: {message}", file=sys.stderr)
+        return code
 
 
 if __name__ == "__main__":
