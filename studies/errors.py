@@ -8,7 +8,7 @@ User-caused failures are ``ValueError`` subclasses (one root per package: ``Geom
 
 from __future__ import annotations
 
-__all__ = ["InputFileError", "SolverFailure", "StudiesError", "UsageError"]
+__all__ = ["ConfigError", "InputFileError", "SolverFailure", "StudiesError", "UsageError"]
 
 
 class StudiesError(ValueError):
@@ -22,6 +22,11 @@ class UsageError(StudiesError):
 class InputFileError(StudiesError):
     """An input file (dataset, model, table) that is unreadable or of the wrong kind for the
     command; the message names the file, the row or field, and the fix."""
+
+
+class ConfigError(StudiesError):
+    """A study configuration file (TOML) with a wrong key, type or value; the message names
+    the file, the key and what is allowed."""
 
 
 class SolverFailure(RuntimeError):
