@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import os
 import signal
-from collections import Counter
 import subprocess
 import sys
 import textwrap
 import time
+from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
