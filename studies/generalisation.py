@@ -305,8 +305,13 @@ def run(config: GeneralisationConfig | None = None) -> GeneralisationResult:
     """Run the whole study and write its report; see the module docstring."""
     from studies.atomic import output_set
 
+    from studies.errors import StudiesError
+
     cfg = GeneralisationConfig() if config is None else config
     out = check_report_folder(cfg.out_dir)
+    if Path(cfg.cache_dir).resolve().is_relative_to(out.resolve()):
+        raise StudiesError(f"cache_dir {cfg.cache_dir} is inside out_dir {out}, which is "
+                           "replaced whole by every run; put the cache elsewhere")
     with output_set() as outs:
         return _run(cfg, out, outs.folder(out))
 

@@ -311,6 +311,12 @@ def test_the_study_refuses_a_folder_that_is_not_a_report(tmp_path):
         check_report_folder(tmp_path, flag="--out")
     check_report_folder(tmp_path / "new", flag="--out")
     assert not (tmp_path / "new").exists()
+    from studies.generalisation import GeneralisationConfig, run
+
+    with pytest.raises(StudiesError, match="cache_dir .* is inside out_dir"):
+        run(GeneralisationConfig(out_dir=str(tmp_path / "new"),
+                                 cache_dir=str(tmp_path / "new" / "cache")))
+    assert not (tmp_path / "new").exists()
 
 
 def test_geometry_on_a_full_disk_writes_none_of_its_files(tmp_path, monkeypatch, capsys):
