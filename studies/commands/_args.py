@@ -35,7 +35,7 @@ __all__ = [
 #: takes minutes, and solving it tens of GB.
 DEFAULT_MAX_ELEMENTS = 200_000
 
-_ADDRESS = re.compile(r"^(tcp|tls|inproc|ucx|ws|wss)://[^\s:/]+(:\d{1,5})?$")
+_ADDRESS = re.compile(r"^(tcp|tls|inproc|ucx|ws|wss)://\S+$")
 
 
 def finite_float(text: str) -> float:
