@@ -133,6 +133,8 @@ def read_uniaxial_csv(path: str | Path) -> tuple[NDArray, NDArray]:
     except UnicodeDecodeError as exc:
         raise FitDataError(f"{path}: not a UTF-8 text file ({exc}); save it as CSV UTF-8"
                            ) from None
+    if not rows:
+        raise FitDataError(f"{path}: no data rows below the header")
     data = np.array(rows, dtype=float).reshape(-1, 2)
     return data[:, 0], data[:, 1]
 
@@ -170,8 +172,9 @@ def stability_check(material: MooneyRivlin, stable_range: tuple[float, float] = 
 
 def _check_inputs(stretch: NDArray, stress: NDArray, min_stretch: float, max_stretch: float,
                   stable_range: tuple[float, float], regularization: float) -> None:
-    if stretch.ndim != 1 or stretch.shape != stress.shape:
-        raise ValueError(f"stretch and true_stress_mpa must be 1-D of equal length, got shapes "
+    if stretch.ndim != 1 or stretch.shape != stress.shape or stretch.size == 0:
+        raise ValueError(f"stretch and true_stress_mpa must be 1-D of equal, nonzero length, "
+                         "got shapes "
                          f"{stretch.shape} and {stress.shape}")
     for name, arr in (("stretch", stretch), ("true_stress_mpa", stress)):
         if not np.all(np.isfinite(arr)):

@@ -1,69 +1,127 @@
-"""k-sigma residual alarms: silent on clean data, firing on an injected fault."""
+"""The CUSUM residual detector: its false-alarm rate is the computed one, it finds a shift in the
+predicted number of steps, and its rules for rests, holds, dropouts and a new normal hold."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pytest
 
-from twin import ResidualMonitor
+from twin import DetectorSettings, PredictiveSpread, ResidualDetector, cusum_arl0
+
+P_LEVELS = np.round(np.arange(0.1, 0.61, 0.05), 2)
 
 
-def run(monitor: ResidualMonitor, residuals: np.ndarray) -> list:
+def commands(rng: np.random.Generator, n: int) -> np.ndarray:
+    """Irregular steps on the valve grid, never the same command twice in a row."""
+    return P_LEVELS[np.cumsum(rng.integers(1, P_LEVELS.size, n)) % P_LEVELS.size]
+
+
+def run(det: ResidualDetector, residuals: np.ndarray, pressures: np.ndarray, start: int = 0):
     events = []
-    for k, r in enumerate(residuals):
-        events += monitor.check(k, r)
+    for k, (r, p) in enumerate(zip(residuals, pressures, strict=True)):
+        events += det.check(start + k, r, float(p), start + k)
     return events
 
 
-def test_silent_on_clean_data() -> None:
+def test_mean_steps_to_a_false_alarm_is_the_computed_arl0() -> None:
+    settings = DetectorSettings(k=0.5, h=3.0, warmup_steps=40)
     rng = np.random.default_rng(0)
-    clean = rng.normal(0.5, 0.2, (5000, 3))  # biased, noisy, but stationary
-    monitor = ResidualMonitor("simulator", k=5.0, window=200, warmup=50)
-    assert run(monitor, clean) == []
-    assert monitor.counts == {"x": 0, "y": 0, "z": 0}
+    lengths = []
+    for _ in range(150):
+        det = ResidualDetector("simulator", PredictiveSpread.unit(), settings)
+        p = commands(rng, 600)
+        r = rng.normal(0.0, 0.3, (600, 3)) + 1.0  # biased and noisy, but stationary
+        events = run(det, r, p)
+        first = min(e.step for e in events if e.kind == "fault")
+        lengths.append((first - settings.warmup_steps + 1) * 3)  # three axes race
+    expected = cusum_arl0(0.5, 3.0)
+    assert abs(np.mean(lengths) / expected - 1.0) < 0.25, (np.mean(lengths), expected)
 
 
-def test_fires_on_an_injected_fault_on_its_axis() -> None:
+def test_silent_on_clean_data_with_outliers_and_finds_a_shift_in_time() -> None:
     rng = np.random.default_rng(1)
-    r = rng.normal(0.0, 0.2, (3000, 3))
-    r[2000:2010, 2] += 3.0  # a 15-sigma fault on z for 10 steps
-    monitor = ResidualMonitor("measurement", k=5.0, window=200, warmup=50)
-    events = run(monitor, r)
-    assert [e.step for e in events] == list(range(2000, 2010))
-    assert {e.axis for e in events} == {"z"} and monitor.counts["z"] == 10
+    p = commands(rng, 3000)
+    r = rng.normal(0.0, 0.2, (3000, 3)) * (1.0 + p)[:, None]  # spread grows with pressure
+    r[rng.random(3000) < 0.01, 0] += 8.0  # tracking outliers
+    det = ResidualDetector("measurement", PredictiveSpread.unit(), nan_is_dropout=True)
+    assert run(det, r[:2000], p[:2000]) == [] and det.n_outliers >= 10
+    r[2000:, 2] += 2.0 * 0.2 * (1.0 + p[2000:])  # a 2-sigma shift on z
+    events = run(det, r[2000:], p[2000:], start=2000)
     first = events[0]
-    assert first.channel == "measurement" and first.k == 5.0
-    assert abs(first.residual_mm - first.mean_mm) > 5.0 * first.sigma_mm
-    assert first.sigma_mm == pytest.approx(0.2, rel=0.15)
+    assert (first.kind, first.axis) == ("fault", "z")
+    s = DetectorSettings()
+    assert first.step - 2000 <= 2 * (s.h + 1.166) / (2.0 - s.k)  # ~9 steps predicted
+    assert det.counts["z"] == 1 and det.counts["x"] == det.counts["y"] == 0
 
 
-def test_a_lasting_fault_keeps_alarming_a_slow_drift_does_not() -> None:
+def test_a_rest_is_not_scored_and_does_not_lock_the_normal() -> None:
+    """300 steps at 0 MPa (outside the spread's commands) between two runs of commands: the
+    second run is scored against the normal of the first (the k-sigma monitor alarmed here)."""
     rng = np.random.default_rng(2)
-    r = rng.normal(0.0, 0.1, (2000, 3))
-    r[:, 1] += np.linspace(0.0, 5.0, 2000)  # 50 sigma of drift, 0.025 sigma per step
-    r[1000:, 0] += 5.0
-    events = run(ResidualMonitor("simulator", k=5.0, window=100, warmup=20), r)
-    assert [e.step for e in events] == list(range(1000, 2000))
-    assert {e.axis for e in events} == {"x"}
+    spread = PredictiveSpread.from_residuals(rng.normal(0.0, 0.3, (3000, 3)),
+                                             commands(rng, 3000), np.full(3000, 5))
+    det = ResidualDetector("measurement", spread, nan_is_dropout=True)
+    p = commands(rng, 200)
+    assert run(det, rng.normal(0.0, 0.3, (200, 3)), p) == []
+    rest = np.full((300, 3), 0.01)  # a near-constant residual at rest
+    assert run(det, rest, np.zeros(300), start=200) == [] and det.status == "rest"
+    assert run(det, rng.normal(0.0, 0.3, (400, 3)), commands(rng, 400), start=500) == []
+    assert det.status == "scored"
 
 
-def test_warmup_nan_and_floor() -> None:
-    monitor = ResidualMonitor("simulator", k=4.0, window=10, warmup=5, min_sigma_mm=0.01)
-    assert run(monitor, np.array([[0.0, 0.0, 1e6]] + [[0.0, 0.0, 0.0]] * 3)) == []  # warming up
-    assert monitor.check(4, (np.nan, 0.0, 0.0)) == ()  # no answer yet: ignored
-    monitor.reset()
-    const = np.zeros((20, 3))
-    const[-1] = [0.03, 0.05, 1e-12]  # sigma is 0: the floor 0.01 mm decides
-    events = run(monitor, const)
-    assert [(e.step, e.axis) for e in events] == [(19, "y")]
+def test_holds_are_not_scored() -> None:
+    det = ResidualDetector("simulator", PredictiveSpread.unit(), DetectorSettings(max_repeats=2))
+    rng = np.random.default_rng(3)
+    run(det, rng.normal(0.0, 0.1, (100, 3)), commands(rng, 100))
+    statuses = []
+    for k in range(5):
+        det.check(100 + k, (0.0, 0.0, 0.0), 0.33, 100 + k)  # one command held for 5 steps
+        statuses.append(det.status)
+    assert statuses == ["scored", "scored", "scored", "rest", "rest"]
+
+
+def test_a_lasting_fault_becomes_the_new_normal() -> None:
+    settings = DetectorSettings(new_normal_steps=50, warmup_steps=20)
+    det = ResidualDetector("measurement", PredictiveSpread.unit(), settings)
+    rng = np.random.default_rng(4)
+    p = commands(rng, 600)
+    r = rng.normal(0.0, 0.1, (600, 3))
+    r[200:, 1] += 1.0  # a 10-sigma step that stays
+    kinds = [(e.kind, e.axis, e.step) for e in run(det, r, p)]
+    full = math.ceil(settings.h / (settings.clip - settings.k))  # clipped steps to cross h
+    assert kinds[0] == ("fault", "y", 200 + full)
+    assert kinds[1] == ("new_normal", "y", kinds[0][2] + 49)
+    assert len(kinds) == 2  # warmed up again on the new level: quiet
+
+
+def test_a_dropout_is_reported_as_such_and_not_as_a_fault() -> None:
+    det = ResidualDetector("measurement", PredictiveSpread.unit(), nan_is_dropout=True)
+    rng = np.random.default_rng(5)
+    p = commands(rng, 300)
+    r = rng.normal(0.0, 0.1, (300, 3))
+    r[150:160] = np.nan
+    events = run(det, r, p)
+    assert [(e.kind, e.axis, e.step) for e in events] == [("dropout", "xyz", 150),
+                                                          ("dropout_end", "xyz", 160)]
+    assert events[1].statistic == 10.0 and sum(det.counts.values()) == 0
+    sim = ResidualDetector("simulator", PredictiveSpread.unit())
+    assert sim.check(0, (math.nan,) * 3, 0.3, 0) == ()  # no answer yet: silent
 
 
 @pytest.mark.parametrize(
     ("kwargs", "match"),
-    [({"k": 0.0}, "alarm k must be > 0"), ({"window": 1}, "alarm window must be >= 2"),
-     ({"warmup": 300}, r"alarm warmup must be in \[2, window=200\]"),
-     ({"min_sigma_mm": -1.0}, "min_sigma_mm must be >= 0")],
+    [({"k": 0.0}, "detector k must be > 0"), ({"h": -1.0}, "detector h must be > 0"),
+     ({"clip": 0.4}, r"detector clip must be > k = 0.5"),
+     ({"warmup_steps": 5}, "detector warmup_steps must be >= 10"),
+     ({"memory_steps": 0}, "detector memory_steps must be >= 1")],
 )
-def test_refuses_bad_parameters(kwargs: dict, match: str) -> None:
+def test_refuses_bad_settings(kwargs: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
-        ResidualMonitor("x", **kwargs)
+        DetectorSettings(**kwargs)
+
+
+def test_spread_refuses_mismatched_inputs() -> None:
+    with pytest.raises(ValueError, match="one row per step"):
+        PredictiveSpread.from_residuals(np.zeros((10, 3)), np.zeros(9), np.zeros(10))

@@ -65,7 +65,7 @@ def test_perfect_model_has_zero_residual(table: ResponseTableSimulator) -> None:
         assert np.all(out.residual_sim_mm == 0.0) and np.all(out.residual_meas_mm == 0.0)
         assert out.lag_steps == 0 and out.alarms == ()
     assert twin.n_steps == 300
-    assert twin.alarm_counts["simulator"] == {"x": 0, "y": 0, "z": 0}
+    assert twin.alarm_counts["simulator"] == {"x": 0, "y": 0, "z": 0, "gain": 0}
 
 
 def test_esn_residual_is_exactly_its_own_fit_error(table: ResponseTableSimulator) -> None:
@@ -124,18 +124,19 @@ def test_adaptation_cuts_the_error_on_a_softening_actuator(table: ResponseTableS
 
 
 def test_alarm_on_an_injected_measurement_fault(table: ResponseTableSimulator) -> None:
-    twin = Twin(TableModel(table, 60.0), table, 60.0, alarm_k=5.0, min_sigma_mm=0.01)
+    twin = Twin(TableModel(table, 60.0), table, 60.0)
     rng = np.random.default_rng(8)
     events = []
     for k, p in enumerate(held_steps(rng, 600)):
         meas = table.tip_scalar(p, 60.0) + rng.normal(0.0, 0.05, 3)
-        if 400 <= k < 405:
-            meas[0] += 2.0  # a slipping marker
+        if k >= 400:
+            meas[0] += 2.0  # a slipped marker
         events += twin.step(p, meas).alarms
-    assert [(e.step, e.channel, e.axis) for e in events] == [
-        (k, "measurement", "x") for k in range(400, 405)
-    ]
-    assert twin.alarm_counts["measurement"]["x"] == 5
+    first = events[0]
+    assert (first.channel, first.axis, first.kind) == ("measurement", "x", "fault")
+    assert 400 <= first.step <= 420  # the CUSUM crosses in 7 scored steps (holds not scored)
+    assert twin.alarm_counts["measurement"]["x"] == 1
+    assert twin.alarm_counts["simulator"] == {"x": 0, "y": 0, "z": 0, "gain": 0}
 
 
 def test_a_lagging_simulator_is_compared_with_the_model_at_its_step(

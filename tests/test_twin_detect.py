@@ -3,7 +3,6 @@ firing on a fault within a bounded delay."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from esn import ESN

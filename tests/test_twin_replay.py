@@ -34,7 +34,7 @@ def setup(tmp_path_factory):
     seqs = generate_sequences(6, 90, seed=1)
     run = seqs.assign(source="bench", design_id="synthetic", theta_deg=60.0)
     tip = table.tip_mm(run["pressure_mpa"].to_numpy(), 60.0)
-    tip[40, 2] += 5.0  # one outlier, to be flagged
+    tip[40, 2] += 5.0  # one tracking outlier: clipped, not a fault
     run[["x_mm", "y_mm", "z_mm"]] = tip
     write_dataset(run, root / "run.parquet")
     X = [np.c_[g["pressure_mpa"], np.full(len(g), math.radians(60.0))]
@@ -47,7 +47,7 @@ def setup(tmp_path_factory):
 
 def test_replay_log_columns_and_numbers(setup) -> None:
     _, table, run, model = setup
-    twin = Twin(model, table, 60.0, alarm_k=4.0, window=50, warmup=20, min_sigma_mm=0.01)
+    twin = Twin(model, table, 60.0)
     log = replay(twin, run.sample(frac=1.0, random_state=0), progress=False)  # any row order
     assert list(log.columns) == list(LOG_COLUMNS) and len(log) == len(run)
     ordered = run.sort_values(["sequence_id", "step"]).reset_index(drop=True)
@@ -59,7 +59,7 @@ def test_replay_log_columns_and_numbers(setup) -> None:
     res = log[["model_x_mm", "model_y_mm", "model_z_mm"]].to_numpy() - log[
         ["meas_x_mm", "meas_y_mm", "meas_z_mm"]].to_numpy()
     np.testing.assert_allclose(res, log[["res_meas_x_mm", "res_meas_y_mm", "res_meas_z_mm"]])
-    assert log.loc[40, "alarms"] == "measurement:z"
+    assert (log["n_alarms"] == 0).all()  # one outlier is clipped, not a fault
     assert (log["twin_step"] == np.arange(len(log))).all() and (log["lag_steps"] == 0).all()
 
 

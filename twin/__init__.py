@@ -14,35 +14,44 @@ for every command and reports where they part:
 [98.5, 0.0, -12.0]
 
 ``Twin(model, table, theta_deg=60.0).step(0.3, measurement_mm=...)`` then returns a
-:class:`TwinStep` with the model's and the table's tip, both residuals and any alarms; with
-``adapt=True`` the model's readout follows the measurements (recursive least squares). A
+:class:`TwinStep` with the model's and the table's tip, both residuals and what the CUSUM
+detectors of :mod:`twin.detect` reported (scaled by the model's :class:`PredictiveSpread`);
+with ``adapt=True`` the model's readout follows the measurements (recursive least squares). A
 :class:`LiveFEASimulator` runs sfepy in a background process instead and answers late, with
-its lag reported. :func:`replay` streams a recorded run through a twin into a log table.
+its lag reported. :func:`replay` streams a recorded run through a twin into a log table;
+:mod:`twin.stream` takes live samples over UDP and :mod:`twin.dashboard` shows them in a
+browser.
 """
 
 from twin.adapt import ReadoutAdapter
-from twin.alarms import AlarmEvent, ResidualMonitor
+from twin.alarms import AlarmEvent
 from twin.core import Twin, TwinStep
+from twin.detect import DetectorSettings, ResidualDetector, cusum_arl0
 from twin.drift import DriftingActuator
 from twin.live import LiveFEASimulator, fea_tip_mm
 from twin.replay import LOG_COLUMNS, replay
 from twin.rls import RecursiveLeastSquares
 from twin.simulator import Simulator, SimulatorReading
+from twin.spread import PredictiveSpread, cv_residuals
 from twin.table import ResponseTableSimulator
 
 __all__ = [
     "LOG_COLUMNS",
     "AlarmEvent",
+    "DetectorSettings",
     "DriftingActuator",
     "LiveFEASimulator",
     "ReadoutAdapter",
     "RecursiveLeastSquares",
-    "ResidualMonitor",
+    "PredictiveSpread",
+    "ResidualDetector",
     "ResponseTableSimulator",
     "Simulator",
     "SimulatorReading",
     "Twin",
     "TwinStep",
+    "cusum_arl0",
+    "cv_residuals",
     "fea_tip_mm",
     "replay",
 ]

@@ -7,12 +7,15 @@ the model's recent outputs and compares the answer with the model's output *for 
 command*, reporting the answer's lag in steps and seconds. When a measurement comes with the
 command the twin also reports model - measurement and, with ``adapt=True``, updates the
 model's readout by recursive least squares (:mod:`twin.adapt`). Both residual channels feed
-k-sigma alarms (:mod:`twin.alarms`).
+CUSUM detectors (:mod:`twin.detect`): the measurement channel scaled by the model's predictive
+spread (:class:`twin.spread.PredictiveSpread`, from CV residuals), the simulator channel by a
+scale it learns at the run's start.
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import logging
 import math
 from dataclasses import dataclass
@@ -21,9 +24,11 @@ from typing import Any
 import numpy as np
 
 from twin.adapt import ReadoutAdapter
-from twin.alarms import AlarmEvent, ResidualMonitor
+from twin.alarms import AlarmEvent
+from twin.detect import LANES, DetectorSettings, ResidualDetector
 from twin.runner import make_runner
 from twin.simulator import Simulator
+from twin.spread import PredictiveSpread
 
 __all__ = ["Twin", "TwinStep"]
 
@@ -60,7 +65,9 @@ class TwinStep:
     residual_meas_mm : ndarray, shape (3,) or None
         ``model_mm - measurement_mm``, if a measurement was given.
     alarms : tuple of AlarmEvent
-        Alarms raised at this step.
+        What the detectors reported at this step (fault onsets, ends, dropouts).
+    active : tuple of str
+        ``"channel:lane"`` of every alarm on after this step (lanes: x, y, z, gain).
     """
 
     step: int
@@ -74,6 +81,7 @@ class TwinStep:
     measurement_mm: np.ndarray | None
     residual_meas_mm: np.ndarray | None
     alarms: tuple[AlarmEvent, ...]
+    active: tuple[str, ...] = ()
 
 
 class Twin:
@@ -94,14 +102,12 @@ class Twin:
         RLS forgetting factor in (0, 1] (memory about 1 / (1 - forgetting) measurements).
     adapt_delta : float
         RLS prior precision (> 0): how strongly the adapted readout is held to the fitted one.
-    alarm_k : float
-        Alarm threshold in standard deviations of a residual's recent history.
-    window : int
-        Length of that history, steps.
-    warmup : int
-        Residuals needed before alarms can fire (default: ``min(50, window)``).
-    min_sigma_mm : float
-        Floor on the alarm standard deviation, mm.
+    spread : PredictiveSpread, optional
+        The model's predictive spread (model - measurement) from CV residuals on its training
+        data (:func:`twin.spread.cv_residuals`); without it the detectors learn the scale of
+        both channels at the run's start and score every command.
+    detector : DetectorSettings, optional
+        CUSUM threshold, warm-up and the rules of :mod:`twin.detect`.
     fast : bool
         Step ESN models through :class:`twin.fast.FastESNStepper` (same numbers to round-off,
         several times faster); other models always use their own ``step``.
@@ -116,10 +122,8 @@ class Twin:
         adapt: bool = False,
         forgetting: float = 0.999,
         adapt_delta: float = 1.0,
-        alarm_k: float = 4.0,
-        window: int = 200,
-        warmup: int | None = None,
-        min_sigma_mm: float = 1e-3,
+        spread: PredictiveSpread | None = None,
+        detector: DetectorSettings | None = None,
         fast: bool = True,
     ) -> None:
         if not isinstance(simulator, Simulator):
@@ -136,11 +140,13 @@ class Twin:
         self.adapter = (
             ReadoutAdapter(self.model, forgetting=forgetting, delta=adapt_delta) if adapt else None
         )
-        warmup = min(50, window) if warmup is None else warmup
-        monitor = {"k": alarm_k, "window": window, "warmup": warmup, "min_sigma_mm": min_sigma_mm}
-        self.monitors = {
-            "simulator": ResidualMonitor("simulator", **monitor),
-            "measurement": ResidualMonitor("measurement", **monitor),
+        spread = PredictiveSpread.unit() if spread is None else spread
+        sim_spread = dataclasses.replace(PredictiveSpread.unit(),
+                                         pressure_range_mpa=spread.pressure_range_mpa)
+        self.detectors = {
+            "simulator": ResidualDetector("simulator", sim_spread, detector),
+            "measurement": ResidualDetector("measurement", spread, detector,
+                                            nan_is_dropout=True),
         }
         self._runner = make_runner(self.model, math.radians(self.theta_deg), fast=fast)
         self._history = np.full((_MODEL_HISTORY, 3), np.nan)
@@ -153,23 +159,26 @@ class Twin:
         """
         self._runner.reset()
         self.simulator.reset()
-        for m in self.monitors.values():
-            m.reset()
+        for d in self.detectors.values():
+            d.reset()
         self._history.fill(np.nan)
         self.n_steps = 0
+        self.seq_step = 0
 
     def start_sequence(self) -> None:
         """The actuator is back at rest: the model restarts from its initial state.
 
-        Step count, alarm histories and any adaptation carry on (unlike :meth:`reset`), so
-        short sequences share one alarm warm-up.
+        Step count, the detectors' learned normal and any adaptation carry on (unlike
+        :meth:`reset`), so short sequences share one alarm warm-up; the first steps of the
+        sequence are scored with the model's wider start-of-sequence spread.
         """
         self._runner.reset()
+        self.seq_step = 0
 
     @property
     def alarm_counts(self) -> dict[str, dict[str, int]]:
-        """Alarms per channel and axis since the last reset."""
-        return {name: dict(m.counts) for name, m in self.monitors.items()}
+        """Fault onsets per channel and axis since the last reset."""
+        return {name: dict(d.counts) for name, d in self.detectors.items()}
 
     def step(self, pressure_mpa: float, measurement_mm: np.ndarray | None = None) -> TwinStep:
         """Advance the model and the simulator by one command.
@@ -195,17 +204,23 @@ class Twin:
             residual_sim = self._history[reading.step % _MODEL_HISTORY] - reading.tip_mm
         else:
             residual_sim = _NAN3
-        alarms = self.monitors["simulator"].check(k, residual_sim)
+        sim, measured = self.detectors["simulator"], self.detectors["measurement"]
+        alarms = sim.check(k, residual_sim, p, self.seq_step)
         meas = residual_meas = None
         if measurement_mm is not None:
             meas = np.asarray(measurement_mm, dtype=float).reshape(3)
             residual_meas = y - meas
-            alarms += self.monitors["measurement"].check(k, residual_meas)
+            alarms += measured.check(k, residual_meas, p, self.seq_step, y)
             if self.adapter is not None and np.isfinite(meas).all():  # a dropout teaches nothing
                 self.adapter.update(self._runner.part_states(), self._runner.u, meas)
+        active = ()
+        if True in sim.active or True in measured.active:
+            active = tuple(f"{d.channel}:{lane}" for d in (sim, measured)
+                           for lane, on in zip(LANES, d.active, strict=True) if on)
         self.n_steps = k + 1
+        self.seq_step += 1
         return TwinStep(
             k, p, y, reading.tip_mm, reading.step, reading.lag_steps, reading.lag_s,
-            residual_sim, meas, residual_meas, alarms,
+            residual_sim, meas, residual_meas, alarms, active,
         )
 

@@ -2,7 +2,8 @@
 
 The run is the project's tidy table (one row per actuation step: ``sequence_id``, ``step``,
 ``time_s``, ``pressure_mpa`` and the measured ``x_mm``, ``y_mm``, ``z_mm``). Each sequence starts
-from rest (:meth:`twin.Twin.start_sequence`); the step count and the alarm histories carry on.
+from rest (:meth:`twin.Twin.start_sequence`); the step count and the detectors' learned normal
+carry on.
 With ``realtime`` the replay keeps the recorded pace (``time_s`` differences, scaled by
 ``speed``); otherwise it runs as fast as the twin steps.
 """
@@ -29,7 +30,7 @@ _TRIPLES = ("model", "sim", "meas", "res_sim", "res_meas")
 LOG_COLUMNS = (
     ["sequence_id", "step", "twin_step", "time_s", "pressure_mpa"]
     + [f"{kind}_{a}_mm" for kind in _TRIPLES for a in AXES]
-    + ["sim_step", "lag_steps", "lag_s", "n_alarms", "alarms", "step_latency_us"]
+    + ["sim_step", "lag_steps", "lag_s", "n_alarms", "alarms", "events", "step_latency_us"]
 )
 
 
@@ -73,8 +74,10 @@ def replay(
     -------
     DataFrame
         One row per step: commands, model tip, simulator tip, measurement, both residuals,
-        simulator lag, the alarms raised (``"channel:axis"`` joined by ``;``) and the wall time
-        of the twin's step in microseconds.
+        simulator lag, the alarms on after the step (``n_alarms``; ``alarms``: their
+        ``"channel:axis"`` joined by ``;``), the detectors' events of the step (``events``:
+        ``"kind:channel:axis"``, see :mod:`twin.alarms`) and the wall time of the twin's step in
+        microseconds.
     """
     if not speed > 0.0:
         raise ValueError(f"speed must be > 0, got {speed!r}")
@@ -90,6 +93,7 @@ def replay(
     lag_s = np.full(n, np.nan)
     latency_us = np.zeros(n)
     alarms: list[str] = [""] * n
+    events: list[str] = [""] * n
     # wall-clock schedule: recorded time differences within a sequence, none between them
     gaps = np.where(np.r_[True, seq[1:] != seq[:-1]], 0.0, np.diff(t_s, prepend=t_s[0]))
     schedule = np.cumsum(np.maximum(gaps, 0.0)) / speed
@@ -109,10 +113,12 @@ def replay(
             out.model_mm, out.simulator_mm, out.residual_sim_mm)
         if out.measurement_mm is not None:
             triples[i, 2], triples[i, 4] = out.measurement_mm, out.residual_meas_mm
-        ints[i] = (out.step, out.simulator_step, out.lag_steps, len(out.alarms))
+        ints[i] = (out.step, out.simulator_step, out.lag_steps, len(out.active))
         lag_s[i] = out.lag_s
+        if out.active:
+            alarms[i] = ";".join(out.active)
         if out.alarms:
-            alarms[i] = ";".join(f"{e.channel}:{e.axis}" for e in out.alarms)
+            events[i] = ";".join(e.label for e in out.alarms)
     columns: dict[str, Any] = {
         "sequence_id": seq,
         "step": run["step"].to_numpy(),
@@ -129,6 +135,7 @@ def replay(
         "lag_s": lag_s,
         "n_alarms": ints[:, 3],
         "alarms": alarms,
+        "events": events,
         "step_latency_us": latency_us,
     }
     return pd.DataFrame(columns, columns=LOG_COLUMNS)

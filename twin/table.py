@@ -281,6 +281,10 @@ class ResponseTableSimulator:
         if not path.is_file():
             raise FileNotFoundError(f"no response table at {path}")
         rebuild = f"rebuild it with `spatwin twin --make-table --table {path}`"
+        with open(path, "rb") as fh:
+            if fh.read(4) != b"PK\x03\x04":
+                raise TableFileError(f"{path}: not an .npz response table (not a zip archive: "
+                                     f"a dataset, another format, or a truncated file?); {rebuild}")
         try:
             with np.load(path, allow_pickle=False) as data:
                 arrays = {k: data[k] for k in data.files}

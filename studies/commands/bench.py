@@ -72,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
     from studies.bench import BenchParams, bench_dataset
     from studies.commands.fea_dataset import executor_for, fea_settings
     from studies.curves import AngleInterpolatedCurves
+    from studies.errors import UsageError
     from studies.schema import write_dataset
     from studies.sequences import generate_sequences
     from studies.shipped import write_curves_table
@@ -90,6 +91,9 @@ def run(args: argparse.Namespace) -> int:
     thetas = args.thetas
     curve_thetas = sorted(set(args.curve_thetas) | set(thetas))
     seqs = generate_sequences(args.n_sequences, args.n_steps, seed=args.sequence_seed)
+    if not 0 < args.n_test < args.n_sequences:  # checked here, before the FEA sweep
+        raise UsageError(f"--n-test must be in [1, {args.n_sequences - 1}] (fewer than "
+                         f"--n-sequences {args.n_sequences}), got {args.n_test}")
     mesh, solver = fea_settings(args)
     with executor_for(args.workers, None) as executor:
         sweep = sweep_curves(curve_thetas, mesh=mesh, solver=solver,

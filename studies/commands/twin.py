@@ -56,9 +56,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="adapt the readout to the measurements (RLS)")
     parser.add_argument("--forgetting", type=positive_float, default=0.999,
                         help="RLS forgetting factor, in (0, 1]")
-    parser.add_argument("--alarm-k", type=positive_float, default=4.0,
-                        help="alarm threshold, sigmas")
-    parser.add_argument("--window", type=positive_int, default=200, help="alarm history, steps")
+    parser.add_argument("--train", type=Path, default=None,
+                        help="the model's training data (tidy table; its split=train rows if "
+                             "it has a split): a 5-fold CV of the model on it gives the "
+                             "predictive spread the alarms are scaled by (default: each run "
+                             "learns its scale in its first steps)")
+    parser.add_argument("--cusum-h", type=positive_float, default=12.0,
+                        help="alarm threshold of the CUSUM, sigmas (default 12)")
+    parser.add_argument("--cusum-k", type=positive_float, default=0.5,
+                        help="CUSUM reference, sigmas (default 0.5)")
     parser.add_argument("--sequences", default=None,
                         help="replay only these sequence ids (comma list)")
     parser.add_argument("--out", type=Path, default=None,
@@ -180,6 +186,33 @@ def _simulator(args: argparse.Namespace):
     return ResponseTableSimulator.load(args.table)
 
 
+def _detector(args: argparse.Namespace):
+    from twin import DetectorSettings
+
+    return DetectorSettings(k=args.cusum_k, h=args.cusum_h)
+
+
+def _spread(args: argparse.Namespace, model):
+    """The model's predictive spread from a CV on ``--train`` (None without it)."""
+    if args.train is None:
+        return None
+    from studies.generalisation import sequences_of
+    from studies.schema import read_dataset
+    from twin import PredictiveSpread, cv_residuals
+
+    if not args.train.is_file():
+        raise FileNotFoundError(f"--train {args.train}: no such file (the tidy table the "
+                                "model was fitted on, e.g. studies/data/bench.parquet)")
+    data, _ = read_dataset(args.train)
+    if "split" in data.columns:
+        data = data[data["split"] == "train"]
+    X, Y, _, _ = sequences_of(data)
+    if len(X) < 5:
+        raise ValueError(f"--train {args.train}: a 5-fold CV needs >= 5 sequences, it has "
+                         f"{len(X)}")
+    return PredictiveSpread.from_residuals(*cv_residuals(model, X, Y, n_folds=5))
+
+
 def plot_log(log, path: Path, title: str) -> Path:
     """PNG of model vs simulator vs measurement over the replay, alarms marked."""
     import matplotlib
@@ -254,7 +287,7 @@ def run(args: argparse.Namespace) -> int:
     simulator = _simulator(args)
     try:
         twin = Twin(model, simulator, args.theta, adapt=args.adapt, forgetting=args.forgetting,
-                    alarm_k=args.alarm_k, window=args.window)
+                    spread=_spread(args, model), detector=_detector(args))
         log = replay(twin, rows, realtime=args.realtime, speed=args.speed,
                      progress=not args.no_progress)
     finally:
@@ -276,8 +309,10 @@ def run(args: argparse.Namespace) -> int:
           f"{_rms(log[[f'res_sim_{a}_mm' for a in 'xyz']])} mm")
     print(f"  rms model - measurement x / y / z: "
           f"{_rms(log[[f'res_meas_{a}_mm' for a in 'xyz']])} mm")
-    print(f"  alarms: simulator {sum(counts['simulator'].values())}, "
-          f"measurement {sum(counts['measurement'].values())}")
+    print(f"  fault alarms: simulator {sum(counts['simulator'].values())}, "
+          f"measurement {sum(counts['measurement'].values())} (steps with an alarm on: "
+          f"{int((log['n_alarms'] > 0).sum())}; dropouts: "
+          f"{int(log['events'].str.contains('dropout:', regex=False).sum())})")
     print(f"  step latency p50 / p99: {lat.quantile(0.5):.1f} / {lat.quantile(0.99):.1f} us; "
           f"simulator lag max {int(log['lag_steps'].max())} steps")
     print(f"log: {log_path}\nplot: {png}")

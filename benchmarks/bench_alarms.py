@@ -1,0 +1,141 @@
+"""False alarms and detection delays of the twin's CUSUM detectors on the virtual bench.
+
+    .venv/bin/python benchmarks/bench_alarms.py [--thetas 35:145:5] [--positions 150,200,250]
+
+(SYNTHETIC: virtual-bench recordings.) The model is the study's fixed ESN (N = 300, spectral
+radius 0.95, sparsity 0.97, ridge 0.1, readout [1; u; x], seed 42) fitted on the shipped bench's
+36 training sequences at the four printed angles; its predictive spread comes from a 5-fold CV
+by sequence on the same data; the simulator is the shipped FEA response table.
+
+1. False alarms: the bench's 16 test sequences (334 steps) recorded again at every angle, with
+   and without a 300-step rest at 0 MPa first: steps with any alarm on (either channel) over
+   the test steps.
+2. Faults: each fault of :mod:`twin.faults` injected at test step ``--positions`` of every
+   angle's run: the delay (steps) from the injection to the first fault alarm of the
+   measurement channel, and for the dropout whether it was reported as a dropout and raised
+   no fault within 20 steps.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import time
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from esn import ESN
+from studies.bench_faults import REST_SEQUENCE_ID, bench_responder, bench_run, shipped_bench
+from studies.generalisation import sequences_of
+from studies.shipped import read_curves_table
+from studies.sweep import parse_thetas
+from twin import PredictiveSpread, ResponseTableSimulator, Twin, cv_residuals
+from twin.faults import Fault, inject
+from twin.replay import replay
+
+REST_STEPS = 300
+MAX_DELAY = 20
+FAULTS = [("leak", "y"), ("stiffening", "y"), ("offset", "x"), ("offset", "y"),
+          ("offset", "z"), ("marker_swap", "y"), ("dropout", "y")]
+
+
+def setup():
+    data, _ = shipped_bench()
+    X, Y, _, _ = sequences_of(data[data["split"] == "train"])
+    model = ESN(n_reservoir=300, spectral_radius=0.95, sparsity=0.97, ridge=0.1,
+                readout="1_u_x", seed=42)
+    t0 = time.perf_counter()
+    spread = PredictiveSpread.from_residuals(*cv_residuals(model, X, Y, n_folds=5, seed=0))
+    cv_s = time.perf_counter() - t0
+    model.fit(X, Y)
+    curves = read_curves_table("studies/data/bench_curves.parquet")
+    return model, spread, ResponseTableSimulator.from_curves(list(curves.values())), cv_s
+
+
+def false_alarms(model, spread, table, thetas, settings=None, split="test") -> None:
+    print("\n## False alarms on clean bench test runs (steps with an alarm on / test steps)")
+    print("| rest first | angles | test steps | alarmed steps | rate | worst angle | "
+          "fault onsets sim / meas | outliers clipped |")
+    print("|---|---|---|---|---|---|---|---|")
+    for rest in (0, REST_STEPS):
+        steps = alarmed = 0
+        onsets = np.zeros(2, dtype=int)
+        worst = (0, None)
+        outliers = 0
+        for i, theta in enumerate(thetas):
+            run = bench_run(theta, rest_steps=rest, seed=1000 + i, split=split)
+            twin = Twin(model, table, theta, spread=spread, detector=settings)
+            log = replay(twin, run, progress=False)
+            test = log[log["sequence_id"] != REST_SEQUENCE_ID] if rest else log
+            n_bad = int((test["n_alarms"] > 0).sum())
+            steps, alarmed = steps + len(test), alarmed + n_bad
+            counts = twin.alarm_counts
+            onsets += [sum(counts["simulator"].values()), sum(counts["measurement"].values())]
+            outliers += twin.detectors["measurement"].n_outliers
+            worst = max(worst, (n_bad, theta), key=lambda w: w[0])
+        print(f"| {rest} steps | {len(thetas)} | {steps} | {alarmed} | "
+              f"{100 * alarmed / steps:.3f} % | {worst[1]} ({worst[0]}) | {onsets[0]} / "
+              f"{onsets[1]} | {outliers} |")
+
+
+def delays(model, spread, table, thetas, positions, settings=None, split="test") -> None:
+    print(f"\n## Faults injected at test steps {positions} of every angle's run "
+          f"({len(thetas)} angles): delay to the first fault alarm of the measurement channel")
+    print("| fault | runs | detected | within 20 steps | delay median | p90 | max | "
+          "false before injection |")
+    print("|---|---|---|---|---|---|---|---|")
+    runs = {theta: bench_run(theta, seed=2000 + i, split=split) for i, theta in enumerate(thetas)}
+    for kind, axis in FAULTS:
+        found, fast, early, lost = [], 0, 0, 0
+        dropouts_reported = 0
+        for theta in thetas:
+            respond = bench_responder(theta)
+            for pos in positions:
+                faulty = inject(runs[theta], Fault(kind, pos, axis=axis), respond)
+                twin = Twin(model, table, theta, spread=spread, detector=settings)
+                log = replay(twin, faulty, progress=False)
+                meas = log["alarms"].str.contains("measurement:").to_numpy()
+                early += bool(meas[:pos].any())
+                onset = np.flatnonzero(log["events"].str.contains("fault:measurement").to_numpy()
+                                       & (np.arange(len(log)) >= pos))
+                if kind == "dropout":
+                    dropouts_reported += "dropout:measurement" in log.loc[pos, "events"]
+                    lost += bool(onset.size and onset[0] - pos <= MAX_DELAY)
+                    continue
+                if onset.size:
+                    found.append(int(onset[0] - pos))
+                    fast += found[-1] <= MAX_DELAY
+        n = len(thetas) * len(positions)
+        label = Fault(kind, 0, axis=axis).label
+        if kind == "dropout":
+            print(f"| {label} | {n} | reported as dropout: {dropouts_reported} / {n}; fault "
+                  f"alarm within 20 steps: {lost} | - | - | - | - | {early} |")
+            continue
+        d = np.array(found) if found else np.array([np.nan])
+        print(f"| {label} | {n} | {len(found)} | {fast} | {np.median(d):.0f} | "
+              f"{np.percentile(d, 90):.0f} | {d.max():.0f} | {early} |")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--thetas", default="35:145:5")
+    parser.add_argument("--positions", default="150,200,250",
+                        help="test steps at which faults are injected (comma list)")
+    args = parser.parse_args()
+    logging.disable(logging.WARNING)
+    thetas = parse_thetas(args.thetas)
+    positions = [int(p) for p in args.positions.split(",")]
+    with threadpool_limits(1):
+        model, spread, table, cv_s = setup()
+        print(f"model: ESN N=300 on the bench's training split; spread from 5-fold CV "
+              f"({cv_s:.1f} s): late-step sd x/y/z {np.median(spread.sd_mm, axis=0).round(2)} "
+              f"mm, first-step factor {spread.start_factor[0].round(2)}")
+        t0 = time.perf_counter()
+        false_alarms(model, spread, table, thetas)
+        delays(model, spread, table, thetas, positions)
+        print(f"\n(took {time.perf_counter() - t0:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
