@@ -15,7 +15,6 @@ from studies.commands._args import (
     add_mesh_arguments,
     angle_list,
     positive_float,
-    positive_int,
     theta_deg,
 )
 
