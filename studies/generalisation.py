@@ -36,13 +36,14 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
-from esn import max_abs_error, nrmse, rmse
 from fea import SolverSettings
 from geometry import MeshSettings
-from studies.surrogates import Surrogate, SurrogateConfig, train_surrogates
+from studies.model_cache import DEFAULT_MODEL_CACHE
+from studies.protocols import PROTOCOLS, folds
+from studies.scoring import AXES, POSITION, score_source, sequences_of
+from studies.surrogates import ModelEntry, Surrogate, SurrogateConfig
 
 __all__ = ["GeneralisationConfig", "GeneralisationResult", "run", "THETAS_DEG",
            "check_report_folder", "sequences_of"]
@@ -52,8 +53,6 @@ logger = logging.getLogger(__name__)
 #: The source study's FEA angles, degrees: 35..145 every 5 deg. That is 23 angles; the study
 #: speaks of 22 (it does not say which one it left out), so we score all 23.
 THETAS_DEG = tuple(float(t) for t in range(35, 150, 5))
-AXES = ("x", "y", "z")
-POSITION = [f"{a}_mm" for a in AXES]
 TRUTH = [f"{a}_true_mm" for a in AXES]
 
 
@@ -78,11 +77,32 @@ class GeneralisationConfig:
     workers
         Local processes for the FEA sweep.
     surrogates
-        What to train (:class:`studies.surrogates.SurrogateConfig`).
+        Today's five models and their budgets (:class:`studies.surrogates.SurrogateConfig`),
+        used when ``models`` is None.
     trajectory_thetas_deg
         Angles whose predicted vs simulated trajectories are plotted.
     progress
         Show progress bars.
+    split_column
+        Column of the experiment holding ``train``/``test`` per sequence.
+    material
+        Name of a material preset of :mod:`fea.presets` (None: ``fea.TPU_95A``, the default).
+    dask
+        Dask scheduler address for the FEA sweep (None: local processes).
+    models
+        What to train, as model entries (None: ``surrogates.entries()``).
+    seeds
+        Seeds; every model is trained once per seed (None: ``(surrogates.seed,)``).
+    protocol, n_printed
+        Which angles train and which are scored (:mod:`studies.protocols`); ``n_printed``
+        gives the subset sizes of the ``n-printed`` protocol.
+    model_cache_dir
+        Cache of trained models (:mod:`studies.model_cache`; reruns train only what is
+        missing).
+    description
+        What this configuration is and what it cuts (printed at the top of the report).
+    config_file
+        The TOML file the configuration came from, if any (for the manifest).
     """
 
     out_dir: str = "out/generalisation"
@@ -95,20 +115,27 @@ class GeneralisationConfig:
     surrogates: SurrogateConfig = field(default_factory=SurrogateConfig)
     trajectory_thetas_deg: tuple[float, ...] = (50.0, 90.0, 135.0)
     progress: bool = True
+    split_column: str = "split"
+    material: str | None = None
+    dask: str | None = None
+    models: tuple[ModelEntry, ...] | None = None
+    seeds: tuple[int, ...] | None = None
+    protocol: str = "printed-split"
+    n_printed: tuple[int, ...] = ()
+    model_cache_dir: str = DEFAULT_MODEL_CACHE
+    description: str = ""
+    config_file: str | None = None
 
     @classmethod
     def quick(cls, **overrides) -> GeneralisationConfig:
-        """A configuration that runs in minutes on 2 cores: small models, few tuning trials
-        and epochs. The FEA keeps the default (converged, locking-free) mesh and solver: the
-        shipped bench dataset carries its nominal curves at all 23 angles solved with exactly
-        these settings, so nothing is solved on a clean clone (see `_fea_scoring_data`)."""
-        base = dict(
-            workers=2,
-            surrogates=SurrogateConfig(esn_sizes=(100, 300), n_folds=3, tune_trials=8,
-                                       tune_rounds=2, lstm_hidden=64, lstm_epochs=30),
-        )
-        base.update(overrides)
-        return cls(**base)
+        """``studies/configs/quick.toml`` (what ``make run`` runs), with ``overrides``: small
+        models, few tuning trials and epochs, minutes on 2 cores. The FEA keeps the default
+        (converged, locking-free) mesh and solver: the shipped bench dataset carries its nominal
+        curves at all 23 angles solved with exactly these settings, so nothing is solved on a
+        clean clone (see `_fea_scoring_data`)."""
+        from studies.study_config import config_path, load_config
+
+        return load_config(config_path("quick"), **overrides)
 
     def __post_init__(self) -> None:
         if self.mesh.order != self.solver.order:
@@ -116,10 +143,39 @@ class GeneralisationConfig:
                              f"({self.solver.order}) must agree")
         if not self.thetas_deg or not all(35.0 <= t <= 145.0 for t in self.thetas_deg):
             raise ValueError(f"thetas_deg must be angles in [35, 145], got {self.thetas_deg!r}")
+        if self.protocol not in PROTOCOLS:
+            raise ValueError(f"protocol must be one of {', '.join(PROTOCOLS)}, "
+                             f"got {self.protocol!r}")
+        names = [n for e in self.model_entries for n in _names(e)]
+        if len(set(names)) != len(names):
+            raise ValueError(f"model names must differ, got {names}")
+        if self.workers < 1:
+            raise ValueError(f"workers must be >= 1, got {self.workers}")
+
+    @property
+    def model_entries(self) -> tuple[ModelEntry, ...]:
+        """What to train: ``models``, or today's five from ``surrogates``."""
+        return self.surrogates.entries() if self.models is None else self.models
+
+    @property
+    def seed_list(self) -> tuple[int, ...]:
+        """Seeds of the models: ``seeds``, or ``(surrogates.seed,)``."""
+        return (self.surrogates.seed,) if self.seeds is None else self.seeds
 
     def to_dict(self) -> dict:
         """The configuration as plain data (for the report and metadata)."""
-        return dataclasses.asdict(self)
+        out = dataclasses.asdict(self)
+        del out["surrogates"]  # given as the models it makes
+        out["models"] = [e.as_dict() for e in self.model_entries]
+        out["seeds"] = list(self.seed_list)
+        return out
+
+
+def _names(entry: ModelEntry) -> list[str]:
+    """The names of the surrogates an entry makes (an LSTM: one per protocol)."""
+    if entry.kind == "lstm":
+        return [f"{entry.name}-{p}" for p in entry.get("protocols")]
+    return [entry.name]
 
 
 @dataclass
@@ -155,28 +211,8 @@ class GeneralisationResult:
     meta: dict = field(default_factory=dict)
 
 
-def sequences_of(df: pd.DataFrame, y_cols: list[str] = POSITION
-                 ) -> tuple[list[np.ndarray], list[np.ndarray], list[np.ndarray], list]:
-    """Model arrays per sequence of a tidy table.
-
-    Returns
-    -------
-    X, Y, T, keys
-        Inputs (T_i, 2) ``[pressure_mpa, theta_rad]``, targets (T_i, 3) from ``y_cols``,
-        step times (T_i,) s, and the ``(theta_deg, sequence_id)`` of each sequence.
-    """
-    X, Y, T, keys = [], [], [], []
-    for key, g in df.sort_values(["theta_deg", "sequence_id", "step"]).groupby(
-            ["theta_deg", "sequence_id"], sort=True):
-        X.append(np.column_stack([g["pressure_mpa"].to_numpy(float),
-                                  np.deg2rad(g["theta_deg"].to_numpy(float))]))
-        Y.append(g[y_cols].to_numpy(float))
-        T.append(g["time_s"].to_numpy(float))
-        keys.append(key)
-    return X, Y, T, keys
-
-
 def _load_experiment(cfg: GeneralisationConfig) -> tuple[pd.DataFrame, dict]:
+    from studies.errors import StudiesError
     from studies.schema import read_dataset
 
     if cfg.experiment_path is None:
@@ -186,39 +222,57 @@ def _load_experiment(cfg: GeneralisationConfig) -> tuple[pd.DataFrame, dict]:
     else:
         path = Path(cfg.experiment_path)
     df, meta = read_dataset(path)
-    if "split" not in df.columns:
-        raise ValueError(f"{path}: the study needs a 'split' column (train/test) per sequence")
+    col = cfg.split_column
+    if col not in df.columns:
+        raise StudiesError(f"{path}: the study needs a {col!r} column (train/test) per "
+                           "sequence; name the data's split column with [data] split_column")
+    values = set(df[col].astype(str).unique())
+    if not {"train", "test"} <= values or values - {"train", "test"}:
+        raise StudiesError(f"{path}: column {col!r} must hold 'train' and 'test' (one per "
+                           f"sequence), got {sorted(values)}")
+    if col != "split":
+        df = df.rename(columns={col: "split"})
     meta = dict(meta, path=str(path))
     return df, meta
 
 
-def _fea_scoring_data(cfg: GeneralisationConfig, test: pd.DataFrame, exp_meta: dict):
+def _fea_scoring_data(cfg: GeneralisationConfig, test: pd.DataFrame, exp_meta: dict,
+                      thetas: tuple[float, ...] | None = None):
     """FEA tip of every test pressure sequence at every angle (one tidy table).
 
     When the experimental data is a bench dataset whose nominal FEA curves lie beside it and
     were solved with exactly ``cfg``'s settings (same content hash), they seed the curve cache
-    instead of being solved again."""
-    from studies.pool import local_pool
+    instead of being solved again. ``thetas``: the angles, degrees (default
+    ``cfg.thetas_deg``)."""
+    from studies.commands.fea_dataset import executor_for
     from studies.shipped import bench_curves_path, read_curves_table
     from studies.sweep import fea_dataset, seed_cache
 
     seqs = (test.drop_duplicates(["sequence_id", "step"])
             [["sequence_id", "step", "time_s", "pressure_mpa"]].reset_index(drop=True))
+    material = material_preset(cfg.material)
     nominal = bench_curves_path(exp_meta, exp_meta["path"]) if exp_meta.get("path") else None
     if nominal is not None:
-        seeded = seed_cache(read_curves_table(nominal), mesh=cfg.mesh, solver=cfg.solver,
-                            cache_dir=cfg.cache_dir)
+        seeded = seed_cache(read_curves_table(nominal), material=material, mesh=cfg.mesh,
+                            solver=cfg.solver, cache_dir=cfg.cache_dir)
         logger.info("FEA curves of %d angle(s) taken from %s (same settings hash)", len(seeded),
                     nominal)
-    executor = local_pool(cfg.workers) if cfg.workers > 1 else None
-    try:
-        result = fea_dataset(cfg.thetas_deg, seqs, mesh=cfg.mesh, solver=cfg.solver,
-                             cache_dir=cfg.cache_dir, executor=executor,
-                             progress=cfg.progress)
-    finally:
-        if executor is not None:
-            executor.shutdown()
-    return result
+    with executor_for(cfg.workers, cfg.dask) as executor:
+        return fea_dataset(cfg.thetas_deg if thetas is None else thetas, seqs,
+                           material=material, mesh=cfg.mesh,
+                           solver=cfg.solver, cache_dir=cfg.cache_dir, executor=executor,
+                           progress=cfg.progress)
+
+
+def material_preset(name: str | None):
+    """The material preset ``name`` of :mod:`fea.presets` (None: None, the sweep's default)."""
+    if name is None:
+        return None
+    from fea import presets
+
+    if name not in presets.__all__:
+        raise ValueError(f"material must be one of {', '.join(presets.__all__)}, got {name!r}")
+    return getattr(presets, name)
 
 
 def _bench_truth_data(exp_meta: dict, test: pd.DataFrame, thetas: tuple[float, ...]
@@ -249,40 +303,6 @@ def _bench_truth_data(exp_meta: dict, test: pd.DataFrame, thetas: tuple[float, .
     return pd.concat(frames, ignore_index=True)
 
 
-def _score_rows(model: str, source: str, Y: list[np.ndarray], P: list[np.ndarray],
-                **extra) -> list[dict]:
-    r, n, m = rmse(Y, P), nrmse(Y, P), max_abs_error(Y, P)
-    steps = int(sum(len(y) for y in Y))
-    return [dict(model=model, source=source, axis=a, rmse_mm=float(r[i]), nrmse=float(n[i]),
-                 max_abs_mm=float(m[i]), n_steps=steps, **extra) for i, a in enumerate(AXES)]
-
-
-def _score_source(models: list[Surrogate], source: str, df: pd.DataFrame,
-                  y_cols: list[str] = POSITION):
-    """Scores pooled, per angle, per-step errors and predictions of every model on a source."""
-    X, Y, T, keys = sequences_of(df, y_cols)
-    thetas = np.array([k[0] for k in keys])
-    pooled, by_theta, errors, preds = [], [], [], []
-    for m in models:
-        P = m.predict(X, T, Y)
-        pooled += _score_rows(m.name, source, Y, P)
-        for theta in np.unique(thetas):
-            idx = np.flatnonzero(thetas == theta)
-            by_theta += _score_rows(m.name, source, [Y[i] for i in idx], [P[i] for i in idx],
-                                    theta_deg=float(theta))
-        err = np.abs(np.concatenate(Y) - np.concatenate(P))
-        th = np.concatenate([np.full(len(y), t) for y, t in zip(Y, thetas, strict=True)])
-        errors.append(pd.DataFrame({"model": m.name, "source": source, "theta_deg": th,
-                                    **{f"abs_error_{a}_mm": err[:, i]
-                                       for i, a in enumerate(AXES)}}))
-        for (theta, sid), t, y, p in zip(keys, T, Y, P, strict=True):
-            preds.append(pd.DataFrame({
-                "model": m.name, "source": source, "theta_deg": theta, "sequence_id": sid,
-                "time_s": t, **{f"{a}_mm": y[:, i] for i, a in enumerate(AXES)},
-                **{f"{a}_pred_mm": p[:, i] for i, a in enumerate(AXES)}}))
-    return pooled, by_theta, errors, preds
-
-
 def check_report_folder(path: str | Path, flag: str = "out_dir") -> Path:
     """Refuse, before any work, a report folder that could not be written or must not be
     replaced: a file, an unwritable place, or an existing non-empty folder without
@@ -304,7 +324,6 @@ def check_report_folder(path: str | Path, flag: str = "out_dir") -> Path:
 def run(config: GeneralisationConfig | None = None) -> GeneralisationResult:
     """Run the whole study and write its report; see the module docstring."""
     from studies.atomic import output_set
-
     from studies.errors import StudiesError
 
     cfg = GeneralisationConfig() if config is None else config
@@ -318,28 +337,28 @@ def run(config: GeneralisationConfig | None = None) -> GeneralisationResult:
 
 def _run(cfg: GeneralisationConfig, out: Path, stage: Path) -> GeneralisationResult:
     """The study, writing everything into ``stage`` (swapped in at ``out`` by the caller)."""
+    from studies.manifest import build_manifest, write_manifest
+    from studies.model_cache import train_jobs
     from studies.report import write_report
 
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     exp, exp_meta = _load_experiment(cfg)
     train, test = exp[exp["split"] == "train"], exp[exp["split"] == "test"]
-    X, Y, T, _ = sequences_of(train)
+    fold_list = folds(cfg.protocol, sorted(exp["theta_deg"].unique()), cfg.thetas_deg,
+                      n=cfg.n_printed)
+    jobs = _jobs(cfg, fold_list, train)
     timings["load_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    # a fresh tuning study per run (the staged folder starts empty): optuna resumes a stored
-    # study by adding trials, so a rerun on the old file would tune further (and after a
-    # config change, on stale trials) and not reproduce the first run; the file stays as the
-    # record of this run's trials
-    db = stage / "tuning.db"
-    storage = f"sqlite:///{db.resolve()}"
-    models = train_surrogates(X, Y, T, cfg.surrogates, storage=storage,
-                              progress=cfg.progress)
+    trained, counts = train_jobs(jobs, cfg.model_cache_dir, workers=cfg.workers)
     timings["train_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    fea = _fea_scoring_data(cfg, test, exp_meta)
+    # the fold protocols score the FEA at their held-out printed angles too
+    fea_thetas = cfg.thetas_deg if cfg.protocol == "printed-split" else tuple(
+        sorted(set(cfg.thetas_deg) | set(exp["theta_deg"].astype(float))))
+    fea = _fea_scoring_data(cfg, test, exp_meta, fea_thetas)
     timings["fea_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -348,32 +367,78 @@ def _run(cfg: GeneralisationConfig, out: Path, stage: Path) -> GeneralisationRes
     if truth is not None:
         sources["bench-truth"] = truth
     pooled, by_theta, errors, preds = [], [], [], []
-    for name, df in sources.items():
-        p, b, e, tr = _score_source(models, name, df)
-        pooled += p
-        by_theta += b if name != "experiment" else []
-        errors += e
-        preds += tr
+    for i, (job_fold, seed, models) in enumerate(_by_fold_and_seed(fold_list, cfg, trained)):
+        tags = {"protocol": job_fold.protocol, "fold": job_fold.name, "seed": seed,
+                "trained_thetas_deg": job_fold.trained_label,
+                "heldout_theta_deg": job_fold.heldout_theta_deg}
+        for name, df in sources.items():
+            p, b, e, tr = score_source(models, name, df, fold=job_fold,
+                                       keep_predictions=i == 0)
+            pooled += [dict(r, **tags) for r in p]
+            if name != "experiment" or cfg.protocol != "printed-split":
+                by_theta += [dict(r, **tags) for r in b]
+            errors += [x.assign(fold=job_fold.name, seed=seed) for x in e]
+            preds += tr
     timings["score_s"] = time.perf_counter() - t0
 
+    first = [s for job in trained[:len(cfg.model_entries)] for s in job]
     result = GeneralisationResult(
         scores=pd.DataFrame(pooled), scores_by_theta=pd.DataFrame(by_theta),
-        errors=pd.concat(errors, ignore_index=True), models=models,
+        errors=pd.concat(errors, ignore_index=True), models=first,
         fea_failures=list(fea.failures), timings_s=timings, out_dir=out,
         trajectories=pd.concat(preds, ignore_index=True),
         meta={"config": cfg.to_dict(), "experiment": {k: exp_meta.get(k) for k in
               ("path", "source", "synthetic", "seed", "n_sequences", "n_steps")},
               "fea": {k: fea.meta.get(k) for k in ("mesh", "solver", "material",
-                                                   "thetas_done_deg", "failures")}},
+                                                   "thetas_done_deg", "failures")},
+              "folds": [f.name for f in fold_list], "model_cache": counts},
     )
-    for m in models:
-        m.save(stage / "models")
-    (stage / "models" / "inputs.json").write_text(json.dumps(
-        {"inputs": ["pressure_mpa", "theta_rad"], "outputs": POSITION}, indent=2))
+    if cfg.protocol == "printed-split":  # the models the twin uses; other folds stay cached
+        for m in first:
+            m.save(stage / "models")
+        (stage / "models" / "inputs.json").write_text(json.dumps(
+            {"inputs": ["pressure_mpa", "theta_rad"], "outputs": POSITION}, indent=2))
+    _copy_tuning_records(cfg, jobs, stage)
     t0 = time.perf_counter()
     write_report(result, cfg, folder=stage)
     timings["report_s"] = time.perf_counter() - t0
+    write_manifest(stage / "manifest.json", build_manifest(cfg, exp_meta, timings, counts))
     return result
+
+
+def _jobs(cfg: GeneralisationConfig, fold_list, train: pd.DataFrame):
+    """One training job per fold x seed x model entry (in that order)."""
+    from studies.model_cache import TrainJob
+
+    jobs = []
+    for f in fold_list:
+        X, Y, T, _ = sequences_of(train[train["theta_deg"].isin(f.train_thetas_deg)])
+        jobs += [TrainJob(f.name, e, seed, tuple(X), tuple(Y), tuple(T))
+                 for seed in cfg.seed_list for e in cfg.model_entries]
+    return jobs
+
+
+def _by_fold_and_seed(fold_list, cfg: GeneralisationConfig, trained: list[list[Surrogate]]):
+    """``(fold, seed, surrogates)`` in the order of :func:`_jobs`."""
+    n = len(cfg.model_entries)
+    for k, (f, seed) in enumerate((f, s) for f in fold_list for s in cfg.seed_list):
+        yield f, seed, [s for job in trained[k * n:(k + 1) * n] for s in job]
+
+
+def _copy_tuning_records(cfg: GeneralisationConfig, jobs, stage: Path) -> None:
+    """The optuna records of the tuned models: ``tuning.db`` for a single tuning (as before
+    the cache), else ``tuning/<fold>-seed<seed>-<name>.db``."""
+    import shutil
+
+    tuned = [j for j in jobs if j.entry.kind == "esn-tuned"]
+    for j in tuned:
+        src = Path(cfg.model_cache_dir) / j.key / "tuning.db"
+        if not src.is_file():
+            continue
+        dst = stage / ("tuning.db" if len(tuned) == 1 else
+                       f"tuning/{j.fold}-seed{j.seed}-{j.entry.name}.db")
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(src, dst)
 
 
 def compare_at_theta(model, name: str, cfg: GeneralisationConfig, png: Path) -> pd.DataFrame:
@@ -390,7 +455,7 @@ def compare_at_theta(model, name: str, cfg: GeneralisationConfig, png: Path) -> 
     from studies.atomic import atomic_path
 
     surrogate = Surrogate(name, model, needs_true_past=getattr(model, "protocol", None) == "A")
-    pooled, _, _, preds = _score_source([surrogate], "fea", fea.data)
+    pooled, _, _, preds = score_source([surrogate], "fea", fea.data)
     with atomic_path(png) as tmp:
         plot_trajectories(pd.concat(preds, ignore_index=True), cfg.thetas_deg, tmp)
     return pd.DataFrame(pooled)

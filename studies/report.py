@@ -104,7 +104,8 @@ def plot_rmse_vs_theta(by_theta: pd.DataFrame, path: Path) -> Path:
             ax = axes[r, c]
             sub = by_theta[(by_theta["source"] == s) & (by_theta["axis"] == a)]
             for m, g in sub.groupby("model", sort=False):
-                ax.plot(g["theta_deg"], g["rmse_mm"], marker=".", label=m)
+                mean = g.groupby("theta_deg")["rmse_mm"].mean()  # over the folds, if several
+                ax.plot(mean.index, mean.to_numpy(), marker=".", label=m)
             for t in PRINTED_DEG:
                 ax.axvline(t, color="0.6", ls=":", lw=1)
             ax.set_title(f"{s}: RMSE {a} (dotted: printed angles)", fontsize=9)
@@ -167,11 +168,13 @@ def write_report(result: GeneralisationResult, cfg: GeneralisationConfig,
         def target(name: str) -> Path:
             return folder / name if folder is not None else outs.file(result.out_dir / name)
 
-        t3 = table3(result.scores)
+        split = cfg.protocol == "printed-split"
+        t3 = table3(result.scores) if split else None
         for df, stem in ((result.scores, "scores"), (result.scores_by_theta, "scores_by_theta")):
             df.to_parquet(target(f"{stem}.parquet"), index=False)
             df.to_csv(target(f"{stem}.csv"), index=False)
-        t3.to_csv(target("table3.csv"), index=False)
+        if split:
+            t3.to_csv(target("table3.csv"), index=False)
         result.errors.to_parquet(target("errors.parquet"), index=False)
         plot_histograms(result.errors, target("error_histograms.png"))
         plot_rmse_vs_theta(result.scores_by_theta, target("rmse_vs_theta.png"))
@@ -180,30 +183,76 @@ def write_report(result: GeneralisationResult, cfg: GeneralisationConfig,
                                      traj) is not None
         if not has_traj and folder is None:
             outs.drop(result.out_dir / "trajectories.png")
-        target("report.md").write_text(_report_text(result, cfg, t3, has_traj))
+        protocol_md = "" if split else _protocol_outputs(result, cfg, target)
+        target("report.md").write_text(_report_text(result, cfg, t3, has_traj, protocol_md))
     path = result.out_dir / "report.md"
     logger.info("report written to %s", path)
     return path
 
 
-def _report_text(result: GeneralisationResult, cfg: GeneralisationConfig, t3: pd.DataFrame,
-                 has_trajectories: bool) -> str:
+def data_note(result: GeneralisationResult) -> str:
+    """One line on where the recordings came from (SYNTHETIC for the virtual bench)."""
+    exp = result.meta.get("experiment", {})
+    kind = "SYNTHETIC (virtual bench)" if exp.get("synthetic") else "recorded"
+    return f"data: {kind}, {Path(str(exp.get('path'))).name}"
+
+
+def _protocol_outputs(result: GeneralisationResult, cfg: GeneralisationConfig, target) -> str:
+    """Write the fold protocol's tables and figures; returns their Markdown section."""
+    from studies.report_protocols import (
+        heldout_table,
+        plot_rmse_vs_distance,
+        plot_rmse_vs_n,
+        rmse_vs_n,
+    )
+
+    note = f"{cfg.protocol}; {data_note(result)}"
+    held = heldout_table(result.scores)
+    held.to_csv(target("heldout_table.csv"), index=False)
+    by = result.scores_by_theta
+    source = "bench-truth" if (by["source"] == "bench-truth").any() else "fea"
+    plot_rmse_vs_distance(by, target("rmse_vs_distance.png"), source, note)
+    text = f"""## {cfg.protocol}: RMSE (mm) at the held-out angles
+
+One row per fold and model; columns per source and axis (`experiment` = the held-out angles'
+test recordings; `fea` / `bench-truth` = the held-out angles of the fold). Also
+`heldout_table.csv`.
+
+{_markdown_table(held)}
+
+Figure `rmse_vs_distance.png`: RMSE at every scored angle of every fold against the distance
+to the fold's nearest trained angle ({source}; squares: the recordings at held-out angles).
+"""
+    if cfg.protocol == "n-printed":
+        curve = rmse_vs_n(result.scores)
+        curve.to_csv(target("rmse_vs_n.csv"), index=False)
+        plot_rmse_vs_n(curve, target("rmse_vs_n.png"), note)
+        text += f"""
+## Unseen-angle RMSE against the number of printed angles n
+
+Mean (min, max) over the subsets of n printed angles of the pooled RMSE at every angle not
+trained on. Also `rmse_vs_n.csv`, figure `rmse_vs_n.png`.
+
+{_markdown_table(curve)}
+"""
+    return text
+
+
+def _report_text(result: GeneralisationResult, cfg: GeneralisationConfig,
+                 t3: pd.DataFrame | None, has_trajectories: bool, protocol_md: str) -> str:
     models = "\n".join(
         f"- **{m.name}**: trained in {m.train_time_s:.1f} s; "
         f"{json.dumps(m.info, default=str)}" for m in result.models)
     failures = ("none" if not result.fea_failures else
                 "; ".join(f"{f['theta_deg']:g}°: {f['reason']}" for f in result.fea_failures))
-    rmse_cols = ["source", "model"] + [c for c in t3.columns if "rmse" in c and "nrmse" not in c]
-    other_cols = ["source", "model"] + [c for c in t3.columns
-                                        if c.startswith(("nrmse", "max_abs"))]
     traj_png = "trajectories.png" if has_trajectories else "-"
-    return f"""# Generalisation study
-
-Train on the printed angles, score on angles never seen. Experimental data:
-`{result.meta['experiment'].get('path')}` (source `{result.meta['experiment'].get('source')}`,
-synthetic: {result.meta['experiment'].get('synthetic')}).
-
-## Table 3 analogue: RMSE (mm) per axis, ours beside the source study's
+    exp = result.meta["experiment"]
+    if t3 is not None:
+        rmse_cols = ["source", "model"] + [c for c in t3.columns
+                                           if "rmse" in c and "nrmse" not in c]
+        other_cols = ["source", "model"] + [c for c in t3.columns
+                                            if c.startswith(("nrmse", "max_abs"))]
+        tables = f"""## Table 3 analogue: RMSE (mm) per axis, ours beside the source study's
 
 {_markdown_table(t3[rmse_cols])}
 
@@ -215,7 +264,19 @@ as the source study's LSTM did); `LSTM-A-free` and the ESNs run free.
 ## NRMSE and maximum error
 
 {_markdown_table(t3[other_cols])}
+"""
+    else:
+        tables = protocol_md
+    counts = result.meta.get("model_cache", {})
+    return f"""# Generalisation study ({cfg.protocol})
 
+{cfg.description or "Train on the printed angles, score on angles never seen."}
+
+Experimental data: `{exp.get('path')}` (source `{exp.get('source')}`,
+synthetic: {exp.get('synthetic')}){" — SYNTHETIC recordings of the virtual bench, made from "
+"the FEA; no real actuator was measured" if exp.get('synthetic') else ""}.
+
+{tables}
 ## Figures
 
 - Error histograms (Fig. 9 analogue): `error_histograms.png`
@@ -224,8 +285,13 @@ as the source study's LSTM did); `LSTM-A-free` and the ESNs run free.
 
 ## What was run
 
-Models:
+Folds: {", ".join(result.meta.get("folds", []))}; seeds {list(cfg.seed_list)}. Models of the
+first fold:
 {models}
+
+Model cache `{cfg.model_cache_dir}`: {counts.get("cached", 0)} of {counts.get("jobs", 0)}
+trained models reused, {counts.get("trained", 0)} trained in this run. `manifest.json` holds
+the configuration hash, the data hash, the package versions and the time of each phase.
 
 FEA failures: {failures}.
 

@@ -4,10 +4,15 @@ Every model maps the inputs ``u = [pressure_mpa, theta_rad]`` of a sequence to t
 ``[x_mm, y_mm, z_mm]``. The LSTM of protocol A is one-step-ahead (its window holds the true
 past positions), so every model is called as ``predict(X, times, Y_true)``; the others ignore
 ``Y_true``.
+
+What to train is a list of :class:`ModelEntry` (a name, a kind and its budget), e.g. from a
+study configuration file; :data:`KINDS` lists the kinds and their parameters with defaults.
+``hybrid`` (FEA prior + learned residual) is not available yet.
 """
 
 from __future__ import annotations
 
+import copy
 import logging
 import time
 from collections.abc import Sequence
@@ -17,9 +22,10 @@ from typing import Any
 
 import numpy as np
 
-from esn import ESN, WindowedLinear, cross_validate, save_model, tune
+from esn import ARX, ESN, WindowedLinear, arx_lags_by_cv, cross_validate, save_model, tune
 
-__all__ = ["Surrogate", "SurrogateConfig", "train_surrogates"]
+__all__ = ["KINDS", "ModelEntry", "Param", "Surrogate", "SurrogateConfig", "train_entry",
+           "train_surrogates"]
 
 logger = logging.getLogger(__name__)
 
@@ -27,19 +33,121 @@ logger = logging.getLogger(__name__)
 #: ~140 mm) must build its offset from the theta input, which then moves with theta: measured
 #: x RMSE 2.1 mm at the unseen angles (max 27 mm) with the fixed ESN, against a 2.6 mm range.
 READOUT = "1_u_x"
+LSTM_PROTOCOLS = ("A", "A-free", "B")
 
 Arrays = list[np.ndarray]
 
 
 @dataclass(frozen=True)
+class Param:
+    """One parameter of a model kind: its default and what is allowed.
+
+    ``default`` fixes the type: int, float (ints accepted), str, or a tuple of one of them.
+    ``low`` is the least allowed number (``open_low``: excluded), ``high`` the largest
+    (excluded); ``choices`` the allowed strings.
+    """
+
+    default: Any
+    low: float | None = None
+    high: float | None = None
+    open_low: bool = False
+    choices: tuple[str, ...] = ()
+
+    def allowed(self) -> str:
+        """What the parameter takes, in words (for error messages)."""
+        item = self.default[0] if isinstance(self.default, tuple) else self.default
+        kind = {bool: "a boolean", int: "an integer", float: "a number", str: "a string"}[
+            type(item)]
+        if self.choices:
+            kind = "one of " + ", ".join(repr(c) for c in self.choices)
+        bounds = []
+        if self.low is not None:
+            bounds.append(f"{'>' if self.open_low else '>='} {self.low:g}")
+        if self.high is not None:
+            bounds.append(f"< {self.high:g}")
+        text = kind + (" " + " and ".join(bounds) if bounds else "")
+        return f"a non-empty list, each {text}" if isinstance(self.default, tuple) else text
+
+    def check(self, value: Any) -> Any:
+        """``value`` in the parameter's type (lists as tuples); ValueError if not allowed."""
+        if isinstance(self.default, tuple):
+            if not isinstance(value, list | tuple) or not value:
+                raise ValueError(self.allowed())
+            item = Param(self.default[0], self.low, self.high, self.open_low, self.choices)
+            try:
+                return tuple(item.check(v) for v in value)
+            except ValueError:
+                raise ValueError(self.allowed()) from None
+        want = type(self.default)
+        ok = (isinstance(value, want) and not (want is not bool and isinstance(value, bool))) \
+            or (want is float and isinstance(value, int) and not isinstance(value, bool))
+        if ok and want in (int, float):
+            ok = np.isfinite(value) and (
+                self.low is None or (value > self.low if self.open_low else value >= self.low)
+            ) and (self.high is None or value < self.high)
+        if ok and self.choices:
+            ok = value in self.choices
+        if not ok:
+            raise ValueError(self.allowed())
+        return float(value) if want is float else value
+
+
+#: Model kinds and their parameters (the budget), with the source study's values as defaults.
+KINDS: dict[str, dict[str, Param]] = {
+    "esn": {"sizes": Param((100, 300, 1000, 2000), low=1), "n_folds": Param(4, low=2),
+            "spectral_radius": Param(0.95, low=0, open_low=True),
+            "sparsity": Param(0.97, low=0, high=1), "ridge": Param(0.1, low=0)},
+    "esn-tuned": {"trials": Param(25, low=1), "rounds": Param(3, low=1),
+                  "n_folds": Param(4, low=2), "start_size": Param(100, low=1)},
+    "lstm": {"hidden": Param(512, low=1), "epochs": Param(400, low=1),
+             "batch": Param(64, low=1), "lr": Param(3e-3, low=0, open_low=True),
+             "protocols": Param(("A", "A-free"), choices=LSTM_PROTOCOLS)},
+    "windowed-linear": {"window": Param(20, low=1)},
+    "arx": {"lags": Param((1, 2, 3, 4, 6, 8, 10), low=1), "warmup": Param(10, low=1),
+            "n_folds": Param(4, low=2), "ridge": Param(0.0, low=0)},
+}
+#: Kinds named in the study's design that do not exist yet, with the reason.
+NOT_AVAILABLE = {"hybrid": "the hybrid (FEA prior + learned residual, issue 17) is not "
+                           "available yet"}
+
+
+@dataclass(frozen=True)
+class ModelEntry:
+    """One model to train: a name (label in tables), a kind of :data:`KINDS` and the
+    parameters that differ from the kind's defaults (sorted ``(key, value)`` pairs)."""
+
+    name: str
+    kind: str
+    params: tuple[tuple[str, Any], ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(NOT_AVAILABLE.get(self.kind) or
+                             f"model kind must be one of {', '.join(KINDS)}, got {self.kind!r}")
+        unknown = sorted(set(dict(self.params)) - set(KINDS[self.kind]))
+        if unknown:
+            raise ValueError(f"{self.kind} takes {', '.join(KINDS[self.kind])}; got {unknown}")
+        object.__setattr__(self, "params", tuple(sorted(self.params)))
+
+    def get(self, key: str) -> Any:
+        """The parameter ``key``, or the kind's default."""
+        return dict(self.params).get(key, KINDS[self.kind][key].default)
+
+    def as_dict(self) -> dict:
+        """Name, kind and every parameter (defaults included), as plain data."""
+        return {"name": self.name, "kind": self.kind,
+                "params": {k: self.get(k) for k in KINDS[self.kind]}}
+
+
+@dataclass(frozen=True)
 class SurrogateConfig:
-    """What the study trains.
+    """Today's five models in one place (the study's defaults).
 
     Attributes
     ----------
     esn_sizes
         Reservoir sizes of the fixed-parameter ESN sweep (the source study's fixed
-        parameters: spectral radius 0.95, sparsity 0.97, ridge 0.1, seed 42); the size with the
+        parameters: spectral radius 0.95, sparsity 0.97, ridge 0.1); the size with the
         best cross-validated RMSE is kept.
     n_folds
         Folds of the cross-validation by sequence (size sweep and tuning).
@@ -70,15 +178,28 @@ class SurrogateConfig:
     seed: int = 42
 
     def __post_init__(self) -> None:
-        if not self.esn_sizes or min(self.esn_sizes) < 1:
-            raise ValueError(f"esn_sizes must be positive sizes, got {self.esn_sizes!r}")
-        unknown = set(self.lstm_protocols) - {"A", "A-free", "B"}
-        if unknown:
-            raise ValueError(f"lstm_protocols must be among A, A-free, B; got {sorted(unknown)}")
-        if self.tune_trials < 1 or self.tune_rounds < 1:
-            raise ValueError(
-                f"tune_trials and tune_rounds must be >= 1, got {self.tune_trials!r}, "
-                f"{self.tune_rounds!r}")
+        self.entries()  # checks every value
+
+    def entries(self) -> tuple[ModelEntry, ...]:
+        """The models as entries: ESN-fixed, ESN-tuned, Linear-window, LSTM (-A, -A-free)."""
+        def entry(name: str, kind: str, **params) -> ModelEntry:
+            checked = []
+            for k, v in params.items():
+                try:
+                    checked.append((k, KINDS[kind][k].check(v)))
+                except ValueError as exc:
+                    raise ValueError(f"SurrogateConfig: {name} {k} must be {exc}, "
+                                     f"got {v!r}") from None
+            return ModelEntry(name, kind, tuple(checked))
+
+        return (
+            entry("ESN-fixed", "esn", sizes=self.esn_sizes, n_folds=self.n_folds),
+            entry("ESN-tuned", "esn-tuned", trials=self.tune_trials, rounds=self.tune_rounds,
+                  n_folds=self.n_folds),
+            entry("Linear-window", "windowed-linear", window=self.baseline_window),
+            entry("LSTM", "lstm", hidden=self.lstm_hidden, epochs=self.lstm_epochs,
+                  batch=self.lstm_batch, lr=self.lstm_lr, protocols=self.lstm_protocols),
+        )
 
 
 @dataclass
@@ -130,74 +251,140 @@ def _timed(fn, *args, **kwargs):
     return out, time.perf_counter() - start
 
 
-def _fixed_esn(X: Arrays, Y: Arrays, cfg: SurrogateConfig) -> Surrogate:
+def _fixed_esn(X: Arrays, Y: Arrays, e: ModelEntry, seed: int) -> list[Surrogate]:
     """The source study's fixed-parameter ESN with its size picked by cross-validation."""
+    def esn(n: int) -> ESN:
+        return ESN(n_reservoir=n, spectral_radius=e.get("spectral_radius"),
+                   sparsity=e.get("sparsity"), ridge=e.get("ridge"), readout=READOUT,
+                   seed=seed)
+
     scores = {}
     start = time.perf_counter()
-    for n in cfg.esn_sizes:
-        model = ESN(n_reservoir=n, spectral_radius=0.95, sparsity=0.97, ridge=0.1,
-                    readout=READOUT, seed=cfg.seed)
-        scores[n] = cross_validate(model, X, Y, n_folds=cfg.n_folds, seed=cfg.seed).mean()
-        logger.info("fixed ESN N=%d: CV RMSE %.3f mm", n, scores[n])
+    for n in e.get("sizes"):
+        scores[n] = cross_validate(esn(n), X, Y, n_folds=e.get("n_folds"), seed=seed).mean()
+        logger.info("%s N=%d: CV RMSE %.3f mm", e.name, n, scores[n])
     best = min(scores, key=scores.get)
-    model = ESN(n_reservoir=best, spectral_radius=0.95, sparsity=0.97, ridge=0.1,
-                readout=READOUT, seed=cfg.seed).fit(X, Y)
-    return Surrogate("ESN-fixed", model, train_time_s=time.perf_counter() - start,
-                     info={"n_reservoir": best, "cv_rmse_mm_by_size": scores})
+    model = esn(best).fit(X, Y)
+    return [Surrogate(e.name, model, train_time_s=time.perf_counter() - start,
+                      info={"n_reservoir": best, "cv_rmse_mm_by_size": scores})]
 
 
-def _tuned_esn(X: Arrays, Y: Arrays, cfg: SurrogateConfig, storage: str | None,
-               progress: bool) -> Surrogate:
+def _tuned_esn(X: Arrays, Y: Arrays, e: ModelEntry, seed: int, storage: str | None,
+               progress: bool) -> list[Surrogate]:
     """Per-axis ESN tuned by optuna with the source study's alternation."""
-    start = ESN(n_reservoir=100, spectral_radius=0.95, sparsity=0.97, ridge=0.1,
-                readout=READOUT, seed=cfg.seed)
+    start = ESN(n_reservoir=e.get("start_size"), spectral_radius=0.95, sparsity=0.97,
+                ridge=0.1, readout=READOUT, seed=seed)
     result, dt = _timed(tune, X, Y, start=start, per_axis=True,
-                        n_trials_per_round=cfg.tune_trials, max_rounds=cfg.tune_rounds,
-                        n_folds=cfg.n_folds, cv_seed=cfg.seed, seed=cfg.seed, storage=storage,
-                        study_name=f"generalisation-{cfg.seed}", progress=progress)
-    return Surrogate("ESN-tuned", result.model, train_time_s=dt,
-                     info={"best_params": result.best_params,
-                           "cv_rmse_mm": result.best_value,
-                           "cv_rmse_mm_start": result.start_value})
+                        n_trials_per_round=e.get("trials"), max_rounds=e.get("rounds"),
+                        n_folds=e.get("n_folds"), cv_seed=seed, seed=seed, storage=storage,
+                        study_name=f"generalisation-{seed}", progress=progress)
+    return [Surrogate(e.name, result.model, train_time_s=dt,
+                      info={"best_params": result.best_params,
+                            "cv_rmse_mm": result.best_value,
+                            "cv_rmse_mm_start": result.start_value})]
 
 
-def _lstm(X: Arrays, Y: Arrays, T: Arrays, cfg: SurrogateConfig, protocol: str,
-          progress: bool) -> Any:
+def _windowed_linear(X: Arrays, Y: Arrays, e: ModelEntry) -> list[Surrogate]:
+    model, dt = _timed(WindowedLinear(window=e.get("window")).fit, X, Y)
+    return [Surrogate(e.name, model, train_time_s=dt, info={"window": e.get("window")})]
+
+
+def _arx(X: Arrays, Y: Arrays, e: ModelEntry, seed: int) -> list[Surrogate]:
+    """The linear ARX anchor on standardised inputs and outputs, its lags chosen by CV on the
+    free run after ``warmup`` measured steps (:func:`esn.arx_lags_by_cv`, issue 15's
+    deployment metric). In the study it runs free from the first step like every other model;
+    standardised, its outputs before the start are the training mean, not 0 (from 0 the tip's
+    140 mm offset decays through the slow output poles: measured z RMSE 28 mm against 4.3 mm
+    standardised, held-out 60 deg)."""
+    from esn.scaled import Standardized
+
+    start = time.perf_counter()
+    best, scores = arx_lags_by_cv(X, Y, lags=e.get("lags"), warmup=e.get("warmup"),
+                                  n_folds=e.get("n_folds"), seed=seed, ridge=e.get("ridge"))
+    model = Standardized(ARX(na=best.na, nb=best.nb, ridge=e.get("ridge"))).fit(X, Y)
+    return [Surrogate(e.name, model, train_time_s=time.perf_counter() - start,
+                      info={"na": best.na, "nb": best.nb, "standardized": True,
+                            "cv_rmse_mm_best_warm": min(scores.values())})]
+
+
+def _lstm_net(X: Arrays, Y: Arrays, T: Arrays, e: ModelEntry, protocol: str, seed: int,
+              progress: bool) -> Any:
     from esn.lstm import LSTMRegressor  # torch is imported only when an LSTM is asked for
 
-    hidden = (cfg.lstm_hidden,) if protocol != "B" else None
-    model = LSTMRegressor(protocol=protocol, hidden_sizes=hidden, epochs=cfg.lstm_epochs,
-                          batch_size=cfg.lstm_batch, learning_rate=cfg.lstm_lr,
-                          validation_fraction=0.2, seed=cfg.seed, progress=progress)
+    hidden = (e.get("hidden"),) if protocol != "B" else None
+    model = LSTMRegressor(protocol=protocol, hidden_sizes=hidden, epochs=e.get("epochs"),
+                          batch_size=e.get("batch"), learning_rate=e.get("lr"),
+                          validation_fraction=0.2, seed=seed, progress=progress)
     return model.fit(X, Y, times=T)
 
 
-def _lstms(X: Arrays, Y: Arrays, T: Arrays, cfg: SurrogateConfig,
+def _lstms(X: Arrays, Y: Arrays, T: Arrays, e: ModelEntry, seed: int,
            progress: bool) -> list[Surrogate]:
+    """The LSTM of each protocol asked for, named ``NAME-PROTOCOL``; A and A-free are one
+    network (trained once) predicting with and without the true past."""
     out = []
-    if {"A", "A-free"} & set(cfg.lstm_protocols):
-        net, dt = _timed(_lstm, X, Y, T, cfg, "A", progress)
+    protocols = e.get("protocols")
+    if {"A", "A-free"} & set(protocols):
+        net, dt = _timed(_lstm_net, X, Y, T, e, "A", seed, progress)
         info = {"best_epoch": list(net.best_epoch_), "protocol": "A / A-free (same network)"}
         for protocol in ("A", "A-free"):
-            if protocol in cfg.lstm_protocols:
-                model = net if protocol == "A" else _with_protocol(net, "A-free")
-                out.append(Surrogate(f"LSTM-{protocol}", model,
+            if protocol in protocols:
+                model = net if protocol == "A" else with_protocol(net, "A-free")
+                out.append(Surrogate(f"{e.name}-{protocol}", model,
                                      needs_true_past=protocol == "A", train_time_s=dt,
                                      info=info))
-    if "B" in cfg.lstm_protocols:
-        net, dt = _timed(_lstm, X, Y, T, cfg, "B", progress)
-        out.append(Surrogate("LSTM-B", net, train_time_s=dt,
+    if "B" in protocols:
+        net, dt = _timed(_lstm_net, X, Y, T, e, "B", seed, progress)
+        out.append(Surrogate(f"{e.name}-B", net, train_time_s=dt,
                              info={"best_epoch": list(net.best_epoch_)}))
     return out
 
 
-def _with_protocol(net: Any, protocol: str) -> Any:
+def with_protocol(net: Any, protocol: str) -> Any:
     """A shallow copy of a fitted LSTM that predicts with another protocol (same weights)."""
-    import copy
-
     twin = copy.copy(net)
     twin.protocol = protocol
     return twin
+
+
+def train_entry(entry: ModelEntry, X: Sequence[np.ndarray], Y: Sequence[np.ndarray],
+                T: Sequence[np.ndarray], *, seed: int, storage: str | None = None,
+                progress: bool = False) -> list[Surrogate]:
+    """Train one model entry on the training sequences.
+
+    Parameters
+    ----------
+    entry
+        What to train.
+    X, Y, T
+        Per sequence: inputs (T_i, 2) ``[pressure_mpa, theta_rad]``, tip (T_i, 3) mm and step
+        times (T_i,) s.
+    seed
+        Seed of the model, its cross-validation folds and its tuning.
+    storage
+        optuna storage URL of the tuning (None: in memory).
+    progress
+        Show progress bars.
+
+    Returns
+    -------
+    list of Surrogate
+        One per model the entry makes (an ``lstm`` entry makes one per protocol).
+    """
+    X, Y, T = list(X), list(Y), list(T)
+    if entry.kind == "esn":
+        out = _fixed_esn(X, Y, entry, seed)
+    elif entry.kind == "esn-tuned":
+        out = _tuned_esn(X, Y, entry, seed, storage, progress)
+    elif entry.kind == "windowed-linear":
+        out = _windowed_linear(X, Y, entry)
+    elif entry.kind == "arx":
+        out = _arx(X, Y, entry, seed)
+    else:
+        out = _lstms(X, Y, T, entry, seed, progress)
+    for m in out:
+        logger.info("trained %s in %.1f s", m.name, m.train_time_s)
+    return out
 
 
 def train_surrogates(
@@ -209,26 +396,8 @@ def train_surrogates(
     storage: str | None = None,
     progress: bool = False,
 ) -> list[Surrogate]:
-    """Train every model of the study on the training sequences.
-
-    Parameters
-    ----------
-    X, Y, T
-        Per sequence: inputs (T_i, 2) ``[pressure_mpa, theta_rad]``, tip (T_i, 3) mm and step
-        times (T_i,) s.
-    cfg
-        What to train.
-    storage
-        optuna storage URL of the tuning (None: in memory).
-    progress
-        Show progress bars.
-    """
-    X, Y, T = list(X), list(Y), list(T)
-    models = [_fixed_esn(X, Y, cfg), _tuned_esn(X, Y, cfg, storage, progress)]
-    baseline, dt = _timed(WindowedLinear(window=cfg.baseline_window).fit, X, Y)
-    models.append(Surrogate("Linear-window", baseline, train_time_s=dt,
-                            info={"window": cfg.baseline_window}))
-    models.extend(_lstms(X, Y, T, cfg, progress))
-    for m in models:
-        logger.info("trained %s in %.1f s", m.name, m.train_time_s)
-    return models
+    """Train every model of ``cfg`` (:meth:`SurrogateConfig.entries`) with ``cfg.seed``;
+    arguments as in :func:`train_entry`."""
+    return [s for e in cfg.entries()
+            for s in train_entry(e, X, Y, T, seed=cfg.seed, storage=storage,
+                                 progress=progress)]
