@@ -218,8 +218,8 @@ def load_model(path: str | os.PathLike) -> Any:
         raise FileNotFoundError(f"no model file at {path} (nor an LSTM folder)")
     with open(path, "rb") as fh:
         if fh.read(4) != b"PK\x03\x04":
-            raise ModelFileError(f"{path}: not an .npz model file (not a zip archive: a dataset, "
-                                 "a table of another format, or a truncated file?)")
+            raise ModelFileError(f"{path}: not a readable .npz model file (not a zip archive: a "
+                                 "dataset, a table of another format, or a truncated file?)")
     try:
         with np.load(path, allow_pickle=False) as npz:
             arrays = {k: npz[k] for k in npz.files}

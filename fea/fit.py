@@ -173,8 +173,8 @@ def stability_check(material: MooneyRivlin, stable_range: tuple[float, float] = 
 def _check_inputs(stretch: NDArray, stress: NDArray, min_stretch: float, max_stretch: float,
                   stable_range: tuple[float, float], regularization: float) -> None:
     if stretch.ndim != 1 or stretch.shape != stress.shape or stretch.size == 0:
-        raise ValueError(f"stretch and true_stress_mpa must be 1-D of equal, nonzero length, "
-                         "got shapes "
+        raise ValueError(f"stretch and true_stress_mpa must be 1-D of equal length, not "
+                         "empty, got shapes "
                          f"{stretch.shape} and {stress.shape}")
     for name, arr in (("stretch", stretch), ("true_stress_mpa", stress)):
         if not np.all(np.isfinite(arr)):
