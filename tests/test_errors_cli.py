@@ -71,6 +71,8 @@ def files(tmp_path_factory):
                                  lambda a: a["W_in"].__setitem__((0, 0), np.nan))
     f["indptr"] = _edit_npz(esn, d / "indptr.npz",
                             lambda a: a.__setitem__("W.indptr", a["W.indptr"][:8]))
+    f["model_truncated"] = d / "model_truncated.npz"
+    f["model_truncated"].write_bytes(esn.read_bytes()[:500])
     f["table_truncated"] = d / "table_truncated.npz"
     f["table_truncated"].write_bytes(f["table"].read_bytes()[:300])
     f["table_no_tip"] = _edit_npz(f["table"], d / "table_no_tip.npz", lambda a: a.pop("tip_mm"))
@@ -163,6 +165,10 @@ CASES = {
     # unclear messages
     "NaN pressure": (lambda f: ["fea-dataset", "--p-max", "nan", "--out",
                                 f["out"] / "d.parquet"], ["--p-max", "'nan'"]),
+    "NaN table pressure": (lambda f: ["twin", "--make-table", "--p-max", "nan"],
+                           ["--p-max", "'nan'"]),
+    "truncated CSV given to tune": (lambda f: ["tune", "--data", f["csv_truncated"]],
+                                    ["truncated.csv", "line"]),
     "truncated dataset CSV": (lambda f: _twin(f, replay=f["csv_truncated"]),
                               ["truncated.csv", "line"]),
     "CSR row pointer of the wrong size": (lambda f: _twin(f, model="indptr"),
@@ -179,6 +185,10 @@ CASES = {
     "readout of the wrong shape": (lambda f: _twin(f, model="readout_shape"),
                                    ["readout.npz", "'readout'", "(3, 32)", "(3, 30)"]),
     "NaN weights": (lambda f: _twin(f, model="nan_weights"), ["nan.npz", "'W_in'", "NaN"]),
+    "truncated model": (lambda f: _twin(f, model="model_truncated"),
+                        ["model_truncated.npz", "not a readable .npz model file"]),
+    "dataset given as the model": (lambda f: _twin(f, model="csv_truncated"),
+                                   ["truncated.csv", "not a readable .npz model file"]),
     "WindowedLinear given to twin": (lambda f: _twin(f, model="linear"),
                                      ["linear.npz", "WindowedLinear", "--model"]),
     "truncated table": (lambda f: _twin(f, table="table_truncated"),
