@@ -64,8 +64,9 @@ def _params(cls: type, meta: Mapping[str, Any], where: _Where, name: str) -> Any
     if check is not None:
         try:
             check()
-        except ValueError as exc:
-            key = next((k for k in params if str(exc).startswith(f"{k} ")), "")
+        except (TypeError, ValueError) as exc:  # numpy: TypeError for an unknown dtype
+            key = next((k for k in params if str(exc).startswith(f"{k} ")),
+                       "dtype" if isinstance(exc, TypeError) else "")
             raise where.field(f"{name}.params.{key}".rstrip("."), str(exc)) from None
     return model
 
@@ -107,8 +108,10 @@ def _check_esn(meta: Mapping[str, Any], arrays: Mapping[str, np.ndarray], prefix
     if indices.size and (indices.min() < 0 or indices.max() >= n):
         raise where.array(f"{prefix}W.indices", f"column indices must be in [0, {n})")
     _array(arrays, f"{prefix}W_in", where, shape=(n, n_in + int(bool(model.bias))))
-    if f"{prefix}W_fb" in arrays:
+    if model.feedback_scaling != 0.0:  # the fit drew feedback weights
         _array(arrays, f"{prefix}W_fb", where, shape=(n, n_out))
+    elif f"{prefix}W_fb" in arrays:
+        raise where.array(f"{prefix}W_fb", "present, but the header's feedback_scaling is 0")
     n_features = int(model.readout == "1_u_x") + n_in + n
     _array(arrays, f"{prefix}readout", where, shape=(n_out, n_features))
     return n_in, n_out

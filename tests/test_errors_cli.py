@@ -238,7 +238,7 @@ def test_a_malformed_dask_address_is_refused_by_the_parser(files, capsys):
                              files["out"] / "d.parquet"], "--dask", "tcp://host:8786")
 
 
-# ---------------------------------------------------------------------- refused when it should not be
+# ------------------------------------------------------ refused when it should not be
 def test_fit_material_reads_an_excel_bom_csv(files, capsys):
     code, out, err = _run(capsys, ["fit-material", files["fit_bom"]])
     assert code == 0, err
