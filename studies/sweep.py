@@ -17,7 +17,8 @@ the cache, an optimisation, failed would be worse than recomputing it in the nex
 Concurrent sweeps on one cache solve each curve once: a sweep claims an angle
 (:mod:`studies.claims`, a lock file beside the cache entry) before computing it; an angle
 claimed by another run is waited for and then read from the cache (or computed here if that
-run failed or died).
+run failed or died). A serial sweep claims one angle at a time, so that two serial runs share
+the angles; a pool claims every free angle at its start.
 
 Executors: ``None`` runs the angles one after another in this process; any
 :class:`concurrent.futures.Executor` works, e.g. a ``ProcessPoolExecutor`` (``--workers N``)
@@ -382,11 +383,17 @@ def sweep_curves(
     with tqdm(total=len(thetas), initial=len(done.cached), desc="FEA angles", unit="angle",
               disable=not progress) as bar:
         waited = False
+        # serially, claim one angle at a time, so that concurrent runs share the angles; a
+        # pool gets every free angle at once
+        limit = 1 if executor is None else len(pending)
         while pending:
             # claim what no other run is computing; when nothing was free last round, wait
             # for the first angle another run holds
-            claims, busy = {}, []
+            claims, busy, later = {}, [], []
             for t in pending:
+                if len(claims) >= limit:
+                    later.append(t)
+                    continue
                 held = claim(_lock_path(paths[t]), wait=waited and not claims and not busy)
                 if held is None:
                     busy.append(t)
@@ -414,7 +421,7 @@ def sweep_curves(
             finally:
                 for held in claims.values():
                     held.release()
-            pending = busy
+            pending = [t for t in pending if t in busy or t in later]
     for t in done.curves:
         cached = t not in {f["theta_deg"] for f in done.cache_failures}
         done.info[t].update(cache_file=paths[t].name if cached else None, key=keys[t])
