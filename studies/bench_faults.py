@@ -15,6 +15,9 @@ change the actuator (a leak, a stiffening) are played through the bench's own ch
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Iterator
+
 import numpy as np
 import pandas as pd
 
@@ -22,7 +25,8 @@ from studies.bench import BenchParams, bench_dataset, bench_truth
 from studies.curves import AngleInterpolatedCurves
 from studies.shipped import bench_dataset_path, read_curves_table
 
-__all__ = ["REST_SEQUENCE_ID", "bench_run", "bench_responder", "shipped_bench"]
+__all__ = ["REST_SEQUENCE_ID", "bench_run", "bench_responder", "bench_samples", "parse_fault",
+           "shipped_bench"]
 
 #: ``sequence_id`` of the rest period placed before a run's sequences (theirs then move up by 1).
 REST_SEQUENCE_ID = 0
@@ -98,3 +102,39 @@ def bench_responder(theta_deg: float, params: BenchParams | None = None):
         return rest + (truth - rest) / np.asarray(gain, dtype=float)[:, None]
 
     return respond
+
+
+def parse_fault(text: str):
+    """``KIND@STEP[:AXIS]`` (e.g. ``leak@150``, ``offset@200:z``) -> :class:`twin.faults.Fault`."""
+    from twin.faults import FAULT_KINDS, Fault
+
+    kind, sep, rest = text.partition("@")
+    step, _, axis = rest.partition(":")
+    if not sep or not step.isdigit():
+        raise ValueError(f"--fault must be KIND@STEP[:AXIS] with KIND in {sorted(FAULT_KINDS)}"
+                         f", e.g. leak@150 or offset@200:z; got {text!r}")
+    return Fault(kind, int(step), axis=axis or "y")
+
+
+def bench_samples(run: pd.DataFrame, *, rate_hz: float, repeat: bool = False) -> Iterator:
+    """The rows of ``run`` as a rig's samples (:class:`twin.stream.Sample`), one per row.
+
+    The rig's clock ticks at ``rate_hz`` (``t = n / rate_hz``); ``seq`` counts the sequences
+    (on through repeats); the measured tip is sent when the run has ``x_mm, y_mm, z_mm``.
+    With ``repeat`` the run starts over when it ends (a long session).
+    """
+    from twin.stream import Sample
+
+    p = run["pressure_mpa"].to_numpy(dtype=float)
+    tips = (run[["x_mm", "y_mm", "z_mm"]].to_numpy(dtype=float)
+            if {"x_mm", "y_mm", "z_mm"} <= set(run.columns) else None)
+    sid = run["sequence_id"].to_numpy()
+    starts = np.r_[True, sid[1:] != sid[:-1]]
+    n = seq = 0
+    for _ in itertools.count() if repeat else range(1):
+        for i in range(len(run)):
+            if starts[i] and n:
+                seq += 1
+            tip = None if tips is None else tuple(tips[i].tolist())
+            yield Sample(n, n / rate_hz, float(p[i]), tip, seq)
+            n += 1

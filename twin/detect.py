@@ -49,6 +49,7 @@ import math
 from dataclasses import dataclass, fields
 
 from twin.alarms import AXES, AlarmEvent
+from twin.errors import TwinError
 from twin.spread import PredictiveSpread
 
 __all__ = ["LANES", "DetectorSettings", "ResidualDetector", "cusum_arl0"]
@@ -121,7 +122,7 @@ class DetectorSettings:
         bad = [f"detector {f.name} must be {limits[f.name]}, got {getattr(self, f.name)!r}"
                for f in fields(self) if not rules[f.name]]
         if bad:
-            raise ValueError("; ".join(bad))
+            raise TwinError("; ".join(bad))
 
     @property
     def arl0_steps(self) -> float:

@@ -32,6 +32,7 @@ import numpy as np
 import pandas as pd
 
 from twin.alarms import AXES
+from twin.errors import TwinError
 
 __all__ = ["FAULT_KINDS", "Fault", "inject"]
 
@@ -67,16 +68,16 @@ class Fault:
 
     def __post_init__(self) -> None:
         if self.kind not in FAULT_KINDS:
-            raise ValueError(f"fault kind must be one of {sorted(FAULT_KINDS)}, "
+            raise TwinError(f"fault kind must be one of {sorted(FAULT_KINDS)}, "
                              f"got {self.kind!r}")
         if self.step < 0:
-            raise ValueError(f"fault step must be >= 0, got {self.step!r}")
+            raise TwinError(f"fault step must be >= 0, got {self.step!r}")
         if self.axis not in AXES:
-            raise ValueError(f"fault axis must be one of {AXES}, got {self.axis!r}")
+            raise TwinError(f"fault axis must be one of {AXES}, got {self.axis!r}")
         if self.size is None:
             object.__setattr__(self, "size", FAULT_KINDS[self.kind])
         if self.kind in ("leak", "stiffening") and not 0.0 < self.size < 1.0:
-            raise ValueError(f"a {self.kind} size is a fraction in (0, 1), got {self.size!r}")
+            raise TwinError(f"a {self.kind} size is a fraction in (0, 1), got {self.size!r}")
 
     @property
     def label(self) -> str:
@@ -102,7 +103,7 @@ def inject(run: pd.DataFrame, fault: Fault, respond: Responder | None = None) ->
         sequence; needed by a leak and a stiffening.
     """
     if not 0 <= fault.step < len(run):
-        raise ValueError(f"fault step {fault.step} is outside the run's {len(run)} rows")
+        raise TwinError(f"fault step {fault.step} is outside the run's {len(run)} rows")
     out = run.reset_index(drop=True).copy()
     hit = np.arange(len(out)) >= fault.step
     meas = out[_MEASURED].to_numpy(dtype=float, copy=True)
@@ -118,7 +119,7 @@ def inject(run: pd.DataFrame, fault: Fault, respond: Responder | None = None) ->
         meas[hit] = np.nan
     else:
         if respond is None:
-            raise ValueError(f"a {fault.kind} changes the actuator: pass respond(pressure, "
+            raise TwinError(f"a {fault.kind} changes the actuator: pass respond(pressure, "
                              "hold, gain), e.g. studies.bench_faults.bench_responder(theta)")
         noise = meas - out[_TRUE].to_numpy(dtype=float)
         p = out["pressure_mpa"].to_numpy(dtype=float)

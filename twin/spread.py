@@ -31,6 +31,8 @@ from typing import Any
 
 import numpy as np
 
+from twin.errors import TwinError
+
 __all__ = ["PredictiveSpread", "cv_residuals"]
 
 _MAD = 1.4826  # MAD -> standard deviation of a normal distribution
@@ -87,13 +89,13 @@ class PredictiveSpread:
         p = np.asarray(pressure_mpa, dtype=float).reshape(-1)
         k = np.asarray(seq_step).reshape(-1)
         if not len(r) == len(p) == len(k):
-            raise ValueError(f"residual_mm, pressure_mpa and seq_step must have one row per "
+            raise TwinError(f"residual_mm, pressure_mpa and seq_step must have one row per "
                              f"step, got {len(r)}, {len(p)} and {len(k)}")
         ok = np.isfinite(r).all(axis=1) & np.isfinite(p)
         r, p, k = r[ok], p[ok], k[ok]
         late = k >= n_start
         if late.sum() < min_count:
-            raise ValueError(f"need >= {min_count} finite residuals beyond step {n_start} of "
+            raise TwinError(f"need >= {min_count} finite residuals beyond step {n_start} of "
                              f"their sequences, got {int(late.sum())}")
         bins = np.round(p / bin_mpa).astype(int)
         centres, sds = [], []

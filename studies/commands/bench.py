@@ -7,7 +7,14 @@ import dataclasses
 import shlex
 from pathlib import Path
 
-from studies.commands._args import add_mesh_arguments, angle_list, finite_float, positive_int
+from studies.commands._args import (
+    add_mesh_arguments,
+    angle_list,
+    finite_float,
+    positive_float,
+    positive_int,
+    theta_deg,
+)
 
 NAME = "bench"
 HELP = ("virtual-bench recordings with ground truth at the printed angles "
@@ -17,7 +24,27 @@ HELP = ("virtual-bench recordings with ground truth at the printed angles "
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from studies.bench_params import PRINTED_THETAS_DEG, BenchParams
 
-    parser.add_argument("--out", type=Path, required=True, help="output .parquet or .csv")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output .parquet or .csv (required unless --stream)")
+    stream = parser.add_argument_group("streaming a bench run to a live twin (--stream)")
+    stream.add_argument("--stream", metavar="URL", default=None,
+                        help="play a bench run to udp://127.0.0.1:PORT as a rig would (one "
+                             "sample per step at --rate; JSON lines or --format binary, see "
+                             "twin.stream) instead of writing a dataset")
+    stream.add_argument("--rate", type=positive_float, default=100.0,
+                        help="samples per second (default 100)")
+    stream.add_argument("--theta", type=theta_deg, default=60.0,
+                        help="angle of the streamed run, deg (default 60): the shipped "
+                             "bench's 16 test sequences recorded again at it (synthetic)")
+    stream.add_argument("--rest-steps", type=int, default=0,
+                        help="steps at rest (0 MPa) before the sequences")
+    stream.add_argument("--fault", action="append", default=[], metavar="KIND@STEP[:AXIS]",
+                        help="inject a fault at a step of the run: leak, stiffening, offset, "
+                             "dropout, marker_swap (repeatable)")
+    stream.add_argument("--format", choices=("json", "binary"), default="json")
+    stream.add_argument("--duration", type=positive_float, default=None,
+                        help="stop after this many seconds (the run repeats until then); "
+                             "default: play the run once")
     parser.add_argument("--plot", nargs="?", const="", default=None, metavar="PNG",
                         help="also draw the recordings (default file: OUT with .png)")
     parser.add_argument("--thetas", type=angle_list,
@@ -67,7 +94,33 @@ def _command(args: argparse.Namespace) -> str:
     return shlex.join(words)
 
 
+def _stream(args: argparse.Namespace) -> int:
+    """Play a bench run to a live twin (``--stream``)."""
+    from studies.bench_faults import bench_responder, bench_run, bench_samples, parse_fault
+    from twin.faults import inject
+    from twin.stream import parse_address, play
+
+    parse_address(args.stream)  # refuse a non-loopback host before any work
+    if args.rest_steps < 0:
+        raise ValueError(f"--rest-steps must be >= 0, got {args.rest_steps}")
+    run = bench_run(args.theta, rest_steps=args.rest_steps, seed=args.seed)
+    for text in args.fault:
+        run = inject(run, parse_fault(text), bench_responder(args.theta))
+    samples = bench_samples(run, rate_hz=args.rate, repeat=args.duration is not None)
+    sent = play(samples, args.stream, rate_hz=args.rate, fmt=args.format,
+                duration_s=args.duration)
+    print(f"streamed {sent} samples of a bench run at theta = {args.theta:g} deg "
+          f"(synthetic; {len(run)} steps{', repeated' if args.duration else ''}"
+          f"{', faults ' + ', '.join(args.fault) if args.fault else ''}) to {args.stream} at "
+          f"{args.rate:g} Hz ({args.format})")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.stream is not None:
+        return _stream(args)
+    if args.out is None:
+        raise ValueError("--out is required (or --stream URL to play a run to a live twin)")
     from studies.atomic import check_writable, output_set
     from studies.bench import BenchParams, bench_dataset
     from studies.commands.fea_dataset import executor_for, fea_settings

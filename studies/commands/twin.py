@@ -4,11 +4,20 @@ The model (a saved ESN/PerAxisESN) steps beside the simulator (the FEA response 
 FEA with ``--live-fea``) for every recorded command; the log (Parquet) and a PNG of model vs
 simulator vs measurement over time go to ``--out``. ``--make-table`` builds the response table
 from FEA response curves (cached; shared with ``spatwin fea-dataset``).
+
+``--listen udp://127.0.0.1:PORT`` runs the twin live instead: one step per received sample
+(:mod:`twin.stream`), the log appended to ``OUT/twin-live.csv`` a second at a time, and with
+``--dashboard :8050`` a page in the browser (:mod:`twin.dashboard`). ``spatwin bench --stream``
+plays a bench run to it::
+
+    spatwin twin --listen udp://127.0.0.1:9870 --theta 60 --model M.npz --dashboard :8050 &
+    spatwin bench --stream udp://127.0.0.1:9870 --rate 100 --theta 60 --fault leak@150
 """
 
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
 from studies.commands._args import (
@@ -64,6 +73,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="alarm threshold of the CUSUM, sigmas (default 12)")
     parser.add_argument("--cusum-k", type=positive_float, default=0.5,
                         help="CUSUM reference, sigmas (default 0.5)")
+    live = parser.add_argument_group("live twin (--listen)")
+    live.add_argument("--listen", metavar="URL", default=None,
+                      help="take live samples from udp://127.0.0.1:PORT (JSON lines or the "
+                           "binary layout of twin.stream) instead of --replay; log appended "
+                           "to OUT/twin-live.csv once a second")
+    live.add_argument("--duration", type=positive_float, default=None,
+                      help="stop listening after this many seconds (default: at the "
+                           "sender's end marker)")
+    live.add_argument("--dashboard", metavar="[HOST]:PORT", default=None,
+                      help="serve the live dashboard in a browser, e.g. :8050 "
+                           "(127.0.0.1 only)")
+    live.add_argument("--linger", type=float, default=0.0,
+                      help="keep the dashboard up this many seconds after the stream ends")
+    live.add_argument("--late", type=positive_float, default=0.1,
+                      help="a sample arriving this many seconds after its rig time is late")
     parser.add_argument("--sequences", default=None,
                         help="replay only these sequence ids (comma list)")
     parser.add_argument("--out", type=Path, default=None,
@@ -113,16 +137,18 @@ def _missing(args: argparse.Namespace) -> None:
     """Refuse missing inputs, saying what makes them."""
     from studies.errors import UsageError
 
-    for flag in ("theta", "model", "replay"):
+    for flag in ("theta", "model") + (() if args.listen else ("replay",)):
         if getattr(args, flag) is None:
             raise UsageError(f"--{flag} is required (or use --make-table)")
+    if args.listen and args.replay is not None:
+        raise UsageError("--listen and --replay exclude each other: a live stream or a file")
     if not 0.0 < args.forgetting <= 1.0:
         raise UsageError(f"--forgetting must be in (0, 1], got {args.forgetting:g}")
     if not args.model.exists():
         raise FileNotFoundError(
             f"{args.model}: no such model; `spatwin study generalisation` saves fitted models "
             "under out/generalisation/models/ (e.g. ESN-tuned.npz)")
-    if not args.replay.is_file():
+    if args.replay is not None and not args.replay.is_file():
         raise FileNotFoundError(
             f"{args.replay}: no such run; record one, or make a bench run with "
             f"`spatwin bench --out {args.replay}`")
@@ -265,10 +291,68 @@ def _rms(values) -> str:
     return " / ".join(f"{x:.3f}" for x in np.sqrt(np.mean(v**2, axis=0)))
 
 
+def _listen(args: argparse.Namespace) -> int:
+    """The live twin: samples from --listen, log appended each second, optional dashboard."""
+    from esn import load_model
+    from twin import Twin
+    from twin.dashboard import BoardState, DashboardServer, parse_bind
+    from twin.livelog import LineLog
+    from twin.session import LIVE_COLUMNS, run_live
+    from twin.stream import UdpReceiver, parse_address
+
+    parse_address(args.listen)  # refuse a non-loopback host before loading anything
+    if args.dashboard:
+        parse_bind(args.dashboard)
+    out = args.out or Path("out") / f"twin-live-{args.theta:g}"
+    model = load_model(args.model)
+    _check_model(model, args.model)
+    if args.dtype != "float64":
+        model = model.astype(args.dtype)
+    simulator = _simulator(args)
+    twin = Twin(model, simulator, args.theta, adapt=args.adapt, forgetting=args.forgetting,
+                spread=_spread(args, model), detector=_detector(args))
+    board = BoardState() if args.dashboard else None
+    server = DashboardServer(board, args.dashboard).start() if board is not None else None
+    log_path = out / "twin-live.csv"
+    try:
+        with UdpReceiver(args.listen, duration_s=args.duration, late_s=args.late) as rx, \
+                LineLog(log_path, list(LIVE_COLUMNS)) as log:
+            if server is not None:
+                print(f"dashboard: {server.url}", flush=True)
+            print(f"listening on udp://{rx.host}:{rx.port} (theta = {args.theta:g} deg)",
+                  flush=True)
+            summary = run_live(twin, rx, log=log, board=board)
+        if server is not None and args.linger > 0:
+            time.sleep(args.linger)
+    finally:
+        if server is not None:
+            server.stop()
+        close = getattr(simulator, "close", None)
+        if close is not None:
+            close()
+    st = summary.stream
+    print(f"live twin: {summary.n_steps} steps in {summary.wall_s:.1f} s "
+          f"({summary.n_steps / max(summary.wall_s, 1e-9):.0f} steps/s)")
+    print(f"  packets: received {st['received']}, dropped {st['dropped']} (missing "
+          f"{st['missing']}, out of order {st['out_of_order']}, malformed {st['malformed']}), "
+          f"late {st['late']}")
+    print(f"  latency arrival -> step logged p50 / p99 / max: {summary.percentile_us(50):.0f} / "
+          f"{summary.percentile_us(99):.0f} / {summary.percentile_us(100):.0f} us")
+    counts = summary.alarm_counts
+    print(f"  fault alarms: simulator {sum(counts['simulator'].values())}, measurement "
+          f"{sum(counts['measurement'].values())}; events: {len(summary.events)}")
+    for line in summary.events[:20]:
+        print(f"    {line}")
+    print(f"log: {log_path}")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     if args.make_table:
         return _make_table(args)
     _missing(args)
+    if args.listen:
+        return _listen(args)
     from esn import load_model
     from studies.atomic import check_writable, output_set
     from studies.schema import read_dataset
