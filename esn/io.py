@@ -207,13 +207,19 @@ def load_model(path: str | os.PathLike) -> Any:
         from esn.lstm import LSTMRegressor  # torch only when an LSTM is asked for
 
         try:
-            return LSTMRegressor.load(path)
+            model = LSTMRegressor.load(path)
         except ModelFileError:
             raise
         except (RuntimeError, TypeError, ValueError, KeyError) as exc:
             raise ModelFileError(f"{path}: config.json and weights.pt do not fit together "
                                  f"({' '.join(str(exc).split())[:200]}); save the model again"
                                  ) from None
+        try:
+            model._check_params()
+        except (TypeError, ValueError) as exc:
+            raise ModelFileError(f"{path / 'config.json'}: field params: {exc}; save the model "
+                                 "again") from None
+        return model
     if not path.is_file():
         raise FileNotFoundError(f"no model file at {path} (nor an LSTM folder)")
     with open(path, "rb") as fh:

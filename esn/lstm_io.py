@@ -11,6 +11,7 @@ the file and the field.
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from collections.abc import Callable
@@ -95,6 +96,25 @@ def read_lstm(
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise ModelFileError(f"{where}: field fitted.{key}: expected an integer >= 1, got "
                                  f"{value!r}; save the model again")
+    n_out, groups = fitted["n_out_"], fitted["groups_"]
+    if not (isinstance(groups, list) and groups and all(
+            isinstance(g, list) and g and all(isinstance(j, int) and 0 <= j < n_out for j in g)
+            for g in groups)):
+        raise ModelFileError(f"{where}: field fitted.groups_: expected lists of output indices "
+                             f"in [0, {n_out}), got {groups!r}; save the model again")
+    y_start = fitted["y_start_"]
+    if not (isinstance(y_start, list) and len(y_start) == n_out
+            and all(isinstance(v, int | float) and math.isfinite(v) for v in y_start)):
+        raise ModelFileError(f"{where}: field fitted.y_start_: expected {n_out} finite "
+                             f"numbers, got {y_start!r}; save the model again")
+    if not isinstance(fitted["architecture_"], str):
+        raise ModelFileError(f"{where}: field fitted.architecture_: expected a name, got "
+                             f"{fitted['architecture_']!r}; save the model again")
+    threads = params.get("n_threads")
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int)
+                                or threads < 1):
+        raise ModelFileError(f"{where}: field params.n_threads: expected an integer >= 1 or "
+                             f"null, got {threads!r}; save the model again")
     dt = fitted["dt_s_"]
     if isinstance(dt, bool) or not isinstance(dt, int | float) or not 0 < dt < float("inf"):
         raise ModelFileError(f"{where}: field fitted.dt_s_: expected a time step > 0 s, got "

@@ -75,3 +75,42 @@ def test_every_array_edit_loads_or_is_refused(saved, tmp_path):
         np.savez(out, **{k: v for k, v in arrays.items() if k != key})
         with pytest.raises(ModelFileError, match=key.replace(".", r"\.")):
             load_model(out)
+
+
+def test_every_table_array_edit_loads_or_is_refused(tmp_path):
+    from twin import ResponseTableSimulator
+    from twin.errors import TableFileError
+
+    p = np.linspace(0.0, 0.6, 5)
+    tip = np.stack([np.c_[140 - p, 0 * p, -30 * p]] * 2)
+    path = ResponseTableSimulator([60.0, 90.0], p, tip).save(tmp_path / "t.npz")
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    out = tmp_path / "edited.npz"
+    for key, a in arrays.items():
+        for bad in (a[:-1] if a.ndim else a, a.astype(np.int8) if a.dtype.kind == "f" else a,
+                    np.full_like(a, np.nan) if a.dtype.kind == "f" else np.array("{"), a[::-1]
+                    if a.ndim else a, np.array("x"), np.zeros((2, 2))):
+            np.savez(out, **{**arrays, key: bad})
+            try:
+                ResponseTableSimulator.load(out)
+            except TableFileError as exc:
+                assert str(out) in str(exc)
+
+
+def test_every_lstm_config_edit_loads_or_is_refused(tmp_path):
+    from esn.lstm import LSTMRegressor
+
+    rng = np.random.default_rng(0)
+    X = [rng.uniform(size=(15, 2)) for _ in range(2)]
+    Y = [rng.normal(size=(15, 3)) for _ in range(2)]
+    folder = LSTMRegressor("A", hidden_sizes=(3,), epochs=1, batch_size=8).fit(
+        X, Y, [np.arange(15.0)] * 2).save(tmp_path / "lstm")
+    config = json.loads((folder / "config.json").read_text())
+    for section in ("params", "fitted"):
+        for key in config[section]:
+            for bad in ("abc", -1, None, [], {}):
+                edited = json.loads(json.dumps(config))
+                edited[section][key] = bad
+                (folder / "config.json").write_text(json.dumps(edited))
+                _loads_or_refuses(folder)
