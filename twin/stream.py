@@ -99,7 +99,8 @@ def parse_address(address: str) -> tuple[str, int]:
     """``udp://HOST:PORT`` -> (host, port); the host must be a loopback address."""
     parts = urlsplit(address)
     if parts.scheme != "udp":
-        raise StreamAddressError(f"stream address must be udp://HOST:PORT, got {address!r}")
+        raise StreamAddressError(f"stream address must be udp://127.0.0.1:PORT (loopback), "
+                                 f"got {address!r}")
     host = parts.hostname or ""
     try:
         port = parts.port
@@ -171,7 +172,8 @@ def _checked(sample: Sample) -> Sample:
 
 @dataclass
 class StreamStats:
-    """What arrived. ``dropped`` = missing + out of order + malformed (samples the twin lost).
+    """What arrived. ``dropped`` = missing + out of order: samples the twin did not step (a
+    malformed packet is counted as malformed, and its sample as missing).
 
     Attributes
     ----------
@@ -191,8 +193,8 @@ class StreamStats:
 
     @property
     def dropped(self) -> int:
-        """Samples the twin did not step: missing, out of order or malformed."""
-        return self.missing + self.out_of_order + self.malformed
+        """Samples the twin did not step: missing (never arrived, or malformed) or out of order."""
+        return self.missing + self.out_of_order
 
     def as_dict(self) -> dict[str, int]:
         """The counts (for logs, the dashboard and the summary)."""

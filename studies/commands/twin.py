@@ -137,6 +137,10 @@ def _missing(args: argparse.Namespace) -> None:
     """Refuse missing inputs, saying what makes them."""
     from studies.errors import UsageError
 
+    if args.listen:
+        from twin.stream import parse_address
+
+        parse_address(args.listen)  # refuse a non-loopback host before anything else
     for flag in ("theta", "model") + (() if args.listen else ("replay",)):
         if getattr(args, flag) is None:
             raise UsageError(f"--{flag} is required (or use --make-table)")
@@ -298,9 +302,8 @@ def _listen(args: argparse.Namespace) -> int:
     from twin.dashboard import BoardState, DashboardServer, parse_bind
     from twin.livelog import LineLog
     from twin.session import LIVE_COLUMNS, run_live
-    from twin.stream import UdpReceiver, parse_address
+    from twin.stream import UdpReceiver
 
-    parse_address(args.listen)  # refuse a non-loopback host before loading anything
     if args.dashboard:
         parse_bind(args.dashboard)
     out = args.out or Path("out") / f"twin-live-{args.theta:g}"
