@@ -73,3 +73,35 @@ def test_predict_refuses_in_one_line(rig, capsys, extra, match, monkeypatch):
     assert len(err) == 1 and err[0].startswith("spatwin predict: error:")
     assert re.search(match, err[0])
     assert not (rig / "p.csv").exists()
+
+
+def test_fit_picks_the_linear_anchor_for_a_linear_rig_and_predict_reads_its_channels(rig, capsys):
+    out = rig / "fit.npz"
+    assert main(["fit", "--data", str(rig / "trial*.csv"), "--inputs", "u1,u2",
+                 "--outputs", "x_cm", "--time", "time_s", "--warmup", "2", "--folds", "3",
+                 "--trials", "1", "--budget", "30", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "arx **winner**" in text and "| esn |" in text
+    assert main(["predict", "--model", str(out), "--data", str(rig / "trial1.csv"),
+                 "--warmup", "2", "--out", str(rig / "p.parquet")]) == 0
+    free = pd.read_parquet(rig / "p.parquet").query("~warmup")
+    np.testing.assert_allclose(free["x_cm_pred"], free["x_cm"], atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        (["--families", "arx,gru"], r"--families: unknown gru"),
+        (["--folds", "5"], r"3 trial\(s\) for 5 CV folds"),
+        (["--outputs", "u1"], r"given as both input and output"),
+        (["--where", "split=train"], r"no column 'split' to select rows by"),
+    ],
+)
+def test_fit_refuses_in_one_line_before_searching(rig, capsys, extra, match, monkeypatch):
+    monkeypatch.chdir(rig)
+    argv = ["fit", "--data", "trial*.csv", "--inputs", "u1,u2", "--outputs", "x_cm",
+            "--out", "f.npz", *extra]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and re.search(match, err[0]), err
+    assert not (rig / "f.npz").exists()
