@@ -384,6 +384,10 @@ def _catalogue(bad: Path, ok: Path, any_file: Path) -> list[tuple[str, list]]:
                    "--table", any_file, "--out", bad / "twin"]),
         ("--table", ["twin", "--make-table", "--curves", any_file, "--table",
                      bad / "table.npz"]),
+        ("--out", ["design-search", "--target", "90,0,-20", "--out", bad / "w.png"]),
+        ("--out", ["track", "--theta", "90", "--target", any_file, "--out", bad / "t.csv"]),
+        ("--out", ["predict", "--model", any_file, "--data", any_file, "--out",
+                   bad / "p.csv"]),
     ]
 
 

@@ -80,8 +80,10 @@ def plot_workspace(table, answer: dict, path: Path, pressure_range_mpa) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
+    from studies.atomic import check_writable
     from twin.inverse import REACH_TOL_MM, design_search
 
+    check_writable(args.out, flag="--out", suffixes=(".png",))
     target = parse_triple(args.target)
     prange = parse_range(args.pressure_range)
     trange = parse_range(args.theta_range, "--theta-range")

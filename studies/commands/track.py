@@ -117,11 +117,12 @@ def fit_inverse_esn(dataset: Path | None = None, **params):
 def run(args: argparse.Namespace) -> int:
     import pandas as pd
 
-    from studies.atomic import atomic_path
+    from studies.atomic import atomic_path, check_writable
     from studies.commands.inverse import parse_range
     from twin.inverse import check_theta
     from twin.track import limit_pressures, receding_horizon, tracking_rmse_mm
 
+    check_writable(args.out, flag="--out", suffixes=(".csv",))
     theta = check_theta(args.theta)
     times, holds, target = read_path(args.target)
     prange = parse_range(args.pressure_range)
