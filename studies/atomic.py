@@ -140,11 +140,14 @@ class OutputSet:
     def __init__(self) -> None:
         self._staged: list[tuple[Path, Path]] = []  # (final, temporary)
         self._cleaned: set[Path] = set()
+        self._made: list[Path] = []  # folders created for the targets, removed on discard
 
     def _stage(self, final: Path, tmp: Path) -> Path:
         if any(f == final for f, _ in self._staged):
             raise ValueError(f"{final} is staged twice in one output set")
+        missing = [p for p in [final.parent, *final.parent.parents] if not p.exists()]
         final.parent.mkdir(parents=True, exist_ok=True)
+        self._made += missing  # deepest first
         parent = final.parent.resolve()
         if parent not in self._cleaned:
             self._cleaned.add(parent)
@@ -209,7 +212,7 @@ class OutputSet:
                 _remove(backup)
             if tmp.exists():  # a folder exchange leaves the old folder under the temporary name
                 _remove(tmp)
-        self._staged = []
+        self._staged, self._made = [], []
         return [final for final, _, _ in done]
 
     @staticmethod
@@ -256,10 +259,15 @@ class OutputSet:
                 os.replace(backup, final)
 
     def discard(self) -> None:
-        """Remove every staged temporary path; the targets are not touched."""
+        """Remove every staged temporary path and the folders made for them (if empty); the
+        targets are not touched."""
         for _, tmp in self._staged:
             _remove(tmp)
         self._staged = []
+        for folder in self._made:
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        self._made = []
 
 
 def _raise_exit(signum, frame) -> None:  # noqa: ARG001 - signal handler signature
@@ -285,7 +293,8 @@ def output_set() -> Iterator[OutputSet]:
         outs.commit()
     finally:
         if main:
-            signal.signal(signal.SIGTERM, previous)
+            # None: the previous handler was not set from Python; the default is the best guess
+            signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
 
 
 def _nearest_existing(path: Path) -> Path:

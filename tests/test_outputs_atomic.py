@@ -96,8 +96,10 @@ def test_an_error_in_the_block_keeps_every_old_file_and_leaves_nothing(tmp_path,
         outs.file(tmp_path / "a.txt").write_text("half")
         (outs.folder(tmp_path / "rep") / "new.md").write_text("new")
         outs.file(tmp_path / "c.txt").write_text("new c")
+        outs.file(tmp_path / "new" / "sub" / "d.txt").write_text("new d")
         raise error
     assert snapshot(tmp_path) == before
+    assert not (tmp_path / "new").exists()  # no folder made for the set is left either
 
 
 @pytest.mark.parametrize("exchange", [True, False], ids=["renameat2", "two-renames"])
