@@ -26,6 +26,7 @@ import numpy as np
 from twin.adapt import ReadoutAdapter
 from twin.alarms import AlarmEvent
 from twin.detect import LANES, DetectorSettings, ResidualDetector
+from twin.errors import TwinError
 from twin.runner import make_runner
 from twin.simulator import Simulator
 from twin.spread import PredictiveSpread
@@ -165,15 +166,40 @@ class Twin:
         self.n_steps = 0
         self.seq_step = 0
 
-    def start_sequence(self) -> None:
-        """The actuator is back at rest: the model restarts from its initial state.
+    def start_sequence(
+        self, pressures_mpa: np.ndarray | None = None, measured_mm: np.ndarray | None = None,
+    ) -> None:
+        """A new sequence: the model restarts from rest, or from K measured samples.
 
         Step count, the detectors' learned normal and any adaptation carry on (unlike
         :meth:`reset`), so short sequences share one alarm warm-up; the first steps of the
         sequence are scored with the model's wider start-of-sequence spread.
+
+        Parameters
+        ----------
+        pressures_mpa : array_like, shape (K,), optional
+            Commands of the K samples before the sequence's first step.
+        measured_mm : array_like, shape (K, 3), optional
+            The tip measured at those samples, mm. With both given the model is teacher-forced
+            through them (``warm_state``), so it starts where the actuator is rather than at
+            rest; a real rig rarely starts at y = 0.
         """
         self._runner.reset()
         self.seq_step = 0
+        if pressures_mpa is None and measured_mm is None:
+            return
+        if pressures_mpa is None or measured_mm is None:
+            raise TwinError("start_sequence needs both pressures_mpa and measured_mm for a "
+                            "warm start (or neither)")
+        p = np.asarray(pressures_mpa, dtype=float).reshape(-1)
+        tips = np.asarray(measured_mm, dtype=float)
+        if tips.shape != (len(p), 3) or not (np.isfinite(p).all() and np.isfinite(tips).all()):
+            raise TwinError(f"a warm start takes K finite pressures and a finite (K, 3) tip "
+                            f"array; got {p.shape} and {tips.shape}")
+        if not hasattr(self.model, "warm_state"):
+            raise TwinError(f"{type(self.model).__name__} has no warm_state; start from rest")
+        self._runner.warm_start(p, tips)
+        self.seq_step = len(p)
 
     @property
     def alarm_counts(self) -> dict[str, dict[str, int]]:

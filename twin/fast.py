@@ -67,6 +67,7 @@ class FastESNStepper:
         self._w_in = np.ascontiguousarray(np.column_stack([model.W_in_[:, 0], fb, const]),
                                           dtype)
         self._v = np.ones(self._w_in.shape[1], dtype=dtype)  # [pressure; y; 1]
+        self.theta_rad = float(theta_rad)
         self._leak = float(model.leak_rate)
         self._head = int(model.readout == "1_u_x") + _N_INPUTS
         n_features = self._head + self._n
@@ -90,6 +91,14 @@ class FastESNStepper:
         self._cur = 0
         self._z[0][self._head :] = state.x
         self.y = np.array(state.y)
+
+    def set_state(self, state: Any, *, last_pressure: float = 0.0) -> None:
+        """Continue from ``state`` (the model's own state object, e.g. from ``warm_state``);
+        ``last_pressure`` is the input of the step that produced it."""
+        self._cur = 0
+        self._z[0][self._head :] = state.x
+        self._z[0][self._head - _N_INPUTS] = last_pressure
+        self.y = np.array(state.y, dtype=self._v.dtype)
 
     @property
     def x(self) -> np.ndarray:

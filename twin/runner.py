@@ -36,6 +36,13 @@ class GenericRunner:
         """Back to ``model.initial_state()``."""
         self._state = self.model.initial_state()
 
+    def warm_start(self, pressures: np.ndarray, tips: np.ndarray) -> None:
+        """Continue from ``model.warm_state`` after K measured steps (pressures (K,), tips
+        (K, n_out)): a run that starts wherever the actuator is."""
+        u = np.column_stack([pressures, np.full(len(pressures), self.theta_rad)])
+        self._state = self.model.warm_state(u, tips)
+        self.u = u[-1] if len(u) else np.array((np.nan, self.theta_rad))
+
     def step(self, pressure: float) -> np.ndarray:
         """One command; returns the tip (n_out,) as a new array."""
         self.u = np.array((pressure, self.theta_rad))
@@ -72,6 +79,14 @@ class FastRunner:
         """Back to the initial state of every part."""
         for s in self._steppers:
             s.reset()
+
+    def warm_start(self, pressures: np.ndarray, tips: np.ndarray) -> None:
+        """Continue from each part's ``warm_state`` after K measured steps (pressures (K,),
+        tips (K, n_out); part k takes its own output columns)."""
+        for s, sl in zip(self._steppers, self._slices, strict=True):
+            u = np.column_stack([pressures, np.full(len(pressures), s.theta_rad)])
+            s.set_state(s.model.warm_state(u, tips[:, sl]), last_pressure=u[-1, 0] if len(u)
+                        else 0.0)
 
     def step(self, pressure: float) -> np.ndarray:
         """One command; returns the tip (n_out,) as a new array."""
