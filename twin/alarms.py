@@ -3,7 +3,7 @@
 :mod:`twin.detect` raises an :class:`AlarmEvent` when something changes, not at every step:
 
 - ``"fault"``: a residual's CUSUM crossed its threshold (the onset of an alarm on one axis);
-- ``"cleared"``: that CUSUM came back below the threshold;
+- ``"cleared"``: that CUSUM came back below half the threshold;
 - ``"new_normal"``: an alarm lasted so long that the detector accepted the residual's new level
   as normal and learned it again (the alarm ends with it);
 - ``"dropout"`` / ``"dropout_end"``: the measurement went missing (NaN) and came back; a

@@ -8,7 +8,7 @@ residual r into a standardised innovation and feeds a two-sided CUSUM:
                                              j: step of the sequence, s: the run's scale
     S+ = min(2h, max(0, S+ + z - k)),  S- = min(2h, max(0, S- - z - k))
 
-and an alarm is on while ``max(S+, S-) > h``. For independent unit-normal z the mean number of
+and an alarm goes on when ``max(S+, S-) > h`` and off when it falls below ``h / 2``. For independent unit-normal z the mean number of
 steps between false alarms of one lane is Siegmund's
 
     ARL0 = A / 2,   A = (exp(2 k b) - 2 k b - 1) / (2 k^2),   b = h + 1.166
@@ -392,7 +392,7 @@ class ResidualDetector:
                 self._alarm_steps[a] += 1
                 if not active[a]:
                     events += self._onset(step, a, r)
-            elif active[a]:
+            elif active[a] and st < 0.5 * h:  # hysteresis: no chatter about the threshold
                 active[a] = False
                 self._alarm_steps[a] = 0
                 events += (self._event(step, a, "cleared", r),)
