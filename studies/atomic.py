@@ -177,6 +177,16 @@ class OutputSet:
         tmp.mkdir()
         return tmp
 
+    def being_written(self) -> Path | None:
+        """The target a failing writer was most likely writing: the last staged one if its
+        temporary exists (written in place), else the first whose temporary is missing (the
+        writers write in staging order); None if nothing is staged."""
+        if not self._staged:
+            return None
+        missing = [final for final, tmp in self._staged if not tmp.exists()]
+        last_final, last_tmp = self._staged[-1]
+        return last_final if last_tmp.exists() or not missing else missing[0]
+
     def drop(self, path: str | os.PathLike) -> None:
         """Unstage ``path`` (its temporary is removed; its target is left as it is)."""
         final = Path(path)
@@ -280,6 +290,9 @@ def output_set() -> Iterator[OutputSet]:
 
     In the main thread, ``SIGTERM`` inside the block raises ``SystemExit`` (so the staged files
     are removed and the targets kept, as for Ctrl-C); the previous handler is restored after.
+    An ``OSError`` of a writer is raised again as :class:`OutputNotWritable` naming the output
+    being written and saying that nothing was changed (writers' own messages can be as bare as
+    "26943 requested and 13576 written" for a full disk).
     """
     outs = OutputSet()
     main = threading.current_thread() is threading.main_thread()
@@ -287,6 +300,16 @@ def output_set() -> Iterator[OutputSet]:
     try:
         try:
             yield outs
+        except OutputNotWritable:
+            outs.discard()
+            raise
+        except OSError as exc:
+            target = outs.being_written()
+            explained = None if target is None else _explained(exc, target)
+            outs.discard()
+            if explained is None:
+                raise
+            raise explained from exc
         except BaseException:
             outs.discard()
             raise
@@ -295,6 +318,25 @@ def output_set() -> Iterator[OutputSet]:
         if main:
             # None: the previous handler was not set from Python; the default is the best guess
             signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
+
+
+def _explained(exc: OSError, target: Path) -> OutputNotWritable:
+    """``exc`` of a writer of ``target`` as one clear line, its errno kept (ENOSPC if the
+    file system turns out to be full)."""
+    try:
+        stat = os.statvfs(_nearest_existing(target.parent))
+        full = stat.f_bavail * stat.f_frsize < _PROBE_BYTES
+    except OSError:
+        full = False
+    code = exc.errno or (errno.ENOSPC if full else None)
+    if code:
+        why = os.strerror(code)
+    else:  # writers that check their byte counts ("N requested and M written")
+        why = f"{' '.join(str(exc).split())}: a short write, most likely a full disk"
+    fix = ("free some space or choose another location" if code in _FULL or not code else
+           "choose another location")
+    return OutputNotWritable(code or errno.EIO, f"{target}: could not be written ({why}); "
+                             f"nothing was changed; {fix}")
 
 
 def _nearest_existing(path: Path) -> Path:

@@ -334,6 +334,17 @@ def test_geometry_on_a_full_disk_writes_none_of_its_files(tmp_path, monkeypatch,
     assert snapshot(tmp_path) == old
 
 
+def test_geometry_on_a_real_small_file_system_writes_none_of_its_files(tmp_path, capsys):
+    # 256 KiB: room for the STL (~100 KB) and the VTU (~70 KB) of this mesh, not the MSH
+    with tmpfs(tmp_path / "fs", size_kib=256) as fs:
+        code, _, err = _cli(["geometry", "--out", fs / "spa", "--mesh-size", "8", "--order",
+                             "1"], capsys)
+        assert code == 2 and err.count("\n") == 1
+        assert f"{fs}/spa.msh: could not be written (" in err  # the STL and the VTU fitted
+        assert "nothing was changed; free some space" in err
+        assert list(fs.iterdir()) == []
+
+
 def test_fit_material_on_a_full_disk_leaves_no_temporary(tmp_path, monkeypatch, capsys):
     import fea.fit
 
