@@ -7,9 +7,9 @@ radius 0.95, sparsity 0.97, ridge 0.1, readout [1; u; x], seed 42) fitted on the
 36 training sequences at the four printed angles; its predictive spread comes from a 5-fold CV
 by sequence on the same data; the simulator is the shipped FEA response table.
 
-1. False alarms: the bench's 16 test sequences (334 steps) recorded again at every angle, with
-   and without a 300-step rest at 0 MPa first: steps with any alarm on (either channel) over
-   the test steps.
+1. False alarms: the bench's 16 test sequences (334 steps) recorded again at every angle
+   (``--seeds`` camera-noise draws each), with and without a 300-step rest at 0 MPa first:
+   steps with any alarm on (either channel) over the test steps.
 2. Faults: each fault of :mod:`twin.faults` injected at test step ``--positions`` of every
    angle's run: the delay (steps) from the injection to the first fault alarm of the
    measurement channel, and for the dropout whether it was reported as a dropout and raised
@@ -53,9 +53,10 @@ def setup():
     return model, spread, ResponseTableSimulator.from_curves(list(curves.values())), cv_s
 
 
-def false_alarms(model, spread, table, thetas, settings=None, split="test") -> None:
-    print("\n## False alarms on clean bench test runs (steps with an alarm on / test steps)")
-    print("| rest first | angles | test steps | alarmed steps | rate | worst angle | "
+def false_alarms(model, spread, table, thetas, settings=None, split="test", seeds=1) -> None:
+    print(f"\n## False alarms on clean bench {split} runs, {seeds} camera-noise seed(s) per "
+          "angle (steps with an alarm on / steps after the rest)")
+    print("| rest first | runs | steps | alarmed steps | rate | worst angle | "
           "fault onsets sim / meas | outliers clipped |")
     print("|---|---|---|---|---|---|---|---|")
     for rest in (0, REST_STEPS):
@@ -63,8 +64,10 @@ def false_alarms(model, spread, table, thetas, settings=None, split="test") -> N
         onsets = np.zeros(2, dtype=int)
         worst = (0, None)
         outliers = 0
-        for i, theta in enumerate(thetas):
-            run = bench_run(theta, rest_steps=rest, seed=1000 + i, split=split)
+        runs = [(theta, 1000 + 100 * s + i) for s in range(seeds)
+                for i, theta in enumerate(thetas)]
+        for theta, seed in runs:
+            run = bench_run(theta, rest_steps=rest, seed=seed, split=split)
             twin = Twin(model, table, theta, spread=spread, detector=settings)
             log = replay(twin, run, progress=False)
             test = log[log["sequence_id"] != REST_SEQUENCE_ID] if rest else log
@@ -74,7 +77,7 @@ def false_alarms(model, spread, table, thetas, settings=None, split="test") -> N
             onsets += [sum(counts["simulator"].values()), sum(counts["measurement"].values())]
             outliers += twin.detectors["measurement"].n_outliers
             worst = max(worst, (n_bad, theta), key=lambda w: w[0])
-        print(f"| {rest} steps | {len(thetas)} | {steps} | {alarmed} | "
+        print(f"| {rest} steps | {len(runs)} | {steps} | {alarmed} | "
               f"{100 * alarmed / steps:.3f} % | {worst[1]} ({worst[0]}) | {onsets[0]} / "
               f"{onsets[1]} | {outliers} |")
 
@@ -83,11 +86,13 @@ def delays(model, spread, table, thetas, positions, settings=None, split="test")
     print(f"\n## Faults injected at test steps {positions} of every angle's run "
           f"({len(thetas)} angles): delay to the first fault alarm of the measurement channel")
     print("| fault | runs | detected | within 20 steps | delay median | p90 | max | "
-          "false before injection |")
-    print("|---|---|---|---|---|---|---|---|")
-    runs = {theta: bench_run(theta, seed=2000 + i, split=split) for i, theta in enumerate(thetas)}
+          "false before injection | angles with a delay > 20 |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    runs = {theta: bench_run(theta, seed=2000 + i, split=split)
+            for i, theta in enumerate(thetas)}
     for kind, axis in FAULTS:
         found, fast, early, lost = [], 0, 0, 0
+        slow_angles: set[float] = set()
         dropouts_reported = 0
         for theta in thetas:
             respond = bench_responder(theta)
@@ -106,20 +111,25 @@ def delays(model, spread, table, thetas, positions, settings=None, split="test")
                 if onset.size:
                     found.append(int(onset[0] - pos))
                     fast += found[-1] <= MAX_DELAY
+                if not onset.size or found[-1] > MAX_DELAY:
+                    slow_angles.add(theta)
         n = len(thetas) * len(positions)
         label = Fault(kind, 0, axis=axis).label
         if kind == "dropout":
             print(f"| {label} | {n} | reported as dropout: {dropouts_reported} / {n}; fault "
-                  f"alarm within 20 steps: {lost} | - | - | - | - | {early} |")
+                  f"alarm within 20 steps: {lost} | - | - | - | - | {early} | - |")
             continue
         d = np.array(found) if found else np.array([np.nan])
         print(f"| {label} | {n} | {len(found)} | {fast} | {np.median(d):.0f} | "
-              f"{np.percentile(d, 90):.0f} | {d.max():.0f} | {early} |")
+              f"{np.percentile(d, 90):.0f} | {d.max():.0f} | {early} | "
+              f"{', '.join(f'{t:g}' for t in sorted(slow_angles)) or '-'} |")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--thetas", default="35:145:5")
+    parser.add_argument("--seeds", type=int, default=3,
+                        help="camera-noise seeds per angle of the clean runs")
     parser.add_argument("--positions", default="150,200,250",
                         help="test steps at which faults are injected (comma list)")
     args = parser.parse_args()
@@ -132,7 +142,7 @@ def main() -> None:
               f"({cv_s:.1f} s): late-step sd x/y/z {np.median(spread.sd_mm, axis=0).round(2)} "
               f"mm, first-step factor {spread.start_factor[0].round(2)}")
         t0 = time.perf_counter()
-        false_alarms(model, spread, table, thetas)
+        false_alarms(model, spread, table, thetas, seeds=args.seeds)
         delays(model, spread, table, thetas, positions)
         print(f"\n(took {time.perf_counter() - t0:.0f} s)")
 

@@ -6,9 +6,10 @@ from __future__ import annotations
 import pytest
 
 from esn import ESN
-from studies.bench_faults import REST_SEQUENCE_ID, bench_run, shipped_bench
+from studies.bench_faults import REST_SEQUENCE_ID, bench_responder, bench_run, shipped_bench
 from studies.generalisation import sequences_of
-from twin import ResponseTableSimulator, Twin
+from twin import PredictiveSpread, ResponseTableSimulator, Twin, cv_residuals
+from twin.faults import Fault, inject
 from twin.replay import replay
 
 THETA = 60.0
@@ -24,7 +25,8 @@ def bench():
 
     curves = read_curves_table("studies/data/bench_curves.parquet")
     table = ResponseTableSimulator.from_curves(list(curves.values()))
-    return model, table, X, Y
+    spread = PredictiveSpread.from_residuals(*cv_residuals(model, X, Y, n_folds=5))
+    return model, table, spread
 
 
 def alarmed_steps(log) -> int:
@@ -34,9 +36,32 @@ def alarmed_steps(log) -> int:
 def test_a_rest_before_the_test_sequences_raises_no_alarm(bench) -> None:
     """The rig sits still for 300 steps at 0 MPa, then runs the bench's test sequences at
     theta = 60: no step may alarm (the k-sigma monitor alarmed on every one of them)."""
-    model, table, X, Y = bench
+    model, table, spread = bench
     run = bench_run(THETA, rest_steps=300, seed=3)
-    twin = Twin(model, table, THETA)
-    log = replay(twin, run, progress=False)
-    after = log[log["sequence_id"] != REST_SEQUENCE_ID]
-    assert alarmed_steps(after) == 0
+    for kw in ({}, {"spread": spread}):  # a scale learned by the run, or the model's CV spread
+        log = replay(Twin(model, table, THETA, **kw), run, progress=False)
+        after = log[log["sequence_id"] != REST_SEQUENCE_ID]
+        assert alarmed_steps(after) == 0
+        assert (log["sequence_id"] == REST_SEQUENCE_ID).sum() == 300
+
+
+@pytest.mark.parametrize("fault", [Fault("leak", 150), Fault("offset", 150, axis="z"),
+                                   Fault("marker_swap", 150), Fault("stiffening", 200)],
+                         ids=lambda f: f.kind)
+def test_a_fault_is_found_within_20_steps(bench, fault: Fault) -> None:
+    model, table, spread = bench
+    run = inject(bench_run(THETA, seed=4), fault, bench_responder(THETA))
+    log = replay(Twin(model, table, THETA, spread=spread), run, progress=False)
+    assert alarmed_steps(log[: fault.step]) == 0
+    onsets = log.index[log["events"].str.contains("fault:measurement")]
+    assert 0 <= onsets[0] - fault.step <= 20, onsets[:3]
+
+
+def test_a_dropout_is_reported_as_a_dropout(bench) -> None:
+    model, table, spread = bench
+    run = inject(bench_run(THETA, seed=5), Fault("dropout", 150, size=1.0))
+    assert run["fault"].sum() >= 1 and run.loc[150, ["x_mm", "y_mm", "z_mm"]].isna().all()
+    log = replay(Twin(model, table, THETA, spread=spread), run, progress=False)
+    assert log.loc[150, "events"] == "dropout:measurement:xyz"
+    assert log["events"].str.contains("dropout_end").sum() == 1
+    assert alarmed_steps(log) == 0
