@@ -326,3 +326,21 @@ def test_pressure_limit_is_the_wall_membrane_stress_at_stretch_two():
     # the mirror image has the same walls
     assert max_pressure_mpa(SPADesign(theta_deg=35.0), TPU_95A) == pytest.approx(
         max_pressure_mpa(SPADesign(theta_deg=145.0), TPU_95A))
+
+
+def test_a_solver_failure_is_exit_1_in_one_line(tmp_path, capsys, monkeypatch):
+    """``spatwin fea`` whose solve stops short (faked: no FEA) exits 1 with one stderr line."""
+    from types import SimpleNamespace
+
+    import fea
+    import geometry
+
+    failed = SimpleNamespace(converged=False, n_converged=0, failure="no equilibrium at 0.55 MPa",
+                             summary=lambda: "0/12 levels")
+    monkeypatch.setattr(geometry, "mesh_design",
+                        lambda *a, **k: SimpleNamespace(meta={"n_tets": 1}))
+    monkeypatch.setattr(fea, "solve", lambda *a, **k: failed)
+    _one_line_error(capsys, ["fea", "--out", tmp_path / "fea", "--mesh-cache", tmp_path / "m"],
+                    "solver failure: theta = 90 deg did not reach 0.6 MPa",
+                    "no equilibrium at 0.55 MPa", code=1)
+    assert not (tmp_path / "fea" / "tip_curve.parquet").exists()

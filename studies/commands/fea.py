@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     from geometry import MeshSettings, SPADesign, mesh_design
     from geometry.estimate import check_mesh_size
     from studies.atomic import check_writable, output_set
-    from studies.errors import UsageError
+    from studies.errors import SolverFailure, UsageError
 
     check_writable(args.out, flag="--out", folder=True)
     check_writable(args.mesh_cache, flag="--mesh-cache", folder=True)
@@ -96,13 +96,15 @@ def run(args: argparse.Namespace) -> int:
         if not args.no_vtu and result.n_converged:
             result.write_vtu_series(outs.folder(vtu))
             print(f"VTU series: {vtu / 'level.pvd'}")
-        if not result.converged:
-            return 1
-        curve = curve_from_result(design, result, material, mesh, solver, spa.meta)
-        curve.save(outs.file(args.out / "tip_curve.parquet"))
-        curve.to_frame().to_csv(outs.file(args.out / "tip_curve.csv"), index=False,
-                                float_format="%.6f")
-        _plot(curve, outs.file(args.out / "tip_curve.png"))
+        if result.converged:
+            curve = curve_from_result(design, result, material, mesh, solver, spa.meta)
+            curve.save(outs.file(args.out / "tip_curve.parquet"))
+            curve.to_frame().to_csv(outs.file(args.out / "tip_curve.csv"), index=False,
+                                    float_format="%.6f")
+            _plot(curve, outs.file(args.out / "tip_curve.png"))
+    if not result.converged:  # exit 1 in one line; the converged levels are in vtu-failed/
+        raise SolverFailure(f"theta = {args.theta:g} deg did not reach {args.pmax:g} MPa: "
+                            f"{result.failure}")
     travel = np.linalg.norm(curve.tip_mm[-1] - curve.tip_mm[0])
     print(f"tip travel at {args.pmax:g} MPa: {travel:.2f} mm "
           f"(x {curve.tip_mm[-1, 0]:.2f}, y {curve.tip_mm[-1, 1]:.2f}, "
