@@ -59,14 +59,20 @@ def make_inputs(folder: Path) -> tuple[Path, Path]:
     return folder / "model.npz", folder / "table.npz"
 
 
-def watch(url: str, stop: threading.Event, counts: list[float]) -> None:
-    """Read the dashboard's event stream; record the time of every update."""
-    with httpx.Client(timeout=None) as client, client.stream("GET", url) as r:
-        for line in r.iter_lines():
-            if line.startswith("data: "):
-                counts.append(time.perf_counter())
-                if json.loads(line[6:]).get("finished") or stop.is_set():
-                    return
+def watch(url: str, stop: threading.Event, counts: list[float], breaks: list[str]) -> None:
+    """Read the dashboard's event stream; record the time of every update (and reconnect, with
+    the break recorded, if the stream is cut)."""
+    while not stop.is_set():
+        try:
+            with httpx.Client(timeout=None) as client, client.stream("GET", url) as r:
+                for line in r.iter_lines():
+                    if line.startswith("data: "):
+                        counts.append(time.perf_counter())
+                        if json.loads(line[6:]).get("finished") or stop.is_set():
+                            return
+        except httpx.HTTPError as exc:
+            breaks.append(repr(exc))
+            time.sleep(0.1)
 
 
 def screenshot(url: str, path: Path) -> None:
@@ -118,9 +124,10 @@ def main() -> None:
             if not line and twin.poll() is not None:
                 raise SystemExit(f"the twin did not start: {twin.stderr.read()}")
         updates: list[float] = []
+        breaks: list[str] = []
         stop = threading.Event()
         watcher = threading.Thread(target=watch, args=(f"http://127.0.0.1:{http}/events",
-                                                       stop, updates), daemon=True)
+                                                       stop, updates, breaks), daemon=True)
         watcher.start()
         faults = ["--fault", "offset@150:z"] if args.screenshot else []
         sender = subprocess.Popen(
@@ -146,7 +153,7 @@ def main() -> None:
           f"last 5 s left out): min {seconds[:-1].min() if seconds.size > 1 else math.nan}, "
           f"median {np.median(seconds[:-1]) if seconds.size > 1 else math.nan:.0f}, "
           f"mean {live.size / max(live[-1] - live[0], 1e-9) if live.size else math.nan:.2f} "
-          f"per s")
+          f"per s; event stream cut {len(breaks)} times")
     m = re.search(r"p50 / p99 / max: (\d+) / (\d+) / (\d+) us", out)
     if m:
         print(f"twin latency p99 {m.group(2)} us (target < 1000 us)")

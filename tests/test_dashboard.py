@@ -85,6 +85,25 @@ def test_state_endpoint_serves_the_steps() -> None:
     assert 'id="alarm-list"' in page and "EventSource" in page
 
 
+def test_reading_while_the_twin_writes_is_safe() -> None:
+    """The server copies the board while the loop appends (a bare deque iteration raised)."""
+    board = BoardState(keep=200)
+    errors = []
+
+    def read() -> None:
+        try:
+            for _ in range(3000):
+                board.update(-1, -1)
+        except Exception as exc:  # pragma: no cover - the failure being tested for
+            errors.append(exc)
+
+    reader = threading.Thread(target=read)
+    reader.start()
+    run_live(Twin(Linear(), table(), 60.0), PacedSamples(6000, 1e9, 10**9), board=board)
+    reader.join()
+    assert errors == [] and board.counts["steps"] == 6000
+
+
 def browser(profile):
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service

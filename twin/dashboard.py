@@ -11,7 +11,8 @@
 - ``/state``: the last update as JSON (for scripts and tests).
 
 :class:`BoardState` is what the twin's loop writes into (deques: appends are thread-safe and
-cheap); the server thread only reads it.
+cheap); the server thread reads copies taken under a lock (iterating a deque that another
+thread appends to raises).
 """
 
 from __future__ import annotations
@@ -69,6 +70,7 @@ class BoardState:
         self.counts: dict[str, Any] = {}
         self.finished = False
         self._rate: deque[float] = deque(maxlen=4096)
+        self._lock = threading.Lock()
 
     def push(self, out: Any, sample: Any, model: list[float], meas: list[float] | tuple,
              res_meas: list[float] | tuple, stats: Any, detector: Any = None) -> None:
@@ -82,32 +84,32 @@ class BoardState:
             base, sigma = detector.baseline_mm, detector.sigma_mm
             step["lo"] = [_num(b - 3.0 * s) for b, s in zip(base, sigma, strict=True)]
             step["hi"] = [_num(b + 3.0 * s) for b, s in zip(base, sigma, strict=True)]
-        self.steps.append(step)
-        for e in out.alarms:
-            self.events.append({"k": e.step, "kind": e.kind, "channel": e.channel,
-                                "lane": e.axis, "residual_mm": _num(e.residual_mm),
-                                "statistic": _num(e.statistic)})
-        self._rate.append(time.perf_counter())
-        self.counts = stats.as_dict() | {"steps": out.step + 1}
+        events = [{"k": e.step, "kind": e.kind, "channel": e.channel, "lane": e.axis,
+                   "residual_mm": _num(e.residual_mm), "statistic": _num(e.statistic)}
+                  for e in out.alarms]
+        counts = stats.as_dict() | {"steps": out.step + 1}
+        with self._lock:
+            self.steps.append(step)
+            self.events.extend(events)
+            self._rate.append(time.perf_counter())
+            self.counts = counts
 
     def finish(self, stats: Any) -> None:
         """The stream ended."""
         self.counts = stats.as_dict() | {"steps": self.counts.get("steps", 0)}
         self.finished = True
 
-    def steps_per_s(self) -> float:
-        """Steps in the last second."""
-        now = time.perf_counter()
-        return float(sum(1 for t in self._rate if now - t <= 1.0))
-
     def update(self, after_step: int, after_event: int) -> dict:
-        """Steps after ``after_step``, events after index ``after_event``, and the counts."""
-        steps = [s for s in list(self.steps) if s["k"] > after_step]
-        events = list(self.events)
-        new_events = [e for e in events if e["k"] > after_event]
-        return {"steps": steps, "events": new_events, "counts": dict(self.counts),
-                "steps_per_s": self.steps_per_s(), "finished": self.finished,
-                "time": time.time()}
+        """Steps after ``after_step``, events after step ``after_event``, the counts and the
+        steps of the last second."""
+        with self._lock:
+            steps, events, rate = list(self.steps), list(self.events), list(self._rate)
+            counts = dict(self.counts)
+        now = time.perf_counter()
+        return {"steps": [s for s in steps if s["k"] > after_step],
+                "events": [e for e in events if e["k"] > after_event], "counts": counts,
+                "steps_per_s": float(sum(1 for t in rate if now - t <= 1.0)),
+                "finished": self.finished, "time": time.time()}
 
 
 def make_app(board: BoardState, *, period_s: float = 0.1):
@@ -131,7 +133,12 @@ def make_app(board: BoardState, *, period_s: float = 0.1):
             while True:
                 if await request.is_disconnected():
                     return
-                update = board.update(last_step, last_event)
+                try:
+                    update = board.update(last_step, last_event)
+                except Exception:  # a dashboard fault must not end the page's stream
+                    log.exception("dashboard update failed")
+                    await asyncio.sleep(period_s)
+                    continue
                 if update["steps"]:
                     last_step = update["steps"][-1]["k"]
                 if update["events"]:
