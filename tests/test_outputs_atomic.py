@@ -356,6 +356,26 @@ def test_fit_material_on_a_full_disk_leaves_no_temporary(tmp_path, monkeypatch, 
     assert snapshot(tmp_path) == {"fit.json": b"{}"}
 
 
+def test_bench_writes_dataset_curves_and_plot_together_or_not_at_all(
+        tmp_path, fake_fea, monkeypatch, capsys):
+    import studies.plots_data
+
+    out = tmp_path / "out"
+    argv = ["bench", "--cache-dir", tmp_path / "cache", "--no-progress", "--out",
+            out / "b.csv", "--plot", "--n-sequences", "8", "--n-steps", "120", "--n-test", "4",
+            "--n-test-steps", "-1"]
+    plot_bench = studies.plots_data.plot_bench
+    monkeypatch.setattr(studies.plots_data, "plot_bench", no_space)  # the last of the set
+    code, _, err = _cli(argv, capsys)
+    assert code == 2 and err.count("\n") == 1 and "nothing was changed" in err
+    assert not out.exists()
+    monkeypatch.setattr(studies.plots_data, "plot_bench", plot_bench)
+    code, _, err = _cli(argv, capsys)
+    assert code == 0, err
+    assert sorted(p.name for p in out.iterdir()) == ["b.csv", "b.csv.meta.json", "b.png",
+                                                     "b_curves.parquet"]
+
+
 def test_a_curve_the_full_cache_cannot_take_is_kept(tmp_path, fake_fea, monkeypatch, capsys):
     monkeypatch.setattr(ArcCurve, "save", no_space)
     out = tmp_path / "d.parquet"
