@@ -94,6 +94,13 @@ def test_bad_packets_are_counted_and_the_twin_goes_on() -> None:
                               "out_of_order": 1, "missing": 4, "late": 1, "dropped": 5}
 
 
+def test_a_silent_sender_ends_the_stream() -> None:
+    with UdpReceiver("udp://127.0.0.1:0", idle_s=0.3) as rx:
+        t0 = time.perf_counter()
+        assert list(rx.samples()) == []
+    assert 0.3 <= time.perf_counter() - t0 < 5.0
+
+
 def test_log_rows_match_the_steps(tmp_path) -> None:
     path = tmp_path / "live.csv"
     with UdpReceiver("udp://127.0.0.1:0", duration_s=10.0) as rx:

@@ -215,13 +215,18 @@ class UdpReceiver:
         stream runs until the sender's end marker.
     late_s : float
         Lateness beyond which a sample counts as late, s.
+    idle_s : float
+        Stop when nothing has arrived for this long (> 0), s: a sender that died without its
+        end marker does not keep the twin waiting forever.
     """
 
     def __init__(self, address: str, *, duration_s: float | None = None,
-                 late_s: float = 0.1) -> None:
+                 late_s: float = 0.1, idle_s: float = 60.0) -> None:
         host, port = parse_address(address)
         if duration_s is not None and not duration_s > 0:
             raise TwinError(f"duration must be > 0 s, got {duration_s!r}")
+        if not idle_s > 0:
+            raise TwinError(f"idle timeout must be > 0 s, got {idle_s!r}")
         family = socket.AF_INET6 if ":" in host else socket.AF_INET
         self._sock = socket.socket(family, socket.SOCK_DGRAM)
         self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
@@ -229,22 +234,28 @@ class UdpReceiver:
         self.host, self.port = host, self._sock.getsockname()[1]
         self.duration_s = duration_s
         self.late_s = late_s
+        self.idle_s = idle_s
         self.stats = StreamStats()
 
     def samples(self) -> Iterator[tuple[Sample, float]]:
         """Yield ``(sample, arrival perf_counter s)`` in counter order until the stream ends."""
         stats = self.stats
-        deadline = math.inf if self.duration_s is None else time.perf_counter() + self.duration_s
+        now = time.perf_counter()
+        deadline = math.inf if self.duration_s is None else now + self.duration_s
+        heard = now
         while not stats.ended:
-            left = deadline - time.perf_counter()
+            now = time.perf_counter()
+            left = min(deadline, heard + self.idle_s) - now
             if left <= 0:
+                if now >= heard + self.idle_s:
+                    log.warning("nothing received for %g s: the stream is over", self.idle_s)
                 break
             self._sock.settimeout(min(left, 0.25))
             try:
                 data = self._sock.recv(_MAX_DATAGRAM)
             except TimeoutError:
                 continue
-            arrival = time.perf_counter()
+            arrival = heard = time.perf_counter()
             stats.received += 1
             try:
                 sample = decode(data)

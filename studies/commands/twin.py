@@ -88,6 +88,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                       help="keep the dashboard up this many seconds after the stream ends")
     live.add_argument("--late", type=positive_float, default=0.1,
                       help="a sample arriving this many seconds after its rig time is late")
+    live.add_argument("--idle", type=positive_float, default=60.0,
+                      help="stop when nothing arrives for this many seconds (default 60)")
     parser.add_argument("--sequences", default=None,
                         help="replay only these sequence ids (comma list)")
     parser.add_argument("--out", type=Path, default=None,
@@ -318,7 +320,8 @@ def _listen(args: argparse.Namespace) -> int:
     server = DashboardServer(board, args.dashboard).start() if board is not None else None
     log_path = out / "twin-live.csv"
     try:
-        with UdpReceiver(args.listen, duration_s=args.duration, late_s=args.late) as rx, \
+        with UdpReceiver(args.listen, duration_s=args.duration, late_s=args.late,
+                         idle_s=args.idle) as rx, \
                 LineLog(log_path, list(LIVE_COLUMNS)) as log:
             if server is not None:
                 print(f"dashboard: {server.url}", flush=True)
