@@ -48,8 +48,10 @@ __all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "check_writ
 
 logger = logging.getLogger(__name__)
 
+# the name is matched lazily: a greedy one would read a random token of decimal digits only
+# (2 % of them) as the pid, and another process would remove a live writer's temporary
 _TEMP_RE = re.compile(
-    r"^\.(?P<name>.+)\.(?P<pid>\d+)(?:\.[0-9a-f]{8})?\.(?P<kind>tmp|bak)(?:\.[A-Za-z0-9]+)?$")
+    r"^\.(?P<name>.+?)\.(?P<pid>\d+)(?:\.[0-9a-f]{8})?\.(?P<kind>tmp|bak)(?:\.[A-Za-z0-9]+)?$")
 _PROBE_BYTES = 64 * 1024
 _FULL = (errno.ENOSPC, errno.EDQUOT)
 

@@ -36,6 +36,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from fea import SolverSettings
@@ -413,6 +414,11 @@ def _jobs(cfg: GeneralisationConfig, fold_list, train: pd.DataFrame):
     jobs = []
     for f in fold_list:
         X, Y, T, _ = sequences_of(train[train["theta_deg"].isin(f.train_thetas_deg)])
+        # the tip columns come from pandas as strided views, which BLAS reads like a
+        # column-major array; a pickled view (a job sent to a worker) arrives row-major, and
+        # the least squares then sum in another order (1e-14 mm apart). One fixed layout,
+        # that of the views, keeps the bits wherever a job trains.
+        Y = [np.asfortranarray(y) for y in Y]
         jobs += [TrainJob(f.name, e, seed, tuple(X), tuple(Y), tuple(T))
                  for seed in cfg.seed_list for e in cfg.model_entries]
     return jobs

@@ -11,12 +11,17 @@ entries of the jobs that finished and trains only the others.
 Missing jobs run in local worker processes (:func:`studies.pool.local_pool`, which die with
 the study) when ``workers > 1``, else here one after another. Workers only write the cache;
 the study reads every job's models back from it, so a model is used the same way whether it was
-trained now, by a worker, or in an earlier run.
+trained now, by a worker, or in an earlier run. A model trained by a worker is bit for bit the
+one trained here: BLAS sums in an order that depends on its thread count (an ESN's predictions
+differ in the 12th digit between 1 and 2 OpenBLAS threads, and a tuning can then pick another
+trial), so a worker trains with this process's BLAS thread count, not the pool's one thread
+per worker (2 workers x 2 threads on 2 cores oversubscribe a little; training is not PARDISO).
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import functools
 import hashlib
 import json
 import logging
@@ -75,17 +80,22 @@ class TrainJob:
     @property
     def key(self) -> str:
         """Content hash of (data, model entry, seed, package version)."""
-        from studies.schema import software_versions
-
         spec = json.dumps({"format": _FORMAT, "entry": self.entry.as_dict(), "seed": self.seed,
                            "data": data_hash(list(self.X), list(self.Y), list(self.T)),
-                           "version": software_versions().get("spa-twin")},
+                           "version": _package_version()},
                           sort_keys=True, default=list)
         return hashlib.sha256(spec.encode()).hexdigest()[:24]
 
     @property
     def label(self) -> str:
         return f"{self.entry.name} ({self.fold}, seed {self.seed})"
+
+
+@functools.cache
+def _package_version() -> str:
+    from studies.schema import software_versions
+
+    return software_versions().get("spa-twin", "unknown")
 
 
 def _store(job: TrainJob, folder: Path) -> float:
@@ -130,12 +140,25 @@ def _save(s: Surrogate, folder: Path, stem: str) -> str:
     return f"{stem}.npz"
 
 
-def _train_into(job: TrainJob, cache_dir: str) -> tuple[str, float]:
-    """Worker task: train ``job`` into its cache entry; returns (key, wall time s)."""
+def _blas_threads() -> int | None:
+    """This process's BLAS thread count (None if no BLAS library is loaded)."""
+    from threadpoolctl import threadpool_info
+
+    counts = [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+    return max(counts) if counts else None
+
+
+def _train_into(job: TrainJob, cache_dir: str,
+                blas_threads: int | None = None) -> tuple[str, float]:
+    """Worker task: train ``job`` into its cache entry with ``blas_threads`` BLAS threads
+    (None: as they are); returns (key, wall time s)."""
+    import scipy.linalg  # noqa: F401 - load scipy's own OpenBLAS before the limit is set
+    from threadpoolctl import threadpool_limits
+
     from studies.atomic import output_set
 
     key = job.key
-    with output_set() as outs:
+    with threadpool_limits(blas_threads, user_api="blas"), output_set() as outs:
         wall = _store(job, outs.folder(Path(cache_dir) / key))
     return key, wall
 
@@ -188,7 +211,9 @@ def train_jobs(jobs: list[TrainJob], cache_dir: str | Path = DEFAULT_MODEL_CACHE
 
         pool = local_pool(min(workers, len(missing)))
         try:
-            futures = {pool.submit(_train_into, job, str(cache)): job for _, job in missing}
+            threads = _blas_threads()
+            futures = {pool.submit(_train_into, job, str(cache), threads): job
+                       for _, job in missing}
             for fut in cf.as_completed(futures):
                 key, wall = fut.result()
                 logger.info("trained %s in %.1f s (worker) -> %s", futures[fut].label, wall,

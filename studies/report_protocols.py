@@ -25,10 +25,13 @@ def heldout_table(scores: pd.DataFrame) -> pd.DataFrame:
     """Pooled RMSE (mm) at the held-out angles: one row per fold and model, one column per
     source and axis (``<source>_rmse_<axis>_mm``)."""
     index = ["fold", "heldout_theta_deg", "trained_thetas_deg", "seed", "model"]
-    wide = scores.pivot_table(index=index, columns=["source", "axis"], values="rmse_mm",
-                              sort=False, dropna=False)
+    wide = scores.set_index([*index, "source", "axis"])["rmse_mm"].unstack(["source", "axis"])
     wide.columns = [f"{s}_rmse_{a}_mm" for s, a in wide.columns]
-    return wide.reset_index()
+    wide = wide.reset_index()
+    order = {k: {v: i for i, v in enumerate(dict.fromkeys(scores[k]))} for k in ("fold", "model")}
+    rank = wide["fold"].map(order["fold"]) * len(order["model"]) + wide["model"].map(
+        order["model"])
+    return wide.iloc[np.argsort(rank.to_numpy(), kind="stable")].reset_index(drop=True)
 
 
 def rmse_vs_n(scores: pd.DataFrame) -> pd.DataFrame:

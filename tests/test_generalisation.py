@@ -39,7 +39,7 @@ def study(tmp_path_factory):
         thetas_deg=THETAS, mesh=MESH, solver=SOLVER, cache_dir=str(cache),
         surrogates=SurrogateConfig(esn_sizes=(60, 120), n_folds=2, tune_trials=3,
                                    tune_rounds=1, lstm_hidden=8, lstm_epochs=3),
-        trajectory_thetas_deg=(90.0,), progress=False)
+        trajectory_thetas_deg=(90.0,), progress=False, model_cache_dir=str(tmp / "models"))
     return run(cfg)
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import subprocess
 import sys
 import textwrap
@@ -123,3 +124,15 @@ def test_the_cli_prints_one_line_and_exits_2(tmp_path):
     assert len(lines) == 1, done.stderr
     assert lines[0].startswith("spatwin study: error: ") and "not available yet" in lines[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_the_study_generalisation_shorthand_reads_quick_toml(tmp_path):
+    from studies.commands import study
+
+    parser = argparse.ArgumentParser()
+    study.add_arguments(parser)
+    args = parser.parse_args(["generalisation", "--quick", "--out", str(tmp_path / "q"),
+                              "--no-progress"])
+    cfg = study._config(args)
+    ref = load_config(config_path("quick"))
+    assert cfg.model_entries == ref.model_entries and cfg.out_dir == str(tmp_path / "q")
