@@ -354,12 +354,13 @@ class ResidualDetector:
                 w = (s0 * m1 - s1 * m0) / det / sigma  # the model's slope over the spread
                 w_sum += w * w
                 w_dot += za * w
-        if model_mm is not None and w_sum > 0.0:
-            u = w_dot / math.sqrt(w_sum)
-            z[3] = u / scale[3]
-            cap = clip * scale[3]
-            var[3] = keep * var[3] + new * (u * u if -cap < u < cap else cap * cap)
-            lanes = 4
+        if model_mm is not None:
+            if w_sum > 0.0:
+                u = w_dot / math.sqrt(w_sum)
+                z[3] = u / scale[3]
+                cap = clip * scale[3]
+                var[3] = keep * var[3] + new * (u * u if -cap < u < cap else cap * cap)
+                lanes = 4
             if learn:
                 y = model_mm.tolist() if hasattr(model_mm, "tolist") else list(model_mm)
                 for a in range(3):
