@@ -173,15 +173,15 @@ def stability_check(material: MooneyRivlin, stable_range: tuple[float, float] = 
 def _check_inputs(stretch: NDArray, stress: NDArray, min_stretch: float, max_stretch: float,
                   stable_range: tuple[float, float], regularization: float) -> None:
     if stretch.ndim != 1 or stretch.shape != stress.shape or stretch.size == 0:
-        raise ValueError(f"stretch and true_stress_mpa must be 1-D of equal length, not "
+        raise FitDataError(f"stretch and true_stress_mpa must be 1-D of equal length, not "
                          "empty, got shapes "
                          f"{stretch.shape} and {stress.shape}")
     for name, arr in (("stretch", stretch), ("true_stress_mpa", stress)):
         if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{name} must be finite, got NaN/inf at index "
+            raise FitDataError(f"{name} must be finite, got NaN/inf at index "
                              f"{int(np.flatnonzero(~np.isfinite(arr))[0])}")
     if np.any(stretch <= 0.0):
-        raise ValueError(f"stretch must be > 0, got min {stretch.min()!r}")
+        raise FitDataError(f"stretch must be > 0, got min {stretch.min()!r}")
     for name, arr, limit in (("stretch", stretch, MAX_PLAUSIBLE_STRETCH),
                              ("true_stress_mpa", np.abs(stress), MAX_PLAUSIBLE_STRESS_MPA)):
         if arr.max() > limit:
@@ -190,13 +190,13 @@ def _check_inputs(stretch: NDArray, stress: NDArray, min_stretch: float, max_str
                 f"elastomer (limit {limit:g}); check the units (stress in MPa, stretch = L/L0, "
                 "not strain in %)")
     if not 0.0 <= min_stretch < max_stretch:
-        raise ValueError(f"need 0 <= min_stretch < max_stretch, got {min_stretch!r}, "
+        raise FitDataError(f"need 0 <= min_stretch < max_stretch, got {min_stretch!r}, "
                          f"{max_stretch!r}")
     lo, hi = stable_range
     if not 0.0 < lo < 1.0 < hi:
-        raise ValueError(f"stable_range must satisfy 0 < lo < 1 < hi, got {stable_range!r}")
+        raise FitDataError(f"stable_range must satisfy 0 < lo < 1 < hi, got {stable_range!r}")
     if not regularization >= 0.0:
-        raise ValueError(f"regularization must be >= 0, got {regularization!r}")
+        raise FitDataError(f"regularization must be >= 0, got {regularization!r}")
 
 
 def fit_mooney_rivlin(
@@ -236,8 +236,9 @@ def fit_mooney_rivlin(
 
     Raises
     ------
-    ValueError
-        Bad inputs, fewer than 2 points in range, or no stable fit found.
+    FitDataError
+        A ``ValueError``: bad or implausible inputs, fewer than 2 points in range, no stable
+        fit, or a fit that misses the data by more than `MAX_FIT_ERROR`.
     """
     lam_all = np.asarray(stretch, dtype=float)
     sig_all = np.asarray(true_stress_mpa, dtype=float)
@@ -245,7 +246,7 @@ def fit_mooney_rivlin(
     keep = (lam_all >= min_stretch) & (lam_all <= max_stretch) & (np.abs(lam_all - 1.0) > 1e-9)
     lam, sig = lam_all[keep], sig_all[keep]
     if lam.size < 2:
-        raise ValueError(f"need >= 2 data points with stretch in [{min_stretch}, {max_stretch}] "
+        raise FitDataError(f"need >= 2 data points with stretch in [{min_stretch}, {max_stretch}] "
                          f"and != 1, got {lam.size}")
     scale = float(np.max(np.abs(sig)))
     grid = np.union1d(stability_grid(stable_range), stability_grid(STABLE_STRETCH_RANGE))
@@ -269,7 +270,7 @@ def fit_mooney_rivlin(
     c = sol.x * scale
     min_stiff = float(path_stiffness(c, grid).min())
     if not (c[0] + c[1] > 0.0 and min_stiff > 0.0):
-        raise ValueError(f"no stable Mooney-Rivlin fit over stretch {stable_range}: best "
+        raise FitDataError(f"no stable Mooney-Rivlin fit over stretch {stable_range}: best "
                          f"constants {c.tolist()} MPa have min d2W/dlambda2 {min_stiff:.4g} MPa")
     material = MooneyRivlin.from_mpa(*c, bulk_modulus=bulk_modulus)
     err = _true_stress_mpa(c, lam) - sig
