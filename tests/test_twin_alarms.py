@@ -125,3 +125,14 @@ def test_refuses_bad_settings(kwargs: dict, match: str) -> None:
 def test_spread_refuses_mismatched_inputs() -> None:
     with pytest.raises(ValueError, match="one row per step"):
         PredictiveSpread.from_residuals(np.zeros((10, 3)), np.zeros(9), np.zeros(10))
+
+
+def test_sequences_too_short_to_teach_the_normal_do_not_break_it() -> None:
+    """Every step is a sequence start (no step teaches the normal): scored against 0, no crash."""
+    rng = np.random.default_rng(6)
+    spread = PredictiveSpread.from_residuals(rng.normal(0.0, 0.1, (2000, 3)),
+                                             commands(rng, 2000), np.arange(2000) % 20)
+    det = ResidualDetector("measurement", spread, nan_is_dropout=True)
+    for k, p in enumerate(commands(rng, 200)):
+        det.check(k, rng.normal(0.0, 0.1, 3), float(p), 0, (100.0, 0.0, -40.0 * p))
+    assert det.status == "scored" and det.baseline_mm == [0.0, 0.0, 0.0]

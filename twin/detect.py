@@ -8,8 +8,9 @@ residual r into a standardised innovation and feeds a two-sided CUSUM:
                                              j: step of the sequence, s: the run's scale
     S+ = min(2h, max(0, S+ + z - k)),  S- = min(2h, max(0, S- - z - k))
 
-and an alarm goes on when ``max(S+, S-) > h`` and off when it falls below ``h / 2``. For independent unit-normal z the mean number of
-steps between false alarms of one lane is Siegmund's
+and an alarm goes on when ``max(S+, S-) > h`` and off when it falls below ``h / 2``. For
+independent unit-normal z the mean number of steps between false alarms of one lane is
+Siegmund's
 
     ARL0 = A / 2,   A = (exp(2 k b) - 2 k b - 1) / (2 k^2),   b = h + 1.166
 
@@ -323,6 +324,8 @@ class ResidualDetector:
         sd = self._sd(p, seq_step)
         s0, s1, s2 = self._w
         det = s0 * (s2 + _RIDGE) - s1 * s1
+        inv_det = 1.0 / det if det > 0.0 and s0 > 0.0 else 0.0  # no data yet: the normal is 0
+        inv_s0 = 1.0 / s0 if s0 > 0.0 else 0.0
         t = self._t
         scale, var, clip, min_sigma = self._scale, self._var, s.clip, s.min_sigma_mm
         keep = 1.0 - 1.0 / s.memory_steps
@@ -333,8 +336,8 @@ class ResidualDetector:
         w_sum = w_dot = 0.0
         for a in range(3):
             t0, t1 = t[a]
-            slope = (s0 * t1 - s1 * t0) / det
-            normal = (t0 - slope * s1) / s0 + slope * p
+            slope = (s0 * t1 - s1 * t0) * inv_det
+            normal = (t0 - slope * s1) * inv_s0 + slope * p
             e = r[a] - normal
             sigma = sd[a] * scale[a]
             if sigma < min_sigma:
@@ -351,7 +354,7 @@ class ResidualDetector:
                 t[a] = [keep * t0 + used, keep * t1 + p * used]
             if model_mm is not None:
                 m0, m1 = t[3 + a]
-                w = (s0 * m1 - s1 * m0) / det / sigma  # the model's slope over the spread
+                w = (s0 * m1 - s1 * m0) * inv_det / sigma  # the model's slope over the spread
                 w_sum += w * w
                 w_dot += za * w
         if model_mm is not None:
@@ -375,7 +378,7 @@ class ResidualDetector:
         events: tuple[AlarmEvent, ...] = ()
         k, h, cap = s.k, s.h, 2.0 * s.h
         pos, neg, stat, active = self._pos, self._neg, self.statistic, self.active
-        weight = p * s0 / s1  # the gain lane's shift grows with the pressure
+        weight = p * s0 / s1 if s1 > 0.0 else 1.0  # the gain lane's shift grows with p
         clipped = False
         for a in range(lanes):
             za = z[a]
