@@ -98,11 +98,11 @@ def report(answer: dict, what: str) -> str:
     return "\n".join(lines)
 
 
-def confirm_into(answer: dict, cache_dir: str | None = None) -> dict:
+def confirm_into(answer: dict) -> dict:
     """Add ``confirmed_tip_mm`` and ``confirmed_distance_mm`` from one fresh FEA solve."""
     from twin.inverse import confirm_tip_mm
 
-    tip = confirm_tip_mm(answer["theta_deg"], answer["pressure_mpa"], cache_dir=cache_dir)
+    tip = confirm_tip_mm(answer["theta_deg"], answer["pressure_mpa"])
     answer["confirmed_tip_mm"] = [float(v) for v in tip]
     answer["confirmed_distance_mm"] = float(math.dist(tip, answer["target_mm"]))
     return answer
