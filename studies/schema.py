@@ -4,7 +4,7 @@ Columns (units in the names; see ``COLUMNS``)::
 
     source        str     "fea", "experiment" or "bench"
     design_id     str     content hash of the design (+ material for FEA)
-    theta_deg     float   chamber orientation angle, degrees, in [20, 160]
+    theta_deg     float   chamber orientation angle, degrees, in [35, 145] (geometry's range)
     sequence_id   int     one actuation sequence (>= 0)
     step          int     order of the step within its sequence (>= 0, increasing)
     time_s        float   time of the step, seconds (>= 0, increasing within a sequence)
@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from geometry.design import THETA_RANGE_DEG as _DESIGN_THETA_RANGE_DEG
 from studies.atomic import OutputSet, output_set
 
 __all__ = [
@@ -63,7 +64,7 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 PRESSURE_RANGE_MPA = (0.0, 0.6)
-THETA_RANGE_DEG = (20.0, 160.0)
+THETA_RANGE_DEG = _DESIGN_THETA_RANGE_DEG  # one range for designs and recordings
 SOURCES = ("fea", "experiment", "bench")
 META_KEY = b"spa_twin"
 SCHEMA_VERSION = 1

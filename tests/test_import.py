@@ -110,9 +110,9 @@ CASES = {
         r"line 3 \(data row 2\), column 'p_kpa': 700.0 = 0.7 MPa is outside \[0.0, 0.6\] MPa"),
     "theta out of range (column)": (_case(HEADER + ",theta", [GOOD + [170]]), {"theta_deg": None},
                                     r"line 2 \(data row 1\), column 'theta': 170.0 = 170.0 deg "
-                                    r"is outside \[20.0, 160.0\]"),
+                                    r"is outside \[35.0, 145.0\]"),
     "theta out of range (option)": (_case(HEADER, [GOOD]), {"theta_deg": 10.0},
-                                    r"bad.csv: theta_deg must be in \[20.0, 160.0\], got 10.0"),
+                                    r"bad.csv: theta_deg must be in \[35.0, 145.0\], got 10.0"),
     "no theta": (_case(HEADER, [GOOD]), {"theta_deg": None}, r"bad.csv: no theta"),
     "theta twice": (_case(HEADER + ",theta", [GOOD + [60]]), {},
                     r"line 1, column 'theta': theta given twice"),

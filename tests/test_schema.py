@@ -73,7 +73,7 @@ CASES = [
     ("pressure", _set("pressure_mpa", 6, 0.75),
      r"row 6, column 'pressure_mpa': value 0.75 MPa is outside the allowed range \[0.0, 0.6\]"),
     ("theta", _set("theta_deg", 0, 170.0),
-     r"row 0, column 'theta_deg': .*outside .*\[20.0, 160.0\]"),
+     r"row 0, column 'theta_deg': .*outside .*\[35.0, 145.0\]"),
     ("source", _set("source", 9, "lab"), r"row 9, column 'source': value 'lab' is not one of"),
     ("time", _set("time_s", 8, 0.0), r"row 8, column 'time_s': time_s 0.0 does not increase"),
     ("step", _set("step", 12, 1), r"row 12, column 'step': step 1 does not increase"),
