@@ -1,23 +1,32 @@
-"""The generalisation study: train on the printed angles, score on 22 simulated angles.
+"""The generalisation study: train on the printed angles, score on the simulated angles.
 
 The source study trained an ESN and an LSTM on recordings of four printed actuators (35°, 60°,
-120°, 145°) and judged them on FEA of 22 angles (35°..145° every 5°) they never saw. This
-module does the same with our pipeline and goes further:
+120°, 145°) and judged them on FEA of 22 angles (35°..145° every 5°; we run all 23) they never
+saw. This module does the same with our pipeline and goes further:
 
-1. **Experimental data**: the shipped virtual-bench dataset (synthetic, with a recorded 36/16
-   train/test split) or a user's import (a tidy table with a ``split`` column).
-2. **Models** (:mod:`studies.surrogates`): the fixed-parameter ESN (size from a small CV
-   sweep), the per-axis ESN tuned by optuna with the alternation, the windowed linear
-   baseline, the LSTM in protocol A (one-step-ahead: sees the true past positions) and A-free
-   (closed loop, the fair comparison with the free-running ESN).
-3. **Scores** on three sources: ``experiment`` (the test split), ``fea`` (the FEA tip of
-   every test pressure sequence at each of the 22 angles) and, when the data came from the
-   bench, ``bench-truth`` (the bench actuator's noise-free truth at all 22 angles — a ground
-   truth no real lab has).
-4. **Report** (:mod:`studies.report`): the Table 3 analogue with the source study's numbers
-   beside ours, error histograms (Fig. 9 analogue), RMSE against theta with the printed angles
-   marked, trajectories for a few angles, and a Markdown report; every number also in
-   Parquet/CSV. The trained models are saved for the twin.
+1. **Experimental data** (:mod:`studies.study_sources`): the shipped virtual-bench dataset
+   (SYNTHETIC, with a recorded 36/16 train/test split) or a user's import (a tidy table with a
+   split column).
+2. **Protocol** (:mod:`studies.protocols`): the printed split (train on every printed angle),
+   leave-one-angle-out, or every subset of n printed angles; one training set per fold.
+3. **Models** (:mod:`studies.surrogates`): any list of model entries (kind + budget); by
+   default today's five: the fixed-parameter ESN (size from a small CV sweep), the per-axis ESN
+   tuned by optuna with the alternation, the windowed linear baseline, the LSTM in protocol A
+   (one-step-ahead: sees the true past positions) and A-free (closed loop, the fair comparison
+   with the free-running ESN); also the linear ARX anchor. Each fold x seed x entry is trained
+   once and cached by content (:mod:`studies.model_cache`), in parallel worker processes.
+4. **Scores** (:mod:`studies.scoring`) on three sources: ``experiment`` (the test split),
+   ``fea`` (the FEA tip of every test pressure sequence at each angle) and, when the data came
+   from the bench, ``bench-truth`` (the bench actuator's noise-free truth — a ground truth no
+   real lab has); pooled over the fold's held-out angles and per angle.
+5. **Report** (:mod:`studies.report`, :mod:`studies.report_protocols`): the Table 3 analogue
+   with the source study's numbers beside ours, error histograms (Fig. 9 analogue), RMSE
+   against theta with the printed angles marked, trajectories for a few angles, the held-out
+   tables and figures of the fold protocols, a Markdown report and ``manifest.json``
+   (:mod:`studies.manifest`); every number also in Parquet/CSV. The trained models of the
+   printed split are saved for the twin.
+
+A configuration comes from a TOML file (:mod:`studies.study_config`; ``studies/configs/``).
 
 The report folder is all-or-nothing: the study writes into a staged copy beside it and swaps it
 in whole when everything is written (:mod:`studies.atomic`). A study that fails or is killed
@@ -44,6 +53,7 @@ from geometry import MeshSettings
 from studies.model_cache import DEFAULT_MODEL_CACHE
 from studies.protocols import PROTOCOLS, folds
 from studies.scoring import AXES, POSITION, score_source, sequences_of
+from studies.study_sources import bench_truth_data, fea_scoring_data, load_experiment
 from studies.surrogates import ModelEntry, Surrogate, SurrogateConfig
 
 __all__ = ["GeneralisationConfig", "GeneralisationResult", "run", "THETAS_DEG",
@@ -133,7 +143,7 @@ class GeneralisationConfig:
         models, few tuning trials and epochs, minutes on 2 cores. The FEA keeps the default
         (converged, locking-free) mesh and solver: the shipped bench dataset carries its nominal
         curves at all 23 angles solved with exactly these settings, so nothing is solved on a
-        clean clone (see `_fea_scoring_data`)."""
+        clean clone (see `studies.study_sources.fea_scoring_data`)."""
         from studies.study_config import config_path, load_config
 
         return load_config(config_path("quick"), **overrides)
@@ -212,98 +222,6 @@ class GeneralisationResult:
     meta: dict = field(default_factory=dict)
 
 
-def _load_experiment(cfg: GeneralisationConfig) -> tuple[pd.DataFrame, dict]:
-    from studies.errors import StudiesError
-    from studies.schema import read_dataset
-
-    if cfg.experiment_path is None:
-        from studies.shipped import bench_dataset_path
-
-        path = bench_dataset_path()
-    else:
-        path = Path(cfg.experiment_path)
-    df, meta = read_dataset(path)
-    col = cfg.split_column
-    if col not in df.columns:
-        raise StudiesError(f"{path}: the study needs a {col!r} column (train/test) per "
-                           "sequence; name the data's split column with [data] split_column")
-    values = set(df[col].astype(str).unique())
-    if not {"train", "test"} <= values or values - {"train", "test"}:
-        raise StudiesError(f"{path}: column {col!r} must hold 'train' and 'test' (one per "
-                           f"sequence), got {sorted(values)}")
-    if col != "split":
-        df = df.rename(columns={col: "split"})
-    meta = dict(meta, path=str(path))
-    return df, meta
-
-
-def _fea_scoring_data(cfg: GeneralisationConfig, test: pd.DataFrame, exp_meta: dict,
-                      thetas: tuple[float, ...] | None = None):
-    """FEA tip of every test pressure sequence at every angle (one tidy table).
-
-    When the experimental data is a bench dataset whose nominal FEA curves lie beside it and
-    were solved with exactly ``cfg``'s settings (same content hash), they seed the curve cache
-    instead of being solved again. ``thetas``: the angles, degrees (default
-    ``cfg.thetas_deg``)."""
-    from studies.commands.fea_dataset import executor_for
-    from studies.shipped import bench_curves_path, read_curves_table
-    from studies.sweep import fea_dataset, seed_cache
-
-    seqs = (test.drop_duplicates(["sequence_id", "step"])
-            [["sequence_id", "step", "time_s", "pressure_mpa"]].reset_index(drop=True))
-    material = material_preset(cfg.material)
-    nominal = bench_curves_path(exp_meta, exp_meta["path"]) if exp_meta.get("path") else None
-    if nominal is not None:
-        seeded = seed_cache(read_curves_table(nominal), material=material, mesh=cfg.mesh,
-                            solver=cfg.solver, cache_dir=cfg.cache_dir)
-        logger.info("FEA curves of %d angle(s) taken from %s (same settings hash)", len(seeded),
-                    nominal)
-    with executor_for(cfg.workers, cfg.dask) as executor:
-        return fea_dataset(cfg.thetas_deg if thetas is None else thetas, seqs,
-                           material=material, mesh=cfg.mesh,
-                           solver=cfg.solver, cache_dir=cfg.cache_dir, executor=executor,
-                           progress=cfg.progress)
-
-
-def material_preset(name: str | None):
-    """The material preset ``name`` of :mod:`fea.presets` (None: None, the sweep's default)."""
-    if name is None:
-        return None
-    from fea import presets
-
-    if name not in presets.__all__:
-        raise ValueError(f"material must be one of {', '.join(presets.__all__)}, got {name!r}")
-    return getattr(presets, name)
-
-
-def _bench_truth_data(exp_meta: dict, test: pd.DataFrame, thetas: tuple[float, ...]
-                      ) -> pd.DataFrame | None:
-    """The bench actuator's truth for every test sequence at every angle, if the data is
-    the bench's and its nominal curves cover the angles."""
-    if exp_meta.get("source") != "bench" or "hold_s" not in test.columns:
-        return None
-    from studies.bench import bench_truth
-    from studies.bench_params import BenchParams
-    from studies.shipped import bench_curves
-
-    interp = bench_curves(exp_meta, exp_meta["path"])
-    if interp is None or min(thetas) < interp.thetas.min() or max(thetas) > interp.thetas.max():
-        logger.warning("bench nominal curves do not span %s; no bench-truth scores", thetas)
-        return None
-    params = BenchParams(**exp_meta["bench_params"])
-    seqs = test.drop_duplicates(["sequence_id", "step"]).sort_values(["sequence_id", "step"])
-    frames = []
-    for theta in thetas:
-        for sid, g in seqs.groupby("sequence_id", sort=True):
-            truth = bench_truth(interp, theta, g["pressure_mpa"], g["hold_s"], params)
-            frames.append(pd.DataFrame({
-                "theta_deg": theta, "sequence_id": sid, "step": g["step"].to_numpy(),
-                "time_s": g["time_s"].to_numpy(), "pressure_mpa": g["pressure_mpa"].to_numpy(),
-                **{c: truth[:, i] for i, c in enumerate(POSITION)},
-            }))
-    return pd.concat(frames, ignore_index=True)
-
-
 def check_report_folder(path: str | Path, flag: str = "out_dir") -> Path:
     """Refuse, before any work, a report folder that could not be written or must not be
     replaced: a file, an unwritable place, or an existing non-empty folder without
@@ -344,7 +262,7 @@ def _run(cfg: GeneralisationConfig, out: Path, stage: Path) -> GeneralisationRes
 
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    exp, exp_meta = _load_experiment(cfg)
+    exp, exp_meta = load_experiment(cfg)
     train, test = exp[exp["split"] == "train"], exp[exp["split"] == "test"]
     fold_list = folds(cfg.protocol, sorted(exp["theta_deg"].unique()), cfg.thetas_deg,
                       n=cfg.n_printed)
@@ -359,12 +277,12 @@ def _run(cfg: GeneralisationConfig, out: Path, stage: Path) -> GeneralisationRes
     # the fold protocols score the FEA at their held-out printed angles too
     fea_thetas = cfg.thetas_deg if cfg.protocol == "printed-split" else tuple(
         sorted(set(cfg.thetas_deg) | set(exp["theta_deg"].astype(float))))
-    fea = _fea_scoring_data(cfg, test, exp_meta, fea_thetas)
+    fea = fea_scoring_data(cfg, test, exp_meta, fea_thetas)
     timings["fea_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     sources = {"experiment": test, "fea": fea.data}
-    truth = _bench_truth_data(exp_meta, test, tuple(sorted(fea.data["theta_deg"].unique())))
+    truth = bench_truth_data(exp_meta, test, tuple(sorted(fea.data["theta_deg"].unique())))
     if truth is not None:
         sources["bench-truth"] = truth
     pooled, by_theta, errors, preds = [], [], [], []
@@ -454,8 +372,8 @@ def compare_at_theta(model, name: str, cfg: GeneralisationConfig, png: Path) -> 
     """
     from studies.report import plot_trajectories
 
-    exp, exp_meta = _load_experiment(cfg)
-    fea = _fea_scoring_data(cfg, exp[exp["split"] == "test"], exp_meta)
+    exp, exp_meta = load_experiment(cfg)
+    fea = fea_scoring_data(cfg, exp[exp["split"] == "test"], exp_meta)
     if fea.failures:
         raise ValueError(f"FEA failed at theta = {fea.failures}")
     from studies.atomic import atomic_path
