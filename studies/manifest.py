@@ -114,11 +114,7 @@ def _scores(folder: Path) -> pd.DataFrame:
     if not path.is_file():
         raise InputFileError(f"{folder}: no scores.csv; give a report folder of `spatwin "
                              "study run` or `spatwin study generalisation`")
-    df = pd.read_csv(path)
-    for k in SCORE_KEYS:  # reports written before the protocols had one printed split
-        if k not in df.columns:
-            df[k] = {"protocol": "printed-split", "fold": "printed-split", "seed": -1}.get(k)
-    return df
+    return pd.read_csv(path)
 
 
 def compare_runs(a: str | Path, b: str | Path) -> tuple[pd.DataFrame, list[tuple]]:
@@ -127,7 +123,7 @@ def compare_runs(a: str | Path, b: str | Path) -> tuple[pd.DataFrame, list[tuple
     Returns
     -------
     scores : DataFrame
-        One row per score key present in either run (:data:`SCORE_KEYS`), with
+        One row per score key present in either run (the :data:`SCORE_KEYS` both have), with
         ``<metric>_a``, ``<metric>_b`` and ``<metric>_diff`` (b - a); NaN where a run lacks
         the row.
     manifest : list of (field, value in a, value in b)
@@ -135,13 +131,17 @@ def compare_runs(a: str | Path, b: str | Path) -> tuple[pd.DataFrame, list[tuple
     """
     a, b = Path(a), Path(b)
     sa, sb = _scores(a), _scores(b)
-    keys = list(SCORE_KEYS)
+    # the keys both have (a report from before the protocols has no protocol, fold, seed)
+    keys = [k for k in SCORE_KEYS if k in sa.columns and k in sb.columns]
     metrics = [m for m in _METRICS if m in sa.columns and m in sb.columns]
     merged = sa[keys + metrics].merge(sb[keys + metrics], on=keys, how="outer",
                                       suffixes=("_a", "_b"))
     for m in metrics:
         merged[f"{m}_diff"] = merged[f"{m}_b"] - merged[f"{m}_a"]
     ma, mb = _flatten(read_manifest(a)), _flatten(read_manifest(b))
+    if not ma or not mb:  # a report from before manifests: nothing to line up field by field
+        return merged, [] if ma == mb else [("manifest.json", "present" if ma else "missing",
+                                              "present" if mb else "missing")]
     diffs = [(k, ma.get(k), mb.get(k)) for k in sorted(set(ma) | set(mb))
              if ma.get(k) != mb.get(k)]
     return merged, diffs
