@@ -156,3 +156,19 @@ def test_n_printed_scores_every_subset_where_it_did_not_train(tmp_path):
     # 35, 60, 90, 120, 145 scored: 3 unseen angles for n = 2, 2 for n = 3
     assert set(steps.round(6)) == {1.0, round(2 / 3, 6)}
     assert (tmp_path / "n" / "rmse_vs_n.png").is_file()
+
+
+def test_quick_toml_gives_the_quick_scores_of_before_the_configuration_files(tmp_path):
+    """``tests/data/quick_scores_before_configs.csv`` is the scores.csv of `make run` (then
+    ``spatwin study generalisation --quick``) made before studies had configuration files,
+    protocols and the model cache. On the machine that made it, quick.toml matched it cell for
+    cell (``==``); other BLAS builds sum in other orders, hence the tolerance here."""
+    ref = pd.read_csv(Path(__file__).with_name("data") / "quick_scores_before_configs.csv")
+    proc = _spatwin("study", "run", "studies/configs/quick.toml", "--out", str(tmp_path / "q"),
+                    "--model-cache", str(tmp_path / "models"), "--no-progress",
+                    cwd=Path(__file__).parents[1])
+    _, err = proc.communicate(timeout=1800)
+    assert proc.returncode == 0, err
+    got = pd.read_csv(tmp_path / "q" / "scores.csv")
+    assert list(got.columns[:len(ref.columns)]) == list(ref.columns)
+    pd.testing.assert_frame_equal(got[ref.columns], ref, rtol=1e-5)
