@@ -26,6 +26,8 @@ from esn.io import load_model, save_model
 from esn.metrics import max_abs_error, nrmse, rmse
 from esn.model import ESN, ESNState
 from esn.per_axis import PerAxisESN
+from esn.scaled import Standardized
+from esn.select import SelectionResult, SelectionSpace, select_model
 from esn.tuning import SearchSpace, TuningResult, tune
 
 __all__ = [
@@ -37,6 +39,9 @@ __all__ = [
     "NotFittedError",
     "PerAxisESN",
     "SearchSpace",
+    "SelectionResult",
+    "SelectionSpace",
+    "Standardized",
     "TuningResult",
     "WindowedLinear",
     "arx_lags_by_cv",
@@ -48,5 +53,6 @@ __all__ = [
     "nrmse",
     "rmse",
     "save_model",
+    "select_model",
     "tune",
 ]

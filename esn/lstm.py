@@ -68,6 +68,7 @@ from esn.lstm_data import (
 )
 from esn.lstm_io import read_lstm, save_lstm
 from esn.lstm_net import GroupedNetworks, LSTMStack, n_trainable
+from esn.warmstart import check_warmup, fill_warmup
 
 __all__ = ["LSTMRegressor", "PROTOCOLS"]
 
@@ -383,7 +384,7 @@ class LSTMRegressor(ParamsMixin):
 
     # ------------------------------------------------------------------ predict
     def predict(
-        self, X_list: Any, times: Any = None, *, y_true_past: Any = None
+        self, X_list: Any, times: Any = None, *, y_true_past: Any = None, warmup: Any = None,
     ) -> list[np.ndarray]:
         """Predict the outputs at the given steps.
 
@@ -396,11 +397,17 @@ class LSTMRegressor(ParamsMixin):
         y_true_past : list of (T_i, n_out) arrays, optional
             The TRUE outputs: required by protocol ``"A"`` (one-step-ahead, the window holds
             them), refused by ``"A-free"`` and ``"B"``.
+        warmup : list of (K_i, n_out) arrays, optional
+            Measured outputs of the first K_i steps (:mod:`esn.warmstart`). ``"A-free"``
+            feeds them back instead of its own predictions at the grid points up to step
+            K_i - 1 (interpolated onto the grid), then runs free; ``"A"`` and ``"B"`` take no
+            output from their own past, so for them the warm-up only fills the first rows.
 
         Returns
         -------
         list of (T_i, n_out) arrays
-            Predicted outputs at the original step times.
+            Predicted outputs at the original step times; with a warm-up the first K_i rows
+            are the warm-up values.
         """
         check_is_fitted(self, "net_")
         if _architecture(self.protocol) != self.architecture_:
@@ -419,10 +426,14 @@ class LSTMRegressor(ParamsMixin):
         for i, (_, u, _) in enumerate(seqs):
             if u.shape[1] != self.n_in_:
                 raise ValueError(f"X_list[{i}] has {u.shape[1]} columns, expected {self.n_in_}")
+        warm = check_warmup(warmup, [len(u) for _, u, _ in seqs], self.n_out_)
+        return fill_warmup(self._predict(seqs, warm), warm)
+
+    def _predict(self, seqs: Sequence[Seq], warm: list[np.ndarray] | None) -> list[np.ndarray]:
         with _torch_settings(self.n_threads), torch.no_grad():
             self.net_.eval()
             if self.protocol == "A-free":
-                return self._free_run(seqs)
+                return self._free_run(seqs, warm)
             x, _, mask = self._encode(seqs)
             out = self.net_(x.expand(-1, -1, len(self.groups_), -1)).numpy().astype(float)
         if self.protocol == "B":
@@ -438,10 +449,19 @@ class LSTMRegressor(ParamsMixin):
             start += len(grid)
         return preds
 
-    def _free_run(self, seqs: Sequence[Seq]) -> list[np.ndarray]:
-        """Closed loop on the grid: the window holds the network's own predictions."""
+    def _free_run(self, seqs: Sequence[Seq], warm: list[np.ndarray] | None) -> list[np.ndarray]:
+        """Closed loop on the grid: the window holds the network's own predictions (or, at
+        the grid points of a warm-up, the measured outputs)."""
         grids, inputs = zip(*(self._window_inputs(t, u) for t, u, _ in seqs), strict=True)
         k_max = max(len(g) for g in grids)
+        forced = torch.zeros(len(seqs), k_max, dtype=torch.bool)
+        measured = torch.zeros(len(seqs), k_max, self.n_out_)
+        for i, ((t, _, _), grid) in enumerate(zip(seqs, grids, strict=True)):
+            if warm is not None and len(warm[i]):
+                k = int(np.searchsorted(grid, t[len(warm[i]) - 1], side="right"))
+                y_grid = interpolate(t[: len(warm[i])], warm[i], grid[:k])
+                measured[i, :k] = _f32(self.y_scaler_.transform(y_grid))
+                forced[i, :k] = True
         u_all = np.stack([np.vstack([u, np.repeat(u[-1:], k_max - len(u), 0)]) for u in inputs])
         u_all = _f32(u_all)  # (S, K, n_in), last input held past a sequence's end
         y_pad = _f32(self.y_scaler_.transform(self.y_start_[None])[0])
@@ -452,7 +472,8 @@ class LSTMRegressor(ParamsMixin):
         for k in range(k_max):
             u_k = u_all[:, k]
             x = torch.stack([torch.cat([hist[:, :, c].flatten(1), u_k], 1) for c in cols], 1)
-            out[:, k] = self.net_(x[:, None])[:, 0]
+            out[:, k] = torch.where(forced[:, k, None], measured[:, k],
+                                    self.net_(x[:, None])[:, 0])
             hist = torch.cat([hist[:, 1:], torch.cat([u_k, out[:, k]], 1)[:, None]], dim=1)
         return [
             interpolate(grid, self.y_scaler_.inverse_transform(o[: len(grid)].numpy()), t)

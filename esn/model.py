@@ -200,6 +200,23 @@ class ESN(ParamsMixin, RegressorMixin):
         -------
         self
         """
+        X, Y = self._draw(X_list, Y_list)
+        acc = RidgeAccumulator(self.n_features_, self.n_outputs_)
+        for _, _, _, Z, targets in self._teacher_forced(X, Y):
+            acc.add(Z.reshape(-1, self.n_features_), targets.reshape(-1, self.n_outputs_))
+        if acc.n_rows == 0:
+            raise ValueError(
+                f"washout={self.washout} leaves no training steps: the longest sequence has "
+                f"{max(len(y) for y in Y)} steps"
+            )
+        self.readout_ = acc.solve(self.ridge).astype(self.W_in_.dtype)
+        log.debug("fitted ESN N=%d on %d rows", self.n_reservoir, acc.n_rows)
+        return self
+
+    def _draw(
+        self, X_list: np.ndarray | Sequence[np.ndarray], Y_list: np.ndarray | Sequence[np.ndarray],
+    ) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Check the parameters and the data, draw the weights; returns the sequences."""
         dtype = self._check_params()
         X = as_sequences(X_list, "X_list", dtype)
         Y = as_sequences(Y_list, "Y_list", dtype)
@@ -215,28 +232,87 @@ class ESN(ParamsMixin, RegressorMixin):
         self.W_, self.W_in_, self.W_fb_ = w.W, w.W_in, w.W_fb
         self.raw_spectral_radius_ = w.raw_spectral_radius
         self.n_features_ = self._n_head + self.n_reservoir
+        return X, Y
 
+    def _teacher_forced(
+        self, X: list[np.ndarray], Y: list[np.ndarray], breaks: Sequence[int] = ()
+    ) -> Iterator[tuple[SequenceBatch, int, int, np.ndarray, np.ndarray]]:
+        """Run the training sequences teacher-forced, block by block (see :meth:`_run`).
+
+        ``breaks``: time steps at which a block ends in any case.
+
+        Yields
+        ------
+        batch : SequenceBatch
+        t1 : int
+            End of the block (time step).
+        b : int
+            Sequences running in the block (the first b batch columns).
+        Z : (steps, b, n_features) features of the block's steps after the washout
+        targets : (steps, b, n_out) their targets
+        """
         batch = SequenceBatch([len(x) for x in X])
         targets = batch.pad(Y)
         teacher = batch.pad(Y, shift=1) if self.W_fb_ is not None else None
-        acc = RidgeAccumulator(self.n_features_, self.n_outputs_)
-        for t0, t1, b, Z, _ in self._run(batch, batch.pad(X), teacher):
+        for t0, t1, b, Z, _ in self._run(batch, batch.pad(X), teacher, breaks=breaks):
             skip = min(max(0, self.washout - t0), t1 - t0)  # washout steps in this block
-            acc.add(Z[skip:].reshape(-1, self.n_features_),
-                    targets[t0 + skip : t1, :b].reshape(-1, self.n_outputs_))
-        if acc.n_rows == 0:
-            raise ValueError(
-                f"washout={self.washout} leaves no training steps: the longest sequence has "
-                f"{batch.t_max} steps"
-            )
-        self.readout_ = acc.solve(self.ridge).astype(dtype)
-        log.debug("fitted ESN N=%d on %d rows", self.n_reservoir, acc.n_rows)
-        return self
+            yield batch, t1, b, Z[skip:], targets[t0 + skip : t1, :b]
+
+    def normal_equations(
+        self, X_list: Sequence[np.ndarray], Y_list: Sequence[np.ndarray],
+        groups: Sequence[int], checkpoints: Sequence[int] = (),
+    ) -> Iterator[tuple[int, list[list]]]:
+        """Draw the weights as :meth:`fit` does; yield the readout's normal equations per group.
+
+        Lets a cross-validation run the reservoir once for all folds: the readout of a fold
+        solves ``(sum of ZZ over its training groups + ridge I) W^T = (sum of YZ)^T``, which
+        is :meth:`fit`'s readout on those sequences. The equations are additive over time
+        steps too, so they are also yielded part-way (a cheap early estimate for pruning).
+        The weights stay drawn; ``readout_`` is not set.
+
+        Parameters
+        ----------
+        X_list, Y_list : lists of (T_i, n_in) / (T_i, n_out) arrays
+        groups : sequence of int
+            Group index in [0, n_groups) of each sequence.
+        checkpoints : sequence of int
+            Time steps after which to yield too.
+
+        Yields
+        ------
+        steps : int
+            Time steps of every sequence run so far (the last yield: all).
+        equations : list, per group, of [ZZ (F, F), YZ (n_out, F), YY (n_out,), rows]
+            float64 sums over the steps after the washout (YY: of the squared targets); the
+            same arrays every yield, updated in place as the run goes on.
+        """
+        groups = np.asarray(groups)
+        X, Y = self._draw(X_list, Y_list)
+        if groups.shape != (len(X),) or groups.min() < 0:
+            raise ValueError(f"groups must give a group index >= 0 for each of the {len(X)} "
+                             f"sequences, got {groups.tolist()}")
+        F, n_out = self.n_features_, self.n_outputs_
+        out = [[np.zeros((F, F)), np.zeros((n_out, F)), np.zeros(n_out), 0]
+               for _ in range(groups.max() + 1)]
+        pending = sorted(checkpoints)
+        for batch, t1, b, Z, targets in self._teacher_forced(X, Y, pending):
+            for col in range(b):
+                g = out[groups[batch.order[col]]]
+                z = Z[:, col].astype(np.float64)
+                y = targets[:, col].astype(np.float64)
+                g[0] += z.T @ z
+                g[1] += y.T @ z
+                g[2] += np.sum(y * y, axis=0)
+                g[3] += len(z)
+            if pending and t1 >= pending[0] and t1 < batch.t_max:
+                pending = [c for c in pending if c > t1]
+                yield t1, out
+        yield batch.t_max, out
 
     # ------------------------------------------------------------------ batch running
     def _run(
         self, batch: SequenceBatch, U: np.ndarray, teacher: np.ndarray | None,
-        warm: tuple[np.ndarray, np.ndarray] | None = None,
+        warm: tuple[np.ndarray, np.ndarray] | None = None, breaks: Sequence[int] = (),
     ) -> Iterator[tuple[int, int, int, np.ndarray, np.ndarray | None]]:
         """Run all sequences of ``batch`` through the reservoir, block by block in time.
 
@@ -252,6 +328,7 @@ class ESN(ParamsMixin, RegressorMixin):
         warm : (Y_meas (T_max, B, n_out) padded warm-up outputs, K (B,) their lengths), or
             None. When free running, column j feeds back Y_meas instead of its own output
             for its first K[j] steps.
+        breaks : time steps at which a block ends in any case.
 
         Yields
         ------
@@ -268,7 +345,7 @@ class ESN(ParamsMixin, RegressorMixin):
         X = np.zeros((self.n_reservoir, U.shape[1]), dtype=dtype)  # state, columns = sequences
         y_prev = np.zeros((n_out, U.shape[1]), dtype=dtype)
         max_steps = max(1, _CHUNK_ELEMENTS // (U.shape[1] * self.n_features_))
-        for t0, t1, b in batch.segments(max_steps):
+        for t0, t1, b in _split(batch.segments(max_steps), breaks):
             X = np.ascontiguousarray(X[:, :b])
             u = U[t0:t1, :b]
             S = W_u @ u.transpose(0, 2, 1)  # drive (steps, N, b); becomes the states
@@ -468,3 +545,12 @@ class ESN(ParamsMixin, RegressorMixin):
         parts += [np.asarray(u, dtype=self.readout_.dtype).ravel(), state.x]
         return np.concatenate(parts).astype(self.readout_.dtype, copy=False)
 
+
+def _split(segments: list[tuple[int, int, int]], breaks: Sequence[int]
+           ) -> list[tuple[int, int, int]]:
+    """The blocks ``(t0, t1, b)`` cut at every time step of ``breaks``."""
+    out = []
+    for t0, t1, b in segments:
+        cuts = [t0, *sorted(c for c in breaks if t0 < c < t1), t1]
+        out += [(a, z, b) for a, z in zip(cuts[:-1], cuts[1:], strict=True)]
+    return out

@@ -25,10 +25,10 @@ from esn.estimator import ParamsMixin, RegressorMixin, check_is_fitted, clone
 from esn.sequences import as_sequences, check_pairs
 from esn.warmstart import check_warmup
 
-__all__ = ["Standardized"]
+__all__ = ["Standardized", "column_moments"]
 
 
-def _moments(seqs: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+def column_moments(seqs: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """Pooled column mean and standard deviation (1 where a column is constant)."""
     stacked = np.concatenate(seqs)
     scale = stacked.std(axis=0)
@@ -66,8 +66,8 @@ class Standardized(ParamsMixin, RegressorMixin):
         X = as_sequences(X_list, "X_list", np.float64)
         Y = as_sequences(Y_list, "Y_list", np.float64)
         check_pairs(X, Y)
-        self.x_mean_, self.x_scale_ = _moments(X)
-        self.y_mean_, self.y_scale_ = _moments(Y)
+        self.x_mean_, self.x_scale_ = column_moments(X)
+        self.y_mean_, self.y_scale_ = column_moments(Y)
         self.n_inputs_, self.n_outputs_ = X[0].shape[1], Y[0].shape[1]
         self.estimator_ = clone(self.estimator).fit(self._x(X), self._y(Y))
         return self

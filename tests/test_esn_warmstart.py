@@ -101,3 +101,22 @@ def test_bad_warmup_is_refused_with_the_sequence_named():
         model.predict(X, warmup=[Y[0][:2], np.zeros((200, 2))])
     with pytest.raises(ValueError, match="u_warm has 3 steps but y_warm has 2"):
         model.warm_state(X[0][:3], Y[0][:2])
+
+
+def test_lstm_free_run_feeds_back_the_warm_up():
+    torch = pytest.importorskip("torch")  # noqa: F841
+    from esn.lstm import LSTMRegressor
+
+    X, Y = _data(n_seq=4, T=40, seed=8)
+    t = [np.arange(40.0)] * 4
+    m = LSTMRegressor("A-free", hidden_sizes=(8,), epochs=2, lookback=3, seed=0).fit(
+        X, Y, times=t)
+    cold = m.predict(X, times=t)
+    warm = m.predict(X, times=t, warmup=[y[:K] for y in Y])
+    np.testing.assert_array_equal(warm[0][:K], Y[0][:K])
+    assert not np.allclose(warm[0][K:], cold[0][K:])  # the measured past changed the run
+    # the same as a free run whose window held the measured outputs: protocol A on [0, K]
+    one_step = m.set_params(protocol="A").predict(
+        [x[: K + 1] for x in X], times=[s[: K + 1] for s in t],
+        y_true_past=[y[: K + 1] for y in Y])
+    np.testing.assert_allclose(warm[0][K], one_step[0][K], rtol=1e-5, atol=1e-6)
