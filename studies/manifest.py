@@ -42,10 +42,11 @@ def file_hash(path: str | Path) -> str:
 
 
 def config_hash(cfg: GeneralisationConfig) -> str:
-    """SHA-256 (hex) of what the run computes: the configuration without where it writes,
-    how it shows progress and where it came from."""
+    """SHA-256 (hex) of what the run computes: the configuration without where it writes and
+    caches, how many processes it uses, how it shows progress and where it came from."""
     plain = cfg.to_dict()
-    for k in ("out_dir", "progress", "config_file", "description", "workers", "dask"):
+    for k in ("out_dir", "progress", "config_file", "description", "workers", "dask",
+              "cache_dir", "model_cache_dir"):
         plain.pop(k, None)
     return hashlib.sha256(json.dumps(plain, sort_keys=True, default=str).encode()).hexdigest()
 

@@ -71,8 +71,10 @@ def _plt():
     return plt
 
 
-def plot_histograms(errors: pd.DataFrame, path: Path, source: str = "fea") -> Path:
-    """Fig. 9 analogue: histogram of per-step absolute errors per model and axis."""
+def plot_histograms(errors: pd.DataFrame, path: Path, source: str = "fea",
+                    note: str = "") -> Path:
+    """Fig. 9 analogue: histogram of per-step absolute errors per model and axis; ``note``
+    (e.g. where the data came from) as the figure's title."""
     plt = _plt()
     sub = errors[errors["source"] == source]
     models = list(dict.fromkeys(sub["model"]))
@@ -87,14 +89,16 @@ def plot_histograms(errors: pd.DataFrame, path: Path, source: str = "fea") -> Pa
         ax.set_title(f"{a}: {source} data, all angles")
     axes[0].set_ylabel("density")
     axes[-1].legend(fontsize=8)
+    fig.suptitle(note, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
 
 
-def plot_rmse_vs_theta(by_theta: pd.DataFrame, path: Path) -> Path:
-    """RMSE per axis against theta, one line per model, printed angles marked."""
+def plot_rmse_vs_theta(by_theta: pd.DataFrame, path: Path, note: str = "") -> Path:
+    """RMSE per axis against theta, one line per model (the mean over the folds, if several),
+    printed angles marked; ``note`` as the figure's title."""
     plt = _plt()
     sources = list(dict.fromkeys(by_theta["source"]))
     fig, axes = plt.subplots(len(sources), 3, figsize=(13, 3.4 * len(sources)), squeeze=False,
@@ -113,6 +117,7 @@ def plot_rmse_vs_theta(by_theta: pd.DataFrame, path: Path) -> Path:
             if r == len(sources) - 1:
                 ax.set_xlabel("theta (deg)")
     axes[0, -1].legend(fontsize=7)
+    fig.suptitle(note, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -120,8 +125,9 @@ def plot_rmse_vs_theta(by_theta: pd.DataFrame, path: Path) -> Path:
 
 
 def plot_trajectories(traj: pd.DataFrame, thetas: tuple[float, ...], path: Path,
-                      source: str = "fea") -> Path | None:
-    """Predicted vs simulated tip over one test sequence for a few angles."""
+                      source: str = "fea", note: str = "") -> Path | None:
+    """Predicted vs simulated tip over one test sequence for a few angles; ``note`` as the
+    figure's title."""
     plt = _plt()
     sub = traj[traj["source"] == source]
     if sub.empty:
@@ -144,6 +150,7 @@ def plot_trajectories(traj: pd.DataFrame, thetas: tuple[float, ...], path: Path,
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
     axes[0, -1].legend(fontsize=7)
+    fig.suptitle(note, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -176,11 +183,12 @@ def write_report(result: GeneralisationResult, cfg: GeneralisationConfig,
         if split:
             t3.to_csv(target("table3.csv"), index=False)
         result.errors.to_parquet(target("errors.parquet"), index=False)
-        plot_histograms(result.errors, target("error_histograms.png"))
-        plot_rmse_vs_theta(result.scores_by_theta, target("rmse_vs_theta.png"))
+        note = f"{cfg.protocol}; {data_note(result)}"
+        plot_histograms(result.errors, target("error_histograms.png"), note=note)
+        plot_rmse_vs_theta(result.scores_by_theta, target("rmse_vs_theta.png"), note=note)
         traj = target("trajectories.png")
         has_traj = plot_trajectories(result.trajectories, cfg.trajectory_thetas_deg,
-                                     traj) is not None
+                                     traj, note=note) is not None
         if not has_traj and folder is None:
             outs.drop(result.out_dir / "trajectories.png")
         protocol_md = "" if split else _protocol_outputs(result, cfg, target)
