@@ -247,9 +247,11 @@ def run(config: GeneralisationConfig | None = None) -> GeneralisationResult:
 
     cfg = GeneralisationConfig() if config is None else config
     out = check_report_folder(cfg.out_dir)
-    if Path(cfg.cache_dir).resolve().is_relative_to(out.resolve()):
-        raise StudiesError(f"cache_dir {cfg.cache_dir} is inside out_dir {out}, which is "
-                           "replaced whole by every run; put the cache elsewhere")
+    for name in ("cache_dir", "model_cache_dir"):
+        if Path(getattr(cfg, name)).resolve().is_relative_to(out.resolve()):
+            raise StudiesError(f"{name} {getattr(cfg, name)} is inside out_dir {out}, which "
+                               "is replaced whole by every run; put the cache elsewhere")
+    load_experiment(cfg)  # a missing or bad dataset is its own error, not the report's
     with output_set() as outs:
         return _run(cfg, out, outs.folder(out))
 

@@ -108,11 +108,11 @@ def _store(job: TrainJob, folder: Path) -> float:
     surrogates = train_entry(job.entry, job.X, job.Y, job.T, seed=job.seed, storage=storage)
     records, saved = [], {}
     for s in surrogates:
-        base = getattr(s.model, "protocol", None) is not None
-        net = id(s.model if not base else s.model.__dict__.get("net_"))
-        if net not in saved:  # LSTM-A and LSTM-A-free share one network: save it once
-            saved[net] = _save(s, folder, f"model{len(saved)}")
-        records.append({"name": s.name, "file": saved[net], "needs_true_past": s.needs_true_past,
+        weights = _weights_id(s.model)
+        if weights not in saved:  # LSTM-A and LSTM-A-free share one network: save it once
+            saved[weights] = _save(s, folder, f"model{len(saved)}")
+        records.append({"name": s.name, "file": saved[weights],
+                        "needs_true_past": s.needs_true_past,
                         "protocol": getattr(s.model, "protocol", None),
                         "train_time_s": s.train_time_s, "info": s.info})
     (folder / _ENTRY).write_text(json.dumps(
@@ -120,6 +120,12 @@ def _store(job: TrainJob, folder: Path) -> float:
                                     "entry": job.entry.as_dict()},
          "surrogates": records}, indent=2, default=_jsonable))
     return time.perf_counter() - start
+
+
+def _weights_id(model) -> int:
+    """Equal for models that share their weights (an LSTM and its copy with another
+    protocol share ``net_``)."""
+    return id(getattr(model, "net_", model)) if hasattr(model, "protocol") else id(model)
 
 
 def _jsonable(obj):
