@@ -335,6 +335,9 @@ def select_model(
         raise ValueError(f"families must be among {FAMILIES}, got {list(families)!r}")
     if budget_s is None and n_trials is None and "esn" in families:
         raise ValueError("give budget_s or n_trials: the ESN search needs a limit")
+    if "arx" in families and warmup < 1:
+        raise ValueError(f"the ARX family needs a warm-up of >= 1 measured steps (its output "
+                         f"lags), got warmup={warmup!r}; use families=('esn',) from rest")
     if not isinstance(n_workers, int) or n_workers < 1:
         raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
     if n_workers > 1 and storage is None:
