@@ -102,3 +102,21 @@ def test_bad_arguments_are_refused():
         select_model(X, Y, n_workers=2, storage=None)
     with pytest.raises(ValueError, match="give budget_s or n_trials"):
         select_model(X, Y, budget_s=None, storage=None)
+
+
+@pytest.mark.slow
+def test_two_workers_share_one_postgresql_study():
+    """The multi-machine storage: 2 worker processes against a local PostgreSQL server."""
+    import optuna
+    from _postgres import ensure_installed, local_server
+
+    bin_dir = ensure_installed()
+    if bin_dir is None:
+        pytest.skip("no PostgreSQL server (Debian's postgresql) and not root to install it")
+    X, Y = _nonlinear()
+    with local_server(bin_dir) as url:
+        res = select_model(X, Y, warmup=K, n_folds=3, n_trials=8, budget_s=120, n_workers=2,
+                           storage=url, study_name="pg", space=SMALL)
+        study = optuna.load_study(study_name="pg", storage=url)
+        assert len(study.trials) >= 8
+        assert res.families["esn"].cv_rmse == pytest.approx(study.best_value)
