@@ -15,7 +15,17 @@ True
 >>> bool(np.allclose(model.readout_ @ model.features(state, X[0][0]), y))
 True
 
-The LSTM lives in :mod:`esn.lstm` (imports torch; not imported here).
+A real rig starts wherever it is: warm-start on K measured outputs, then run free
+(:mod:`esn.warmstart`). The linear ARX anchor needs its output lags from the warm-up:
+
+>>> arx = ARX(na=2, nb=2).fit(X, Y)
+>>> warm = arx.predict(X, warmup=[y[:2] for y in Y])               # first 2 rows measured
+>>> bool(np.array_equal(warm[0][:2], Y[0][:2]))
+True
+
+:func:`select_model` picks among ARX and ESNs by that deployment metric (CV over whole
+sequences, free run after the warm-up). The LSTM lives in :mod:`esn.lstm` (imports torch; not
+imported here).
 """
 
 from esn.arx import ARX, ARXState, arx_lags_by_cv
