@@ -61,7 +61,7 @@ _MAD = 1.4826
 #: The lanes of a detector: the three axes and the displacement-scaling ("gain") projection.
 LANES = (*AXES, "gain")
 _CLIPPED_SD = 0.98  # sd of a unit normal clipped at 2.5 sd (the default clip)
-_CACHE_SIZE = 4096  # spreads remembered by (command, sequence step)
+_CACHE_SIZE = 4096  # spreads remembered by (command in kPa, sequence step)
 _RESCALE_EVERY = 25  # scored steps between updates of the run's scale
 _RIDGE = 1e-3  # MPa^2 x steps: holds the slope of the normal at 0 until pressures vary
 
@@ -177,8 +177,10 @@ class ResidualDetector:
         lo, hi = spread.pressure_range_mpa
         tol = 1e-9
         self._p_range = (lo - tol, hi + tol)
-        self._sd_cache: dict[tuple[float, int], list[float]] = {}
+        self._sd_cache: dict[tuple[int, int], list[float]] = {}
         self._n_start = len(spread.start_factor)
+        s = self.settings
+        self._constants = (s.clip, s.k, s.h, 1.0 - 1.0 / s.memory_steps, s.min_sigma_mm)
         self.reset()
 
     def reset(self) -> None:
@@ -208,13 +210,13 @@ class ResidualDetector:
         self.sigma_mm = [math.nan, math.nan, math.nan]
 
     def _sd(self, p: float, seq_step: int) -> list[float]:
-        """The spread at a command and sequence step, from a cache keyed by both."""
-        key = (p, seq_step if seq_step < self._n_start else self._n_start)
+        """The spread at a command (to 1 kPa) and sequence step, from a cache keyed by both."""
+        key = (round(p * 1000.0), seq_step if seq_step < self._n_start else self._n_start)
         sd = self._sd_cache.get(key)
         if sd is None:
             if len(self._sd_cache) > _CACHE_SIZE:
                 self._sd_cache.clear()
-            sd = self.spread.sigma_mm(p, key[1])
+            sd = self.spread.sigma_mm(key[0] / 1000.0, key[1])
             self._sd_cache[key] = sd
         return sd
 
@@ -320,22 +322,22 @@ class ResidualDetector:
 
     def _score(self, step: int, r: list[float], p: float, seq_step: int, model_mm) -> tuple:
         """A scored step: the CUSUMs, then the normal and the scale learn from it."""
-        s = self.settings
         sd = self._sd(p, seq_step)
         s0, s1, s2 = self._w
         det = s0 * (s2 + _RIDGE) - s1 * s1
         inv_det = 1.0 / det if det > 0.0 and s0 > 0.0 else 0.0  # no data yet: the normal is 0
         inv_s0 = 1.0 / s0 if s0 > 0.0 else 0.0
-        t = self._t
-        scale, var, clip, min_sigma = self._scale, self._var, s.clip, s.min_sigma_mm
-        keep = 1.0 - 1.0 / s.memory_steps
+        t, base, sig = self._t, self.baseline_mm, self.sigma_mm
+        scale, var = self._scale, self._var
+        clip, k, h, keep, min_sigma = self._constants
         new = 1.0 - keep
         z = [0.0, 0.0, 0.0, 0.0]
         lanes = 3
-        learn = seq_step >= len(self.spread.start_factor)
+        learn = seq_step >= self._n_start
         w_sum = w_dot = 0.0
         for a in range(3):
-            t0, t1 = t[a]
+            ta = t[a]
+            t0, t1 = ta
             slope = (s0 * t1 - s1 * t0) * inv_det
             normal = (t0 - slope * s1) * inv_s0 + slope * p
             e = r[a] - normal
@@ -343,15 +345,16 @@ class ResidualDetector:
             if sigma < min_sigma:
                 sigma = min_sigma
             za = z[a] = e / sigma
-            self.baseline_mm[a] = normal
-            self.sigma_mm[a] = sigma
+            base[a] = normal
+            sig[a] = sigma
             u = e / sd[a]
             cap = clip * scale[a]
             var[a] = keep * var[a] + new * (u * u if -cap < u < cap else cap * cap)
             if learn:
                 limit = clip * sigma
                 used = normal + (e if -limit < e < limit else (limit if e > 0 else -limit))
-                t[a] = [keep * t0 + used, keep * t1 + p * used]
+                ta[0] = keep * t0 + used
+                ta[1] = keep * t1 + p * used
             if model_mm is not None:
                 m0, m1 = t[3 + a]
                 w = (s0 * m1 - s1 * m0) * inv_det / sigma  # the model's slope over the spread
@@ -367,8 +370,9 @@ class ResidualDetector:
             if learn:
                 y = model_mm.tolist() if hasattr(model_mm, "tolist") else list(model_mm)
                 for a in range(3):
-                    m0, m1 = t[3 + a]
-                    t[3 + a] = [keep * m0 + y[a], keep * m1 + p * y[a]]
+                    ta = t[3 + a]
+                    ta[0] = keep * ta[0] + y[a]
+                    ta[1] = keep * ta[1] + p * y[a]
         if learn:
             self._w = [keep * s0 + 1.0, keep * s1 + p, keep * s2 + p * p]
         self._n_scored += 1
@@ -376,7 +380,7 @@ class ResidualDetector:
             self._rescale()
         self.status = "scored"
         events: tuple[AlarmEvent, ...] = ()
-        k, h, cap = s.k, s.h, 2.0 * s.h
+        cap = 2.0 * h
         pos, neg, stat, active = self._pos, self._neg, self.statistic, self.active
         weight = p * s0 / s1 if s1 > 0.0 else 1.0  # the gain lane's shift grows with p
         clipped = False
@@ -402,7 +406,7 @@ class ResidualDetector:
                 events += (self._event(step, a, "cleared", r),)
         self.n_outliers += clipped
         if events or active[0] or active[1] or active[2] or active[3]:
-            if max(self._alarm_steps) >= s.new_normal_steps:
+            if max(self._alarm_steps) >= self.settings.new_normal_steps:
                 events += self._new_normal(step, r)
         return events
 
