@@ -28,18 +28,22 @@ def heldout_table(scores: pd.DataFrame) -> pd.DataFrame:
     wide = scores.set_index([*index, "source", "axis"])["rmse_mm"].unstack(["source", "axis"])
     wide.columns = [f"{s}_rmse_{a}_mm" for s, a in wide.columns]
     wide = wide.reset_index()
-    order = {k: {v: i for i, v in enumerate(dict.fromkeys(scores[k]))} for k in ("fold", "model")}
-    rank = wide["fold"].map(order["fold"]) * len(order["model"]) + wide["model"].map(
-        order["model"])
-    return wide.iloc[np.argsort(rank.to_numpy(), kind="stable")].reset_index(drop=True)
+    # in the order of the scores: by fold, then seed, then model
+    rank = np.zeros(len(wide))
+    for k in ("fold", "seed", "model"):
+        order = {v: i for i, v in enumerate(dict.fromkeys(scores[k]))}
+        rank = rank * len(order) + wide[k].map(order).to_numpy()
+    return wide.iloc[np.argsort(rank, kind="stable")].reset_index(drop=True)
 
 
 def rmse_vs_n(scores: pd.DataFrame) -> pd.DataFrame:
-    """Mean, min and max over the subsets of each n of the pooled RMSE at the unseen angles,
-    per model, source and axis (n-printed scores)."""
+    """Mean, min and max over the subsets of each n (and the seeds) of the pooled RMSE at the
+    unseen angles, per model, source and axis (n-printed scores); ``n_subsets`` counts the
+    subsets."""
     s = scores.assign(n=scores["trained_thetas_deg"].astype(str).str.count(",") + 1)
-    return (s.groupby(["model", "source", "axis", "n"], sort=False)["rmse_mm"]
-            .agg(rmse_mm_mean="mean", rmse_mm_min="min", rmse_mm_max="max", n_subsets="count")
+    return (s.groupby(["model", "source", "axis", "n"], sort=False)
+            .agg(rmse_mm_mean=("rmse_mm", "mean"), rmse_mm_min=("rmse_mm", "min"),
+                 rmse_mm_max=("rmse_mm", "max"), n_subsets=("fold", "nunique"))
             .reset_index())
 
 

@@ -127,3 +127,25 @@ def test_a_live_writers_temporary_with_a_digits_only_token_is_kept(tmp_path):
     live = tmp_path / f".8076ba665eccabe7b7733316.{os.getpid()}.12143963.tmp"
     live.mkdir()
     assert remove_stale_temps(tmp_path) == [] and live.is_dir()
+
+
+def test_protocol_tables_keep_folds_seeds_and_subsets_apart():
+    import pandas as pd
+
+    from studies.report_protocols import heldout_table, rmse_vs_n
+
+    rows = [dict(protocol="n-printed", fold=f.name, seed=seed, model=m, source="fea", axis=a,
+                 rmse_mm=len(f.train_thetas_deg) + seed / 10, heldout_theta_deg=np.nan,
+                 trained_thetas_deg=f.trained_label)
+            for f in folds("n-printed", PRINTED, SCORE, n=(2, 3)) for seed in (1, 2)
+            for m in ("ESN", "LSTM") for a in ("x", "y", "z")]
+    scores = pd.DataFrame(rows)
+    held = heldout_table(scores)
+    assert len(held) == 10 * 2 * 2  # folds x seeds x models
+    assert list(held["fold"].iloc[:4]) == ["n2-35+60"] * 4 and list(held["model"][:2]) == [
+        "ESN", "LSTM"]
+    curve = rmse_vs_n(scores)
+    two = curve[(curve["n"] == 2) & (curve["model"] == "ESN") & (curve["axis"] == "x")].iloc[0]
+    assert two["n_subsets"] == 6
+    assert (two["rmse_mm_min"], two["rmse_mm_mean"], two["rmse_mm_max"]) == pytest.approx(
+        (2.1, 2.15, 2.2))
