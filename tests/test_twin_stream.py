@@ -80,18 +80,20 @@ def test_bad_packets_are_counted_and_the_twin_goes_on() -> None:
         packets = [encode(Sample(0, 0.0, 0.2, (100.0, 0.0, -8.0)), "json"),
                    b"not json", b'{"n": 1}', b"SPA1short", b'{"n": 2, "t": 0, "p": NaN}',
                    encode(Sample(3, 0.03, 0.3), "binary"),
-                   encode(Sample(2, 0.02, 0.3), "json")]  # after 3: out of order
+                   encode(Sample(2, 0.02, 0.3), "json"),  # after 3: out of order
+                   encode(Sample(4, 0.04, 0.9), "json")]  # beyond the table: rejected
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
             for packet in packets:
                 tx.sendto(packet, (rx.host, rx.port))
             time.sleep(0.5)
-            tx.sendto(encode(Sample(6, 0.06, 0.4), "json"), (rx.host, rx.port))  # 0.4 s late
+            tx.sendto(encode(Sample(6, 0.06, 0.4), "json"), (rx.host, rx.port))  # 5 lost, late
             tx.sendto(encode(END, "json"), (rx.host, rx.port))
         loop.join(timeout=10)
     summary = result[0]
     assert summary.n_steps == 3
-    assert summary.stream == {"received": 9, "accepted": 3, "malformed": 4,  # 1, 2 among them
-                              "out_of_order": 1, "missing": 4, "late": 1, "dropped": 5}
+    assert summary.stream == {"received": 10, "accepted": 4, "malformed": 4,  # 1, 2 among them
+                              "out_of_order": 1, "missing": 3, "late": 1, "rejected": 1,
+                              "dropped": 5}
 
 
 def test_a_silent_sender_ends_the_stream() -> None:

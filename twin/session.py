@@ -3,11 +3,13 @@
 :func:`run_live` is the loop behind ``spatwin twin --listen``: every accepted sample is one twin
 step (a new ``seq`` starts a new sequence from rest), logged as one CSV row
 (:data:`LIVE_COLUMNS`, by :class:`twin.livelog.LineLog`) and pushed to the dashboard's state.
-Its latency is the time from the datagram's arrival to the end of that work.
+Its latency is the time from the datagram's arrival to the end of that work. A sample whose
+pressure the simulator would refuse (outside its table) is counted as rejected, not stepped.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass, field
@@ -19,6 +21,8 @@ from twin.alarms import AXES
 from twin.core import Twin
 
 __all__ = ["LIVE_COLUMNS", "LiveSummary", "run_live"]
+
+_log = logging.getLogger(__name__)
 
 _TRIPLES = ("model", "sim", "meas", "res_sim", "res_meas")
 
@@ -80,12 +84,19 @@ def run_live(twin: Twin, receiver: Any, *, log: Any = None, board: Any = None
         Gets every step and event.
     """
     twin.reset()
+    lo, hi = getattr(twin.simulator, "pressure_range_mpa", (-math.inf, math.inf))
     latency: list[float] = []
     events: list[str] = []
     last_seq = None
     first = last = math.nan
     nan3 = (math.nan, math.nan, math.nan)
     for sample, arrival in receiver.samples():
+        if not lo <= sample.pressure_mpa <= hi:  # the simulator would refuse it
+            receiver.stats.rejected += 1
+            if receiver.stats.rejected <= 10:
+                _log.warning("sample %d rejected: pressure %.4g MPa outside the simulator's "
+                             "[%g, %g] MPa", sample.n, sample.pressure_mpa, lo, hi)
+            continue
         if last_seq is not None and sample.seq != last_seq:
             twin.start_sequence()
         last_seq = sample.seq

@@ -179,6 +179,8 @@ class StreamStats:
     ----------
     received, accepted, malformed, out_of_order, missing, late : int
         Datagrams received; samples handed on; and the faults of the module docstring.
+    rejected : int
+        Accepted samples the twin refused (a pressure outside its simulator's range).
     """
 
     received: int = 0
@@ -187,20 +189,23 @@ class StreamStats:
     out_of_order: int = 0
     missing: int = 0
     late: int = 0
+    rejected: int = 0
     ended: bool = False
     _last_n: int = field(default=-1, repr=False)
     _clock_offset_s: float = field(default=math.nan, repr=False)
 
     @property
     def dropped(self) -> int:
-        """Samples the twin did not step: missing (never arrived, or malformed) or out of order."""
-        return self.missing + self.out_of_order
+        """Samples the twin did not step: missing (never arrived, or malformed), out of order
+        or rejected."""
+        return self.missing + self.out_of_order + self.rejected
 
     def as_dict(self) -> dict[str, int]:
         """The counts (for logs, the dashboard and the summary)."""
         return {"received": self.received, "accepted": self.accepted,
                 "malformed": self.malformed, "out_of_order": self.out_of_order,
-                "missing": self.missing, "late": self.late, "dropped": self.dropped}
+                "missing": self.missing, "late": self.late, "rejected": self.rejected,
+                "dropped": self.dropped}
 
 
 class UdpReceiver:

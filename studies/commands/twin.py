@@ -340,8 +340,8 @@ def _listen(args: argparse.Namespace) -> int:
     print(f"live twin: {summary.n_steps} steps in {summary.wall_s:.1f} s "
           f"({summary.n_steps / max(summary.wall_s, 1e-9):.0f} steps/s)")
     print(f"  packets: received {st['received']}, dropped {st['dropped']} (missing "
-          f"{st['missing']}, out of order {st['out_of_order']}, malformed {st['malformed']}), "
-          f"late {st['late']}")
+          f"{st['missing']}, out of order {st['out_of_order']}, rejected {st['rejected']}), "
+          f"malformed {st['malformed']}, late {st['late']}")
     print(f"  latency arrival -> step logged p50 / p99 / max: {summary.percentile_us(50):.0f} / "
           f"{summary.percentile_us(99):.0f} / {summary.percentile_us(100):.0f} us")
     counts = summary.alarm_counts
