@@ -47,13 +47,12 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, fields
 
 from twin.alarms import AXES, AlarmEvent
-from twin.errors import TwinError
+from twin.cusum import DetectorSettings, cusum_arl0
 from twin.spread import PredictiveSpread
 
-__all__ = ["LANES", "DetectorSettings", "ResidualDetector", "cusum_arl0"]
+__all__ = ["LANES", "DetectorSettings", "ResidualDetector", "cusum_arl0"]  # settings: twin.cusum
 
 log = logging.getLogger(__name__)
 
@@ -64,71 +63,6 @@ _CLIPPED_SD = 0.98  # sd of a unit normal clipped at 2.5 sd (the default clip)
 _CACHE_SIZE = 4096  # spreads remembered by (command in kPa, sequence step)
 _RESCALE_EVERY = 25  # scored steps between updates of the run's scale
 _RIDGE = 1e-3  # MPa^2 x steps: holds the slope of the normal at 0 until pressures vary
-
-
-def cusum_arl0(k: float, h: float) -> float:
-    """Mean steps between false alarms of a two-sided CUSUM on independent N(0, 1) values.
-
-    Siegmund's approximation with reference ``k`` and threshold ``h`` (both in sigmas).
-
-    >>> round(cusum_arl0(0.5, 5.0))  # Montgomery's table for the two-sided CUSUM: 465
-    469
-    """
-    b = h + 1.166
-    one_sided = (math.exp(2 * k * b) - 2 * k * b - 1) / (2 * k * k)
-    return one_sided / 2.0
-
-
-@dataclass(frozen=True)
-class DetectorSettings:
-    """Parameters of :class:`ResidualDetector` (sigmas are of the standardised innovation).
-
-    Attributes
-    ----------
-    k : float
-        CUSUM reference (> 0), sigmas: half the shift it is tuned to find fastest.
-    h : float
-        Decision threshold (> 0), sigmas.
-    clip : float
-        Influence limit of one step (> k), sigmas.
-    warmup_steps : int
-        Scored steps (>= 10) that set a run's normal and scale before anything can alarm.
-    memory_steps : int
-        Memory (>= 1) of the normal, in visits of a pressure bin.
-    new_normal_steps : int
-        Scored steps (>= 1) of one alarm after which its level is accepted as the new normal.
-    max_repeats : int
-        Repeats (>= 0) of a command after which the steps are a hold and not scored.
-    min_sigma_mm : float
-        Floor of the spread, mm (> 0).
-    """
-
-    k: float = 0.5
-    h: float = 12.0
-    clip: float = 2.5
-    warmup_steps: int = 60
-    memory_steps: int = 500
-    new_normal_steps: int = 200
-    max_repeats: int = 2
-    min_sigma_mm: float = 1e-3
-
-    def __post_init__(self) -> None:
-        rules = {"k": self.k > 0, "h": self.h > 0, "clip": self.clip > self.k,
-                 "warmup_steps": self.warmup_steps >= 10, "memory_steps": self.memory_steps >= 1,
-                 "new_normal_steps": self.new_normal_steps >= 1,
-                 "max_repeats": self.max_repeats >= 0, "min_sigma_mm": self.min_sigma_mm > 0}
-        limits = {"k": "> 0", "h": "> 0", "clip": f"> k = {self.k}", "warmup_steps": ">= 10",
-                  "memory_steps": ">= 1", "new_normal_steps": ">= 1",
-                  "max_repeats": ">= 0", "min_sigma_mm": "> 0 mm"}
-        bad = [f"detector {f.name} must be {limits[f.name]}, got {getattr(self, f.name)!r}"
-               for f in fields(self) if not rules[f.name]]
-        if bad:
-            raise TwinError("; ".join(bad))
-
-    @property
-    def arl0_steps(self) -> float:
-        """:func:`cusum_arl0` of these settings (one axis, independent unit-normal z)."""
-        return cusum_arl0(self.k, self.h)
 
 
 class ResidualDetector:
