@@ -18,7 +18,7 @@ TORCH_WHEELS ?= /opt/wheels
 GMSH_LIBS := libglu1-mesa libgl1 libglx0 libopengl0 libglvnd0 libxcursor1 libxft2 libxinerama1 \
 	libxrender1 libxfixes3 libxext6 libx11-6 libxcb1 libfontconfig1 libfreetype6 libgomp1
 
-.PHONY: setup preflight syslibs run test test-slow bench bench-quick lint lock clean
+.PHONY: setup preflight syslibs browser run test test-slow bench bench-quick lint lock clean
 
 setup: preflight syslibs $(STAMP)
 
@@ -65,8 +65,19 @@ run: setup
 test: setup
 	$(BIN)/python -m pytest -q
 
-test-slow: setup
+test-slow: setup browser
 	$(BIN)/python -m pytest -q -m slow
+
+# Debian's Chromium and its driver, for the dashboard test in the slow set (as root).
+browser:
+	@if ! command -v chromedriver >/dev/null 2>&1; then \
+	  if [ "$$(id -u)" = "0" ]; then \
+	    echo "installing chromium and chromium-driver (dashboard test)"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver >/dev/null; \
+	  else \
+	    echo "setup: the dashboard test needs a browser; run: sudo apt-get install -y chromium chromium-driver (it skips otherwise)"; \
+	  fi; \
+	fi
 
 bench: setup
 	$(BIN)/python benchmarks/run_all.py
