@@ -179,7 +179,7 @@ def test_cli_inverse_json_with_a_monkeypatched_confirmation(table, monkeypatch, 
 @pytest.mark.parametrize("argv, match", [
     (["--theta", "60", "--target", "140,1"], "three numbers"),
     (["--theta", "60", "--target", "140,nan,1"], "finite"),
-    (["--theta", "150", "--target", "140,0,1"], "theta must be"),
+    (["--theta", "150", "--target", "140,0,1"], "outside the designs' range [35, 145]"),
     (["--theta", "60", "--target", "140,0,1", "--pressure-range", "0:0.9"], "pressure range"),
     (["--theta", "60", "--target", "140,0,1", "--pressure-range", "0.1"], "LO:HI"),
 ])

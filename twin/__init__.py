@@ -28,18 +28,22 @@ from twin.alarms import AlarmEvent
 from twin.core import Twin, TwinStep
 from twin.detect import DetectorSettings, ResidualDetector, cusum_arl0
 from twin.drift import DriftingActuator
+from twin.inverse import InverseResult, design_search, model_inverse, static_inverse
 from twin.live import LiveFEASimulator, fea_tip_mm
 from twin.replay import LOG_COLUMNS, replay
 from twin.rls import RecursiveLeastSquares
 from twin.simulator import Simulator, SimulatorReading
 from twin.spread import PredictiveSpread, cv_residuals
 from twin.table import ResponseTableSimulator
+from twin.track import InverseESN, TrackResult, receding_horizon
 
 __all__ = [
     "LOG_COLUMNS",
     "AlarmEvent",
     "DetectorSettings",
     "DriftingActuator",
+    "InverseESN",
+    "InverseResult",
     "LiveFEASimulator",
     "ReadoutAdapter",
     "RecursiveLeastSquares",
@@ -49,9 +53,14 @@ __all__ = [
     "Simulator",
     "SimulatorReading",
     "Twin",
+    "TrackResult",
     "TwinStep",
     "cusum_arl0",
     "cv_residuals",
+    "design_search",
     "fea_tip_mm",
+    "model_inverse",
+    "receding_horizon",
     "replay",
+    "static_inverse",
 ]

@@ -35,6 +35,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import PchipInterpolator
 from scipy.optimize import minimize, minimize_scalar
 
+from twin.errors import TwinError
+
 __all__ = [
     "InverseInputError",
     "InverseResult",
@@ -69,7 +71,7 @@ _THETA_STEP_DEG = 1.0  # grid of the design search before the 2-D refinement
 _P_STEP_MPA = 0.005
 
 
-class InverseInputError(ValueError):
+class InverseInputError(TwinError):
     """A target, angle or pressure range an inverse cannot take; the message names it."""
 
 

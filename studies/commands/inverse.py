@@ -15,6 +15,8 @@ import json
 import math
 from pathlib import Path
 
+from studies.commands._args import positive_float, theta_deg
+
 NAME = "inverse"
 HELP = "pressure whose settled tip is nearest a target X,Y,Z (FEA curves or a forward model)"
 
@@ -61,7 +63,7 @@ def add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--target", required=True, help="target tip X,Y,Z, mm")
     parser.add_argument("--pressure-range", default="0.1:0.6",
                         help="pressures allowed LO:HI, MPa (within 0:0.6; default the valve)")
-    parser.add_argument("--tolerance", type=float, default=None,
+    parser.add_argument("--tolerance", type=positive_float, default=None,
                         help="reachable if the tip gets this close, mm (default 0.5)")
     parser.add_argument("--curves", type=Path, default=None,
                         help="FEA curves table (.parquet; default the shipped default-mesh "
@@ -70,7 +72,7 @@ def add_common(parser: argparse.ArgumentParser) -> None:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--theta", type=float, required=True, help="actuator angle, deg (35..145)")
+    parser.add_argument("--theta", type=theta_deg, required=True, help="actuator angle, deg")
     add_common(parser)
     parser.add_argument("--model", type=Path, default=None,
                         help="forward model (.npz, inputs [pressure_mpa, theta_rad]) instead "

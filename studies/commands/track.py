@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from studies.commands._args import positive_float, theta_deg
+
 NAME = "track"
 HELP = "pressure sequence for a target tip path (model-based or inverse ESN), bench-scored"
 
@@ -25,7 +27,7 @@ _XYZ = ("x_mm", "y_mm", "z_mm")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--theta", type=float, required=True, help="actuator angle, deg (35..145)")
+    parser.add_argument("--theta", type=theta_deg, required=True, help="actuator angle, deg")
     parser.add_argument("--target", type=Path, required=True,
                         help="target path CSV: time_s, x_mm, y_mm, z_mm [, hold_s]")
     parser.add_argument("--method", choices=("mpc", "inverse-esn"), default="mpc",
@@ -35,7 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "required for --method mpc")
     parser.add_argument("--horizon", type=int, default=2, help="mpc look-ahead, steps")
     parser.add_argument("--pressure-range", default="0.1:0.6", help="valve limits LO:HI, MPa")
-    parser.add_argument("--slew", type=float, default=None,
+    parser.add_argument("--slew", type=positive_float, default=None,
                         help="largest pressure change per step, MPa (default none)")
     parser.add_argument("--data", type=Path, default=None,
                         help="bench dataset to train the inverse ESN on (default the shipped "
