@@ -19,8 +19,8 @@ from geometry import (
     cad_cavity_volume_mm3,
     mesh_design,
 )
-from geometry.export import REGION_IDS, write_stl, write_volume_mesh
 from geometry.errors import DesignError
+from geometry.export import REGION_IDS, write_stl, write_volume_mesh
 from geometry.orientation import tet_signed_volumes
 
 #: Stated mesh-quality bound: gmsh minSICN (1 = regular tet, <= 0 = inverted) of every tet.
