@@ -13,10 +13,12 @@ measured outputs of a trial and is scored (RMSE, cm, mean of x and y) on the res
 2. Every model is then scored side by side by leave-one-trial-out CV (13 folds, refitted per
    fold with its hyperparameters fixed). The hyperparameters were chosen on the same 13
    trials (ARX lags and ESN alike), so the leave-one-out numbers of the selected models are
-   slightly optimistic; ``--holdout`` adds a check that selects on trials 1-9 only and scores
-   on 10-13.
+   slightly optimistic. ``--holdout 5,9,13`` adds a check that selects on the other trials
+   only and scores on the listed ones. (The trials come in groups by the chambers driven:
+   1 all three, 2-5 u1+u2, 6-9 u1+u3, 10-13 u2+u3; holding out a whole group, e.g. 10-13,
+   asks for an extrapolation to an unseen chamber pair.)
 
-    .venv/bin/python benchmarks/bench_softarm.py                  # 600 s budget, 2 workers
+    .venv/bin/python benchmarks/bench_softarm.py --holdout 5,9,13  # 600 s budget, 2 workers
     .venv/bin/python benchmarks/bench_softarm.py --quick          # 60 s budget, N <= 300
 
 Prints a Markdown report (a section of benchmarks/RESULTS.md).
@@ -81,8 +83,9 @@ def main() -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--quick", action="store_true",
                     help="60 s budget and reservoirs of at most 300 units")
-    ap.add_argument("--holdout", action="store_true",
-                    help="also select on trials 1-9 only and score on 10-13")
+    ap.add_argument("--holdout", type=lambda v: [int(k) for k in v.split(",")], default=None,
+                    help="trial numbers (1-based, e.g. 5,9,13) to hold out of a second "
+                         "selection and score it on")
     ap.add_argument("--data", type=Path, default=DATA)
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s",
@@ -103,9 +106,10 @@ def main() -> int:
         select_s = time.perf_counter() - t0
         held = None
         if args.holdout:
-            train, test = list(range(9)), list(range(9, len(X)))
+            test = [k - 1 for k in args.holdout]
+            train = [i for i in range(len(X)) if i not in test]
             sub = select_model([X[i] for i in train], [Y[i] for i in train], warmup=WARMUP,
-                               n_folds=3, budget_s=budget, n_workers=args.workers,
+                               n_folds=5, budget_s=budget, n_workers=args.workers,
                                storage=storage, study_name="holdout", space=space)
             a = sub.families["arx"].params
             held = {
@@ -133,7 +137,8 @@ def main() -> int:
 
     ref = scores[anchor].mean()
     print(f"## Real soft arm: ARX anchor vs ESN selection ({datetime.date.today()})\n")
-    flags = (" --quick" if args.quick else "") + (" --holdout" if args.holdout else "")
+    flags = (" --quick" if args.quick else "") + (
+        f" --holdout {','.join(map(str, args.holdout))}" if args.holdout else "")
     print(f"Command: `.venv/bin/python benchmarks/bench_softarm.py{flags}` (budget "
           f"{budget:.0f} s, {args.workers} workers); {platform.node()}, "
           f"{platform.processor() or platform.machine()}; "
@@ -163,9 +168,10 @@ def main() -> int:
           f"{'MET' if best_esn <= 0.85 * ref else 'NOT MET'}; selection within the budget: "
           f"{'MET' if select_s <= budget * 1.1 else f'NOT MET ({select_s:.0f} s)'}.")
     if held is not None:
-        print(f"\nHold-out check (selected on trials 1-9 by 3-fold CV, scored on 10-13): ARX "
-              f"(lags {held['arx_lags']}) {held['ARX']:.4f} cm, ESN {held['ESN']:.4f} cm "
-              f"({100 * (1 - held['ESN'] / held['ARX']):.1f} % lower).")
+        print(f"\nHold-out check (a second selection, 5-fold CV on the other trials, scored on "
+              f"trials {args.holdout}): ARX (lags {held['arx_lags']}) {held['ARX']:.4f} cm, "
+              f"best ESN {held['ESN']:.4f} cm ({100 * (held['ESN'] / held['ARX'] - 1):+.1f} % "
+              "vs ARX).")
     return 0
 
 
