@@ -18,7 +18,6 @@ thread appends to raises).
 from __future__ import annotations
 
 import asyncio
-import ipaddress
 import json
 import logging
 import threading
@@ -27,6 +26,7 @@ from collections import deque
 from typing import Any
 
 from twin.errors import TwinError
+from twin.stream import loopback_host
 
 __all__ = ["BoardState", "DashboardServer", "make_app", "parse_bind"]
 
@@ -39,16 +39,11 @@ def parse_bind(spec: str) -> tuple[str, int]:
     if not sep or not port.isdigit():
         raise TwinError(f"--dashboard must be [HOST]:PORT (e.g. :8050), got {spec!r}")
     host = host.strip("[]") or "127.0.0.1"
-    if host == "localhost":
-        host = "127.0.0.1"
-    try:
-        loopback = ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        loopback = False
-    if not loopback:
+    loopback = loopback_host(host)
+    if loopback is None:
         raise TwinError(f"--dashboard host {host!r} refused: the dashboard binds the loopback "
                          "interface only (e.g. :8050 or 127.0.0.1:8050)")
-    return host, int(port)
+    return loopback, int(port)
 
 
 def _num(v: float) -> float | None:

@@ -51,7 +51,7 @@ from urllib.parse import urlsplit
 
 from twin.errors import TwinError
 
-__all__ = ["BINARY_FORMAT", "END", "Sample", "StreamAddressError", "StreamStats",
+__all__ = ["BINARY_FORMAT", "END", "Sample", "StreamAddressError", "StreamStats", "loopback_host",
            "UdpReceiver", "decode", "encode", "parse_address", "play"]
 
 log = logging.getLogger(__name__)
@@ -109,16 +109,20 @@ def parse_address(address: str) -> tuple[str, int]:
     if port is None:
         raise StreamAddressError(f"stream address {address!r} has no port: use "
                                  "udp://127.0.0.1:PORT")
-    if host == "localhost":
-        host = "127.0.0.1"
-    try:
-        loopback = ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        loopback = False
-    if not loopback:
+    loopback = loopback_host(host)
+    if loopback is None:
         raise StreamAddressError(f"stream host {host!r} refused: the twin listens and sends "
                                  "on the loopback interface only (udp://127.0.0.1:PORT)")
-    return host, port
+    return loopback, port
+
+
+def loopback_host(host: str) -> str | None:
+    """``host`` as a loopback IP address ("localhost" -> 127.0.0.1), or None if it is not one."""
+    host = "127.0.0.1" if host == "localhost" else host
+    try:
+        return host if ipaddress.ip_address(host).is_loopback else None
+    except ValueError:
+        return None
 
 
 def encode(sample: Sample, fmt: str = "json") -> bytes:
