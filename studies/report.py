@@ -71,6 +71,15 @@ def _plt():
     return plt
 
 
+def save_figure(fig, path: Path, note: str = "") -> Path:
+    """Title ``fig`` with ``note`` (where the data came from), write it as PNG, close it."""
+    fig.suptitle(note, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    _plt().close(fig)
+    return path
+
+
 def plot_histograms(errors: pd.DataFrame, path: Path, source: str = "fea",
                     note: str = "") -> Path:
     """Fig. 9 analogue: histogram of per-step absolute errors per model and axis; ``note``
@@ -89,11 +98,7 @@ def plot_histograms(errors: pd.DataFrame, path: Path, source: str = "fea",
         ax.set_title(f"{a}: {source} data, all angles")
     axes[0].set_ylabel("density")
     axes[-1].legend(fontsize=8)
-    fig.suptitle(note, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, note)
 
 
 def plot_rmse_vs_theta(by_theta: pd.DataFrame, path: Path, note: str = "") -> Path:
@@ -117,11 +122,7 @@ def plot_rmse_vs_theta(by_theta: pd.DataFrame, path: Path, note: str = "") -> Pa
             if r == len(sources) - 1:
                 ax.set_xlabel("theta (deg)")
     axes[0, -1].legend(fontsize=7)
-    fig.suptitle(note, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, note)
 
 
 def plot_trajectories(traj: pd.DataFrame, thetas: tuple[float, ...], path: Path,
@@ -150,11 +151,7 @@ def plot_trajectories(traj: pd.DataFrame, thetas: tuple[float, ...], path: Path,
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
     axes[0, -1].legend(fontsize=7)
-    fig.suptitle(note, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, note)
 
 
 def write_report(result: GeneralisationResult, cfg: GeneralisationConfig,

@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from studies.report import _plt, save_figure
+
 __all__ = ["heldout_table", "plot_rmse_vs_distance", "plot_rmse_vs_n", "rmse_vs_n"]
 
 AXES = ("x", "y", "z")
@@ -47,12 +49,6 @@ def rmse_vs_n(scores: pd.DataFrame) -> pd.DataFrame:
             .reset_index())
 
 
-def _plt():
-    from studies.report import _plt as plt
-
-    return plt()
-
-
 def plot_rmse_vs_distance(by_theta: pd.DataFrame, path: Path, source: str, note: str) -> Path:
     """RMSE per axis at every scored angle of every fold against the distance to the fold's
     nearest trained angle, one colour per model; the recordings at held-out angles
@@ -77,11 +73,7 @@ def plot_rmse_vs_distance(by_theta: pd.DataFrame, path: Path, source: str, note:
         ax.set_ylabel(f"RMSE {a} (mm)")
         ax.set_title(f"{a}: dots {source} per angle and fold, line: mean", fontsize=9)
     axes[-1].legend(fontsize=6)
-    fig.suptitle(note, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, note)
 
 
 def plot_rmse_vs_n(curve: pd.DataFrame, path: Path, note: str) -> Path:
@@ -104,8 +96,4 @@ def plot_rmse_vs_n(curve: pd.DataFrame, path: Path, note: str) -> Path:
             ax.set_ylabel("RMSE (mm)")
             ax.set_xticks(sorted(curve["n"].unique()))
     axes[0, -1].legend(fontsize=7)
-    fig.suptitle(note, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, note)
