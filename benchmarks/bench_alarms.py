@@ -30,7 +30,7 @@ from studies.bench_faults import REST_SEQUENCE_ID, bench_responder, bench_run, s
 from studies.generalisation import sequences_of
 from studies.shipped import read_curves_table
 from studies.sweep import parse_thetas
-from twin import PredictiveSpread, ResponseTableSimulator, Twin, cv_residuals
+from twin import DetectorSettings, PredictiveSpread, ResponseTableSimulator, Twin, cv_residuals
 from twin.faults import Fault, inject
 from twin.replay import replay
 
@@ -141,6 +141,7 @@ def main() -> None:
         print(f"model: ESN N=300 on the bench's training split; spread from 5-fold CV "
               f"({cv_s:.1f} s): late-step sd x/y/z {np.median(spread.sd_mm, axis=0).round(2)} "
               f"mm, first-step factor {spread.start_factor[0].round(2)}")
+        print(f"detector: {DetectorSettings()}")
         t0 = time.perf_counter()
         false_alarms(model, spread, table, thetas, seeds=args.seeds)
         delays(model, spread, table, thetas, positions)

@@ -115,7 +115,9 @@ def test_a_dropout_is_reported_as_such_and_not_as_a_fault() -> None:
     [({"k": 0.0}, "detector k must be > 0"), ({"h": -1.0}, "detector h must be > 0"),
      ({"clip": 0.4}, r"detector clip must be > k = 0.5"),
      ({"warmup_steps": 5}, "detector warmup_steps must be >= 10"),
-     ({"memory_steps": 0}, "detector memory_steps must be >= 1")],
+     ({"memory_steps": 0}, "detector memory_steps must be >= 1"),
+     ({"gain_size": 1.0}, r"detector gain_size must be in \(0, 1\)"),
+     ({"gain_h": 0.0}, "detector gain_h must be > 0")],
 )
 def test_refuses_bad_settings(kwargs: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
@@ -136,3 +138,30 @@ def test_sequences_too_short_to_teach_the_normal_do_not_break_it() -> None:
     for k, p in enumerate(commands(rng, 200)):
         det.check(k, rng.normal(0.0, 0.1, 3), float(p), 0, (100.0, 0.0, -40.0 * p))
     assert det.status == "scored" and det.baseline_mm == [0.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("travel", [1 / 1.1, 1.1], ids=["stiffer", "softer"])
+def test_a_change_of_travel_is_found_by_the_gain_lane_in_the_predicted_steps(travel) -> None:
+    """The tip's travel from rest scales by ``travel`` from step 1000 on: the gain lane (the
+    log-likelihood ratio of a ``gain_size`` change, pooled over the axes) fires no later than
+    any single axis, within twice the steps its mean increment predicts."""
+    rng = np.random.default_rng(7)
+    n, sd_mm = 1300, 1.0
+    p = commands(rng, n)
+    rest = np.array([100.0, 0.0, 5.0])
+    model = rest + np.c_[10.0 * p, np.zeros(n), -40.0 * p]  # displacement from rest, mm
+    r = rng.normal(0.0, sd_mm, (n, 3))
+    r[1000:] += (1.0 - travel) * (model[1000:] - rest)  # model - measurement after the change
+    spread = PredictiveSpread.from_residuals(rng.normal(0.0, sd_mm, (4000, 3)),
+                                             commands(rng, 4000), np.full(4000, 9))
+    det = ResidualDetector("measurement", spread, nan_is_dropout=True)
+    events = []
+    for k in range(n):
+        events += det.check(k, r[k], float(p[k]), 9, model[k])
+    onsets = {e.axis: e.step for e in reversed(events) if e.kind == "fault"}  # the first
+    assert min(onsets.values()) >= 1000 and onsets["gain"] == min(onsets.values()), onsets
+    s = DetectorSettings()
+    w = np.linalg.norm(model[1000:] - rest, axis=1) / sd_mm  # displacement over spread
+    shift, tuned = abs(1.0 - travel) * w, s.gain_size * w
+    mean_llr = np.mean(tuned * (shift - tuned / 2))  # nats per step
+    assert onsets["gain"] - 1000 <= 2 * s.gain_h / mean_llr, (onsets, s.gain_h / mean_llr)

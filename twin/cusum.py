@@ -50,6 +50,11 @@ class DetectorSettings:
         Repeats (>= 0) of a command after which the steps are a hold and not scored.
     min_sigma_mm : float
         Floor of the spread, mm (> 0).
+    gain_size : float
+        The relative change of the actuator's travel (in (0, 1)) that the ``"gain"`` lane is
+        tuned to: its steps are the log-likelihood ratio of that change against none.
+    gain_h : float
+        Threshold (> 0) of the ``"gain"`` lane, in nats of log-likelihood ratio.
     """
 
     k: float = 0.5
@@ -60,15 +65,19 @@ class DetectorSettings:
     new_normal_steps: int = 200
     max_repeats: int = 2
     min_sigma_mm: float = 1e-3
+    gain_size: float = 0.07
+    gain_h: float = 12.0
 
     def __post_init__(self) -> None:
         rules = {"k": self.k > 0, "h": self.h > 0, "clip": self.clip > self.k,
                  "warmup_steps": self.warmup_steps >= 10, "memory_steps": self.memory_steps >= 1,
                  "new_normal_steps": self.new_normal_steps >= 1,
-                 "max_repeats": self.max_repeats >= 0, "min_sigma_mm": self.min_sigma_mm > 0}
+                 "max_repeats": self.max_repeats >= 0, "min_sigma_mm": self.min_sigma_mm > 0,
+                 "gain_size": 0 < self.gain_size < 1, "gain_h": self.gain_h > 0}
         limits = {"k": "> 0", "h": "> 0", "clip": f"> k = {self.k}", "warmup_steps": ">= 10",
                   "memory_steps": ">= 1", "new_normal_steps": ">= 1",
-                  "max_repeats": ">= 0", "min_sigma_mm": "> 0 mm"}
+                  "max_repeats": ">= 0", "min_sigma_mm": "> 0 mm", "gain_size": "in (0, 1)",
+                  "gain_h": "> 0"}
         bad = [f"detector {f.name} must be {limits[f.name]}, got {getattr(self, f.name)!r}"
                for f in fields(self) if not rules[f.name]]
         if bad:

@@ -20,9 +20,19 @@ tracking outlier can add (c - k = 2 < h), so outliers do not alarm; a lasting fa
 model's residuals are neither independent nor normal, so the rate on a real run is measured
 (``benchmarks/bench_alarms.py``), not assumed.
 
-Measurement channels have a fourth lane, ``"gain"``: the innovation projected on the model's
-displacement direction, whose CUSUM steps are weighted by the pressure (a leak or a stiffening
-moves the tip in proportion to its displacement).
+Measurement channels have a fourth lane, ``"gain"``, for faults that scale the actuator's travel
+(a leak, a stiffening): such a change by a fraction g moves the residual by about
+``g (yhat - y_rest)``, the model's displacement from rest (``y_rest``: the model's line in
+pressure at 0 MPa). With ``w = (yhat - y_rest) / sigma`` per axis, the innovations pooled over
+the axes, ``u = (z . w) / |w|``, have unit spread and a shift ``g |w|``, so a step is worth
+``d = g0 |w| / s`` sigmas at the change ``g0 = gain_size`` the lane is tuned to (high pressures
+carry the signal, low ones almost none), and the lane is the CUSUM of the log-likelihood ratio
+of that change against none:
+
+    S+ = min(2h', max(0, S+ + d (u / s - d / 2))),  S- likewise with -u,  alarm at h' = gain_h
+
+(nats). The model's own gain error at an angle it was not trained on is constant in time and
+sits in the learned normal; a fault changes the gain at one step.
 
 The normal ``n(p) = a + b p`` per axis is a least-squares line over the pressure (the model's
 error at an angle it was not trained on grows with the bending, like a gain): fitted on the
@@ -69,10 +79,10 @@ class ResidualDetector:
     """Two-sided CUSUMs on one residual channel against a learned normal.
 
     The lanes are the axes x, y, z and, with ``model_mm`` given to :meth:`check`, ``"gain"``:
-    the standardised innovation projected on the model's displacement from rest (each axis
-    weighted by its displacement over its spread, the matched filter of a fault that scales
-    the displacement: a leak, a stiffening or a softening), which sees such a fault sooner than
-    any one axis.
+    the log-likelihood ratio of a change of the actuator's travel by ``gain_size`` (a leak, a
+    stiffening or a softening), from the innovations of all axes projected on the model's
+    displacement from rest over its spread (the module docstring), which sees such a fault
+    sooner than any one axis.
 
     Parameters
     ----------
@@ -114,7 +124,8 @@ class ResidualDetector:
         self._sd_cache: dict[tuple[int, int], list[float]] = {}
         self._n_start = len(spread.start_factor)
         s = self.settings
-        self._constants = (s.clip, s.k, s.h, 1.0 - 1.0 / s.memory_steps, s.min_sigma_mm)
+        self._constants = (s.clip, s.k, s.h, 1.0 - 1.0 / s.memory_steps, s.min_sigma_mm,
+                           s.gain_size, s.gain_h)
         self.reset()
 
     def reset(self) -> None:
@@ -165,14 +176,6 @@ class ResidualDetector:
             slope = (s0 * t1 - s1 * t0) / det
             out.append((t0 - slope * s1) / s0 + slope * p)
         return out
-
-    def _slopes(self, first: int) -> list[float]:
-        """The slopes b of the lines of sums ``first:first + 3``, per MPa."""
-        s0, s1, s2 = self._w
-        det = s0 * (s2 + _RIDGE) - s1 * s1
-        if s0 <= 0.0 or det <= 0.0:
-            return [0.0, 0.0, 0.0]
-        return [(s0 * t1 - s1 * t0) / det for t0, t1 in self._t[first:first + 3]]
 
     def _learn(self, p: float, values: list[float], forget: float) -> None:
         """Add the point (p, values (6,)) to the weighted sums (older ones x ``forget``)."""
@@ -263,12 +266,15 @@ class ResidualDetector:
         inv_s0 = 1.0 / s0 if s0 > 0.0 else 0.0
         t, base, sig = self._t, self.baseline_mm, self.sigma_mm
         scale, var = self._scale, self._var
-        clip, k, h, keep, min_sigma = self._constants
+        clip, k_axis, h_axis, keep, min_sigma, gain_size, gain_h = self._constants
         new = 1.0 - keep
         z = [0.0, 0.0, 0.0, 0.0]
         lanes = 3
         learn = seq_step >= self._n_start
-        w_sum = w_dot = 0.0
+        w_sum = w_dot = delta = 0.0
+        y = None
+        if model_mm is not None:
+            y = model_mm.tolist() if hasattr(model_mm, "tolist") else list(model_mm)
         for a in range(3):
             ta = t[a]
             t0, t1 = ta
@@ -289,20 +295,22 @@ class ResidualDetector:
                 used = normal + (e if -limit < e < limit else (limit if e > 0 else -limit))
                 ta[0] = keep * t0 + used
                 ta[1] = keep * t1 + p * used
-            if model_mm is not None:
+            if y is not None:
                 m0, m1 = t[3 + a]
-                w = (s0 * m1 - s1 * m0) * inv_det / sigma  # the model's slope over the spread
+                m_slope = (s0 * m1 - s1 * m0) * inv_det
+                w = (y[a] - (m0 - m_slope * s1) * inv_s0) / sigma  # displacement over spread
                 w_sum += w * w
                 w_dot += za * w
-        if model_mm is not None:
+        if y is not None:
             if w_sum > 0.0:
-                u = w_dot / math.sqrt(w_sum)
+                norm = math.sqrt(w_sum)
+                u = w_dot / norm
                 z[3] = u / scale[3]
+                delta = gain_size * norm / scale[3]  # the shift of z[3] at the tuned change
                 cap = clip * scale[3]
                 var[3] = keep * var[3] + new * (u * u if -cap < u < cap else cap * cap)
                 lanes = 4
             if learn:
-                y = model_mm.tolist() if hasattr(model_mm, "tolist") else list(model_mm)
                 for a in range(3):
                     ta = t[3 + a]
                     ta[0] = keep * ta[0] + y[a]
@@ -314,9 +322,8 @@ class ResidualDetector:
             self._rescale()
         self.status = "scored"
         events: tuple[AlarmEvent, ...] = ()
-        cap = 2.0 * h
         pos, neg, stat, active = self._pos, self._neg, self.statistic, self.active
-        weight = p * s0 / s1 if s1 > 0.0 else 1.0  # the gain lane's shift grows with p
+        c, k, h = 1.0, k_axis, h_axis
         clipped = False
         for a in range(lanes):
             za = z[a]
@@ -324,7 +331,9 @@ class ResidualDetector:
                 za, clipped = clip, True
             elif za < -clip:
                 za, clipped = -clip, True
-            c = weight if a == 3 else 1.0
+            if a == 3:  # the gain lane: the log-likelihood ratio, c (z - c / 2)
+                c, k, h = delta, 0.5, gain_h
+            cap = 2.0 * h
             up = pos[a] + c * (za - k * c)
             down = neg[a] - c * (za + k * c)
             pos[a] = cap if up > cap else (up if up > 0.0 else 0.0)
@@ -348,7 +357,8 @@ class ResidualDetector:
         self.active[lane] = True
         self.counts[LANES[lane]] += 1
         log.warning("fault alarm at step %d: %s %s, CUSUM %.1f > %g", step, self.channel,
-                    LANES[lane], self.statistic[lane], self.settings.h)
+                    LANES[lane], self.statistic[lane],
+                    self.settings.gain_h if lane == 3 else self.settings.h)
         return (self._event(step, lane, "fault", r),)
 
     def _end_warmup(self) -> None:
@@ -366,9 +376,9 @@ class ResidualDetector:
         for p, sd, r, y in self._warm:
             if y is None:
                 continue
-            normal, slope = self._line(p, 0), self._slopes(3)
+            normal, rest = self._line(p, 0), self._line(0.0, 3)
             sigma = [sd[a] * max(floor, self._scale[a]) for a in range(3)]
-            w = [slope[a] / sigma[a] for a in range(3)]
+            w = [(y[a] - rest[a]) / sigma[a] for a in range(3)]
             norm = math.sqrt(sum(v * v for v in w))
             if norm > 0.0:
                 gain.append(sum((r[a] - normal[a]) / sigma[a] * w[a] for a in range(3)) / norm)
