@@ -64,7 +64,7 @@ def test_arx_wins_on_a_linear_system_and_is_refitted():
     assert set(res.families) == {"arx", "esn"} and res.families["esn"].n_trials == 3
 
 
-def test_esn_wins_on_a_nonlinear_system_with_its_cv_score():
+def test_esn_wins_on_a_nonlinear_system_with_its_cv_score(tmp_path):
     X, Y = _nonlinear()
     res = select_model(X, Y, warmup=K, n_folds=3, n_trials=6, budget_s=None, storage=None,
                        space=SMALL)
@@ -79,6 +79,12 @@ def test_esn_wins_on_a_nonlinear_system_with_its_cv_score():
     cv = cross_validate(Standardized(ESN(**res.families["esn"].params)), X, Y, n_folds=3,
                         seed=0, warmup=K)
     assert cv.mean() == pytest.approx(res.families["esn"].cv_rmse, rel=0.05)
+    # the winner (an ESN inside Standardized) is saved and loaded like any model
+    from esn import load_model, save_model
+
+    save_model(res.model, tmp_path / "winner.npz")
+    back = load_model(tmp_path / "winner.npz")
+    np.testing.assert_array_equal(back.predict(X[:1], warmup=[Y[0][:K]])[0], pred)
 
 
 @pytest.mark.slow
