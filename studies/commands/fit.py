@@ -41,7 +41,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="wall-clock budget of the ESN search, s (default 600)")
     parser.add_argument("--trials", type=positive_int, default=None,
                         help="at most this many ESN trials (default: as many as the budget)")
-    parser.add_argument("--folds", type=positive_int, default=3, help="CV folds over trials")
+    parser.add_argument("--folds", type=positive_int, default=5,
+                        help="CV folds over whole trials (default 5)")
     parser.add_argument("--workers", type=positive_int, default=1,
                         help="parallel trial processes sharing one optuna storage")
     parser.add_argument("--storage", help="optuna storage URL shared by the workers (default: a "
