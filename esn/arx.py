@@ -34,7 +34,7 @@ from esn.baseline import lag_matrix
 from esn.cv import cross_validate
 from esn.estimator import ParamsMixin, RegressorMixin, check_is_fitted
 from esn.ridge import RidgeAccumulator
-from esn.sequences import as_sequences, check_pairs
+from esn.sequences import as_inputs, as_sequences, check_pairs
 from esn.warmstart import check_warmup, fill_warmup
 
 __all__ = ["ARX", "ARXState", "arx_lags_by_cv"]
@@ -153,11 +153,7 @@ class ARX(ParamsMixin, RegressorMixin):
         list of (T_i, n_out) arrays; the first K_i rows are the warm-up values
         """
         check_is_fitted(self, "coef_")
-        X = as_sequences(X_list, "X_list", np.float64)
-        if X[0].shape[1] != self.n_inputs_:
-            raise ValueError(
-                f"X_list has {X[0].shape[1]} features, the model was fitted with {self.n_inputs_}"
-            )
+        X = as_inputs(X_list, self.n_inputs_)
         W = check_warmup(warmup, [len(x) for x in X], self.n_outputs_)
         c, A, B = self._split()
         na, n_out = self.na, self.n_outputs_

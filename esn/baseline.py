@@ -13,7 +13,7 @@ import numpy as np
 
 from esn.estimator import ParamsMixin, RegressorMixin, check_is_fitted
 from esn.ridge import RidgeAccumulator
-from esn.sequences import as_sequences, check_pairs
+from esn.sequences import as_inputs, as_sequences, check_pairs
 from esn.warmstart import check_warmup, fill_warmup
 
 __all__ = ["WindowedLinear", "lag_matrix"]
@@ -99,11 +99,7 @@ class WindowedLinear(ParamsMixin, RegressorMixin):
         :mod:`esn.warmstart`) only fills the first K_i rows with the measured values.
         """
         check_is_fitted(self, "coef_")
-        X = as_sequences(X_list, "X_list", np.float64)
-        if X[0].shape[1] != self.n_inputs_:
-            raise ValueError(
-                f"X_list has {X[0].shape[1]} features, the model was fitted with {self.n_inputs_}"
-            )
+        X = as_inputs(X_list, self.n_inputs_)
         W = check_warmup(warmup, [len(x) for x in X], self.n_outputs_)
         return fill_warmup([self._lagged(x) @ self.coef_.T for x in X], W)
 

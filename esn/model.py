@@ -31,7 +31,7 @@ import numpy as np
 from esn.estimator import ParamsMixin, RegressorMixin, check_is_fitted
 from esn.reservoir import make_weights
 from esn.ridge import RidgeAccumulator
-from esn.sequences import SequenceBatch, as_sequences, check_pairs
+from esn.sequences import SequenceBatch, as_inputs, as_sequences, check_pairs
 from esn.spmv import CSRKernel
 from esn.warmstart import check_warmup, fill_warmup
 
@@ -448,13 +448,7 @@ class ESN(ParamsMixin, RegressorMixin):
         return fill_warmup(batch.unpad(out), W)
 
     def _inputs(self, X_list: np.ndarray | Sequence[np.ndarray]) -> list[np.ndarray]:
-        X = as_sequences(X_list, "X_list", self.W_in_.dtype)
-        if X[0].shape[1] != self.n_inputs_:
-            raise ValueError(
-                f"X_list has {X[0].shape[1]} features, the model was fitted with "
-                f"{self.n_inputs_}"
-            )
-        return X
+        return as_inputs(X_list, self.n_inputs_, self.W_in_.dtype)
 
 
     # ------------------------------------------------------------------ online use

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["SequenceBatch", "as_sequences", "check_pairs"]
+__all__ = ["SequenceBatch", "as_inputs", "as_sequences", "check_pairs"]
 
 ArrayList = list[np.ndarray]
 
@@ -60,6 +60,17 @@ def as_sequences(data: np.ndarray | Sequence[np.ndarray], name: str, dtype: np.d
             raise ValueError(f"{name}[{i}] has a non-finite value at time step {row}")
         out.append(a)
     return out
+
+
+def as_inputs(X_list: np.ndarray | Sequence[np.ndarray], n_inputs: int,
+              dtype: np.dtype = np.float64) -> ArrayList:
+    """Input sequences for a fitted model: :func:`as_sequences`, with ``n_inputs`` columns."""
+    X = as_sequences(X_list, "X_list", dtype)
+    if X[0].shape[1] != n_inputs:
+        raise ValueError(
+            f"X_list has {X[0].shape[1]} features, the model was fitted with {n_inputs}"
+        )
+    return X
 
 
 def check_pairs(X: ArrayList, Y: ArrayList) -> None:
