@@ -16,7 +16,8 @@ from esn.warmstart import check_warmup
 
 __all__ = ["PerAxisESN"]
 
-# The SPA study's optimised per-axis hyperparameters (x / y / z), see ref/paper-numbers.md.
+# The SPA study's optimised per-axis hyperparameters (x / y / z): its Table 1, quoted in the
+# project's shared reference notes (shared/ref/paper-numbers.md, outside this repository).
 _TABLE1 = {
     "n_reservoir": (2065, 100, 100),
     "input_scaling": (1.0, 0.646784, 1.0),

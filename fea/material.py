@@ -8,8 +8,10 @@ Strain energy per unit reference volume (Pa), with the isochoric invariants
 
 The volumetric part ``U(J) = K/2 (J-1)^2`` is the one of sfepy's ``dw_tl_bulk_penalty``
 (``S = K (J-1) J C^-1``) and of the mixed u-p form with ``dw_tl_bulk_pressure`` and a
-``p = K (J-1)`` constraint. The initial shear modulus is ``mu0 = 2 (c10 + c01)``; the small-strain
-bulk modulus is ``K``. If no bulk modulus is given, ``K = 100 mu0`` (Poisson ratio ~0.495).
+``p = -K (J-1)`` constraint (``p`` positive in compression; the stress term is ``-p J C^-1``,
+the same ``K (J-1) J C^-1`` as the penalty). The initial shear modulus is
+``mu0 = 2 (c10 + c01)``; the small-strain bulk modulus is ``K``. If no bulk modulus is given,
+``K = 100 mu0`` (Poisson ratio ~0.495).
 
 Tensor conventions: stress and tangent act on stacks of ``C`` with shape ``(..., 3, 3)``.
 ``pk2_stress`` returns ``S = 2 dW/dC`` (..., 3, 3) and ``material_tangent`` returns
