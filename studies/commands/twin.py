@@ -73,6 +73,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="alarm threshold of the CUSUM, sigmas (default 12)")
     parser.add_argument("--cusum-k", type=positive_float, default=0.5,
                         help="CUSUM reference, sigmas (default 0.5)")
+    parser.add_argument("--gain-size", type=positive_float, default=0.07,
+                        help="change of the actuator's travel the gain lane looks for, as a "
+                             "fraction in (0, 1) (default 0.07)")
+    parser.add_argument("--gain-h", type=positive_float, default=12.0,
+                        help="alarm threshold of the gain lane, nats (default 12)")
     live = parser.add_argument_group("live twin (--listen)")
     live.add_argument("--listen", metavar="URL", default=None,
                       help="take live samples from udp://127.0.0.1:PORT (JSON lines or the "
@@ -220,7 +225,8 @@ def _simulator(args: argparse.Namespace):
 def _detector(args: argparse.Namespace):
     from twin import DetectorSettings
 
-    return DetectorSettings(k=args.cusum_k, h=args.cusum_h)
+    return DetectorSettings(k=args.cusum_k, h=args.cusum_h, gain_size=args.gain_size,
+                            gain_h=args.gain_h)
 
 
 def _spread(args: argparse.Namespace, model):
