@@ -35,6 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import PchipInterpolator
 from scipy.optimize import minimize, minimize_scalar
 
+from geometry.design import THETA_RANGE_DEG
 from twin.errors import TwinError
 
 __all__ = [
@@ -61,8 +62,6 @@ log = logging.getLogger(__name__)
 VALVE_RANGE_MPA = (0.1, 0.6)
 #: Physical span of pressures a search may use (rest to the valve's top), MPa.
 PRESSURE_SPAN_MPA = (0.0, 0.6)
-#: Angles the actuator family covers, degrees.
-THETA_RANGE_DEG = (35.0, 145.0)
 #: A target closer than this to the tip path is reachable, mm (the camera resolves ~0.3 mm).
 REACH_TOL_MM = 0.5
 
