@@ -11,6 +11,13 @@ restarting from the last state). An increment whose predecessor had to re-assemb
 starts with a fresh one at its predictor: the old tangent's first step was then mostly
 rejected (theta = 35, default mesh: 37 instead of 67 Newton iterations for 15 instead of 12
 tangents, 35.6 s instead of 41.4 s; theta = 90: 23.3 s instead of 26.2 s).
+
+An increment that changes the prescribed displacements starts from the consistent (tangent)
+predictor instead: the free DOFs follow the prescribed increment ``du_c`` through the
+linearised equilibrium ``K_ff du_f = -K_fc du_c`` (and the pressure increment with it), with
+``K_fc du_c`` taken as the directional derivative of the residual. Moving the constrained
+nodes alone, as before, inverted the first element layer of a 4 x 4 x 4 P2 block in pure
+displacement form on its first 0.25 % of stretch and stopped it short of stretch 1.5.
 """
 
 from __future__ import annotations
@@ -41,6 +48,10 @@ _EASY_ITERATIONS = 5
 _BROYDEN_MEMORY = 12
 #: A quasi-Newton step that leaves more than this fraction of |R| triggers a new tangent.
 _REFRESH_RATIO = 0.5
+#: Fraction of a load increment whose residual change gives the predictor's right-hand side.
+_PROBE = 1e-4
+#: The volumetric term of the pure-displacement form (`fea.problem`).
+_BULK_PENALTY = "dw_tl_bulk_penalty"
 
 
 @dataclass(frozen=True)
@@ -197,6 +208,47 @@ def _extrapolate(history: list[tuple[float, NDArray]], s_new: float) -> NDArray:
     return guess
 
 
+def _set(model: TLModel, load: Load) -> None:
+    model.set_load(load.pressure_pa, dict(load.prescribed_m))
+
+
+def _tangent_predictor(model: TLModel, jac: Jacobian, x: NDArray, start: Load, end: Load
+                       ) -> tuple[NDArray, float] | None:
+    """The consistent predictor of the increment ``start -> end`` from the converged ``x``.
+
+    Solves ``K du = -dR`` with the tangent ``K`` at ``x`` (left factorised in ``jac``) and
+    ``dR`` the linear change of the free-DOF residual over the increment (prescribed
+    displacements and pressure), a forward difference over ``_PROBE`` of it.
+
+    Returns
+    -------
+    (guess, ref) or None
+        The predicted free-DOF vector at ``end`` and the reference of the increment's
+        convergence test: the scaled norm of its out-of-balance force ``dR`` without the bulk
+        penalty of the pure-displacement form. That part, ``K / mu`` (~770 on the verification
+        block) times the rest, once made a residual of 1e-5 of it leave 0.9 % error in the
+        reaction force. ``None`` if ``x`` or the probe is inverted. The model's load is left at
+        ``end``.
+    """
+    try:
+        _set(model, start)
+        r0, s0 = model.residual(x), _shear_residual(model, x)
+        jac.refresh(x)
+        _set(model, start.lerp(end, _PROBE))
+        d_r = (model.residual(x) - r0) / _PROBE
+        d_s = (_shear_residual(model, x) - s0) / _PROBE
+    except InvertedElementsError:
+        return None
+    finally:
+        _set(model, end)
+    return x - jac.solve(d_r), _scaled_norm(model, d_s)
+
+
+def _shear_residual(model: TLModel, x: NDArray) -> NDArray:
+    """The residual (n_free,) without the pure-displacement form's bulk penalty term."""
+    return model.evaluator.eval_residual(x, select_term=lambda t: t.name != _BULK_PENALTY)
+
+
 def march(model: TLModel, levels: list[Load], settings: SolverSettings,
           callback=None) -> tuple[list[LevelStatus], list[NDArray]]:
     """Follow the load path through ``levels`` from rest.
@@ -246,22 +298,26 @@ def march(model: TLModel, levels: list[Load], settings: SolverSettings,
                 if finish:
                     dfrac = 1.0 - frac
                 trial_load = target if finish else start.lerp(target, frac + dfrac)
-                model.set_load(trial_load.pressure_pa, dict(trial_load.prescribed_m))
                 s_new = s_path + dfrac * span
-                guess = x
-                if settings.extrapolate and len(history) >= 2:
-                    guess = _extrapolate(history, s_new)
+                if stale:  # the last increment needed a new tangent: so will this one
+                    jac.ready = False
                 # |R| is judged against the whole pressure load (against an increment's
                 # out-of-balance force, a cut-back would tighten the tolerance with the step);
                 # displacement-driven increments, against their out-of-balance force
-                ref = None
-                if trial_load.prescribed_m == current.prescribed_m:
+                predicted = None
+                if trial_load.prescribed_m != current.prescribed_m:
+                    predicted = _tangent_predictor(model, jac, x, current, trial_load)
+                _set(model, trial_load)
+                if predicted is not None:
+                    guess, ref = predicted
+                else:
+                    guess = x
+                    if settings.extrapolate and len(history) >= 2:
+                        guess = _extrapolate(history, s_new)
                     ref = model.pressure_load_norm(x)
-                if ref is None:
-                    ref = _try(model, x)[1]
+                    if ref is None:
+                        ref = _try(model, x)[1]
                 ref = max(ref, 1e-300)
-                if stale:  # the last increment needed a new tangent: so will this one
-                    jac.ready = False
                 before = jac.factorisations
                 out = newton(model, guess, ref, settings, jac)
                 stale = jac.factorisations > before
@@ -287,7 +343,7 @@ def march(model: TLModel, levels: list[Load], settings: SolverSettings,
             wall = time.perf_counter() - t0
             if cause:
                 failure = cause
-                model.set_load(current.pressure_pa, dict(current.prescribed_m))
+                _set(model, current)
                 statuses.append(LevelStatus(target.pressure_pa, False, n_it, rel, wall, n_inc,
                                             cause))
                 log.warning("level %d (%.4g MPa) failed: %s", index, target.pressure_pa / 1e6,
