@@ -143,7 +143,7 @@ class SPADesign:
             need = self.length_mm - 2.0 * self.end_margin_mm + 2.0 * wall
             raise DesignError(
                 f"n_chambers={self.n_chambers} on a {self.pitch_mm:g} mm pitch with "
-                f"{self.shear_mm:.4g} mm shear at theta_deg={self.theta_deg:g} need length_mm "
+                f"{self.shear_mm:.2f} mm shear at theta_deg={self.theta_deg:g} need length_mm "
                 f">= {need:.4g} (end walls >= {wall:g} mm), got {self.length_mm!r}"
             )
         if self.channel_height_mm >= self.chamber_height_mm:

@@ -14,16 +14,22 @@ argparse.ArgumentTypeError: expected a finite number, got 'nan'
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import re
+from pathlib import Path
 
-from geometry.design import THETA_RANGE_DEG
+from geometry.design import THETA_RANGE_DEG, SPADesign
+from geometry.design_file import design_fields, read_design
+from geometry.errors import DesignError
 
 __all__ = [
     "DEFAULT_MAX_ELEMENTS",
+    "add_design_arguments",
     "add_mesh_arguments",
     "angle_list",
     "dask_address",
+    "design_from_args",
     "finite_float",
     "positive_float",
     "positive_int",
@@ -124,3 +130,59 @@ def add_mesh_arguments(parser: argparse.ArgumentParser, *, order_default: int | 
     parser.add_argument("--max-elements", type=positive_int, default=DEFAULT_MAX_ELEMENTS,
                         help="refuse meshes estimated above this many tetrahedra "
                              f"(default {DEFAULT_MAX_ELEMENTS})")
+
+
+def add_design_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--design FILE`` and one flag per :class:`geometry.SPADesign` field but theta
+    (``--length-mm``, ``--n-chambers``, ...); the flags override the file.
+
+    theta is the command's own (``--theta`` or ``--thetas``): see `design_from_args`.
+    """
+    group = parser.add_argument_group(
+        "design", "the actuator (default: geometry.SPADesign()); a flag overrides the file")
+    group.add_argument("--design", type=Path, default=None, metavar="FILE",
+                       help="design file (JSON; `spatwin design --template` writes the default)")
+    for f in design_fields():
+        if f.name == "theta_deg":
+            continue
+        unit = f", {f.unit}" if f.unit else ""
+        group.add_argument(f"--{f.name.replace('_', '-')}", dest=f"design_{f.name}",
+                           type=positive_int if f.type is int else positive_float,
+                           default=None, metavar="N" if f.type is int else f.unit.upper(),
+                           help=f"{f.description} ({f.name}{unit}; default {f.default:g})")
+
+
+def design_from_args(args: argparse.Namespace, *, theta: float | None = None) -> SPADesign:
+    """The design of ``--design`` (or the default) with the field flags applied.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed flags of a parser given `add_design_arguments`.
+    theta : float, optional
+        Chamber angle, deg, replacing the design's (a sweep's angle, or ``--theta``); None
+        keeps the file's (90 without a file).
+
+    Raises
+    ------
+    geometry.errors.DesignError
+        The file or the combination is refused; the message names the field, its allowed
+        range, and the flags or file that set it.
+    OSError
+        The design file cannot be read.
+    """
+    base = SPADesign() if args.design is None else read_design(args.design)
+    changes = {f.name: getattr(args, f"design_{f.name}") for f in design_fields()
+               if getattr(args, f"design_{f.name}", None) is not None}
+    if theta is not None:
+        changes["theta_deg"] = float(theta)
+    if not changes:
+        return base
+    try:
+        return dataclasses.replace(base, **changes)
+    except DesignError as exc:
+        flags = [f"--{k.replace('_', '-')}" for k in changes if k != "theta_deg"]
+        origin = " and ".join(
+            ([f"--design {args.design}"] if args.design is not None else [])
+            + ([" ".join(flags)] if flags else []) + ([f"theta {theta:g}"] if theta else []))
+        raise DesignError(f"design from {origin}: {exc}") from None

@@ -1,0 +1,92 @@
+"""Material files and ``--material`` specs: presets, one record, several named records."""
+
+from __future__ import annotations
+
+import doctest
+import json
+
+import pytest
+
+import fea.material_file
+from fea import presets
+from fea.errors import MaterialError
+from fea.material_file import CONSTANT_KEYS, load_material, material_record
+
+
+def _write(path, data):
+    path.write_text(json.dumps(data))
+    return path
+
+
+def test_doctests():
+    assert doctest.testmod(fea.material_file).failed == 0
+
+
+@pytest.mark.parametrize("name", presets.__all__)
+def test_every_preset_loads_by_name(name):
+    mat, info = load_material(name)
+    assert mat is getattr(presets, name)
+    assert info["name"] == name and info["source"] == "preset" and info["density_kg_m3"] is None
+
+
+def test_a_minimal_file_gives_the_same_material_and_hash(tmp_path):
+    record = {k: v for k, v in material_record(presets.TPU_95A).items() if k in CONSTANT_KEYS}
+    path = _write(tmp_path / "mine.json", {**record, "density_kg_m3": 1210.0})
+    mat, info = load_material(str(path))
+    assert mat == presets.TPU_95A and mat.content_hash() == presets.TPU_95A.content_hash()
+    assert info["name"] == "mine" and info["density_kg_m3"] == 1210.0
+    assert info["source"] == f"{path}:mine"
+
+
+def test_named_records_need_a_name_when_there_are_several(tmp_path):
+    path = _write(tmp_path / "fits.json", {"soft": material_record(presets.TPU_85A_NINJAFLEX),
+                                           "hard": material_record(presets.TPU_95A_OVERTURE)})
+    assert load_material(f"{path}:hard")[0] == presets.TPU_95A_OVERTURE
+    with pytest.raises(MaterialError, match=r"holds several materials; .*one of soft, hard"):
+        load_material(str(path))
+    with pytest.raises(MaterialError, match=r"has no material 'medium'; .*one of soft, hard"):
+        load_material(f"{path}:medium")
+    one = _write(tmp_path / "one.json", {"soft": material_record(presets.TPU_85A_NINJAFLEX)})
+    mat, info = load_material(str(one))
+    assert mat == presets.TPU_85A_NINJAFLEX and info["name"] == "soft"
+
+
+def _record(**change):
+    record = material_record(presets.TPU_95A)
+    record.update(change)
+    return {k: v for k, v in record.items() if v is not None}
+
+
+@pytest.mark.parametrize(("record", "match"), [
+    (_record(c20_mpa=None), r"missing c20_mpa; a material record needs c10_mpa, c01_mpa"),
+    (_record(c20_mpaa=0.1), r"unknown key 'c20_mpaa' looks like a material constant"),
+    (_record(bulk_modulus=900.0), r"unknown key 'bulk_modulus' looks like"),
+    (_record(c10_mpa="1.0"), r"c10_mpa must be a finite number, got '1.0'"),
+    (_record(density_kg_m3=1.21), r"density_kg_m3 must be in \[100, 20000\] kg/m\^3"),
+    (_record(schema="spatwin-design"), r"'schema' must be 'spatwin-material'"),
+    (_record(version=7), r"version 7 is not supported"),
+    (_record(c20_mpa=-0.5), r"Drucker-unstable.*stable only for stretches in"),
+    (_record(c10_mpa=-3.0, c01_mpa=1.0), r"initial shear modulus"),
+])
+def test_bad_records_are_refused_naming_the_file(tmp_path, record, match):
+    path = _write(tmp_path / "m.json", record)
+    with pytest.raises(MaterialError, match=match):
+        load_material(str(path))
+    with pytest.raises(MaterialError, match=r"m\.json"):
+        load_material(str(path))
+
+
+def test_neither_a_preset_nor_a_file_lists_the_presets(tmp_path):
+    with pytest.raises(MaterialError, match=r"'TPU_96A': neither a preset of fea.presets "
+                                            r"\(PROTOTYPE_TPU, .*TPU_95A"):
+        load_material("TPU_96A")
+    bad = tmp_path / "bad.json"
+    bad.write_text("{")
+    with pytest.raises(MaterialError, match="bad.json: not a JSON material file"):
+        load_material(str(bad))
+    empty = _write(tmp_path / "empty.json", {"a": 1})
+    with pytest.raises(MaterialError, match="empty.json: no material record in it"):
+        load_material(str(empty))
+    one = _write(tmp_path / "one.json", material_record(presets.TPU_95A))
+    with pytest.raises(MaterialError, match="holds one material, not named records"):
+        load_material(f"{one}:x")
