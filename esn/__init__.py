@@ -24,13 +24,16 @@ A real rig starts wherever it is: warm-start on K measured outputs, then run fre
 True
 
 :func:`select_model` picks among ARX and ESNs by that deployment metric (CV over whole
-sequences, free run after the warm-up). The LSTM lives in :mod:`esn.lstm` (imports torch; not
-imported here).
+sequences, free run after the warm-up). :class:`Ensemble` wraps any of them: a mean and an
+interval calibrated by cross-validation (:mod:`esn.ensemble`). The LSTM lives in
+:mod:`esn.lstm` (imports torch; not imported here).
 """
 
 from esn.arx import ARX, ARXState, arx_lags_by_cv
 from esn.baseline import WindowedLinear
 from esn.cv import CVResult, cross_validate, kfold_sequences
+from esn.ensemble import Ensemble
+from esn.ensemble_io import load_ensemble, save_ensemble
 from esn.estimator import NotFittedError, clone
 from esn.io import load_model, save_model
 from esn.metrics import max_abs_error, nrmse, rmse
@@ -46,6 +49,7 @@ __all__ = [
     "CVResult",
     "ESN",
     "ESNState",
+    "Ensemble",
     "NotFittedError",
     "PerAxisESN",
     "SearchSpace",
@@ -58,10 +62,12 @@ __all__ = [
     "clone",
     "cross_validate",
     "kfold_sequences",
+    "load_ensemble",
     "load_model",
     "max_abs_error",
     "nrmse",
     "rmse",
+    "save_ensemble",
     "save_model",
     "select_model",
     "tune",

@@ -31,7 +31,14 @@ from pathlib import Path
 
 import numpy as np
 
-from studies.surrogates import ModelEntry, Surrogate, train_entry, with_protocol
+from studies.surrogates import (
+    ModelEntry,
+    Surrogate,
+    load_model_file,
+    save_model_file,
+    train_entry,
+    with_protocol,
+)
 
 __all__ = ["DEFAULT_MODEL_CACHE", "TrainJob", "data_hash", "load_entry", "train_jobs"]
 
@@ -110,7 +117,7 @@ def _store(job: TrainJob, folder: Path) -> float:
     for s in surrogates:
         weights = _weights_id(s.model)
         if weights not in saved:  # LSTM-A and LSTM-A-free share one network: save it once
-            saved[weights] = _save(s, folder, f"model{len(saved)}")
+            saved[weights] = save_model_file(s.model, folder, f"model{len(saved)}")
         records.append({"name": s.name, "file": saved[weights],
                         "needs_true_past": s.needs_true_past,
                         "protocol": getattr(s.model, "protocol", None),
@@ -134,16 +141,6 @@ def _jsonable(obj):
     if isinstance(obj, tuple | set):
         return list(obj)
     return str(obj)
-
-
-def _save(s: Surrogate, folder: Path, stem: str) -> str:
-    from esn import save_model
-
-    if hasattr(s.model, "protocol"):
-        s.model.save(folder / stem)
-        return stem
-    save_model(s.model, folder / f"{stem}.npz")
-    return f"{stem}.npz"
 
 
 def _blas_threads() -> int | None:
@@ -171,14 +168,12 @@ def _train_into(job: TrainJob, cache_dir: str,
 
 def load_entry(folder: Path) -> list[Surrogate]:
     """The surrogates of one cache entry."""
-    from esn import load_model
-
     meta = json.loads((folder / _ENTRY).read_text())
     nets: dict[str, object] = {}
     out = []
     for r in meta["surrogates"]:
         if r["file"] not in nets:
-            nets[r["file"]] = load_model(folder / r["file"])
+            nets[r["file"]] = load_model_file(folder / r["file"])
         model = nets[r["file"]]
         if r["protocol"] is not None and model.protocol != r["protocol"]:
             model = with_protocol(model, r["protocol"])

@@ -6,13 +6,44 @@ past positions), so every model is called as ``predict(X, times, Y_true)``; the 
 ``Y_true``.
 
 What to train is a list of :class:`ModelEntry` (a name, a kind and its budget), e.g. from a
-study configuration file; :data:`KINDS` lists the kinds and their parameters with defaults.
-``hybrid`` (FEA prior + learned residual) is not available yet.
+study configuration file; :data:`KINDS` lists the kinds and their parameters with defaults:
+
+- ``esn``, ``esn-tuned``, ``windowed-linear``, ``arx``, ``lstm``: today's models;
+- ``esn-table1``: the source study's Table 1 ESN (:meth:`esn.PerAxisESN.paper_table1`: one
+  ESN per axis with its published size, scalings, radius, sparsity and ridge, readout on
+  ``[u; x]`` without intercept, reservoir seed 123 as published), trained on the study's
+  training sequences;
+- ``hybrid``: the FEA prior plus a learned ESN (:class:`twin.hybrid.HybridModel`). ``prior``:
+  ``"nominal"`` (the nominal FEA curves shipped with the bench, the curves the bench was made
+  from) or ``"calibrated"`` (the material calibrated on the training recordings,
+  :mod:`studies.calibration`); ``mode``: ``"residual"`` (the ESN learns recording - prior),
+  ``"input"`` (the prior is an extra ESN input) or ``"auto"`` (the one with the lower CV RMSE
+  on the training sequences); the ESN's ``sizes`` (picked by CV as for ``esn``),
+  ``spectral_radius``, ``sparsity``, ``ridge`` and ``n_folds``.
+
+An entry may carry ``ensemble=EnsembleSpec(members, bootstrap)`` (in a TOML file
+``ensemble = {members = 8, bootstrap = true}``; every kind but ``lstm``): the model is then an
+:class:`esn.Ensemble` of ``members`` copies over reservoir seeds and bootstrap resamples of the
+training sequences, its prediction the members' mean, with a 90 % interval calibrated on the
+training data only (leave-one-printed-angle-out is too pessimistic with four angles; see
+:mod:`esn.ensemble` and benchmarks/RESULTS.md for the folds used and the coverage measured).
+
+The calling convention (what the scoring uses):
+
+- ``Surrogate.predict(X, times, Y_true) -> P``: per sequence a (T_i, 3) tip in mm (an
+  ensemble's mean);
+- ``Surrogate.predict_interval(X, times, Y_true) -> (P, lo, hi)``: the same ``P`` and the
+  lower / upper bounds of the 90 % interval, lists of (T_i, 3) arrays in mm; ``lo`` and ``hi``
+  are None for a model without an interval (``Surrogate.has_interval`` says which). The
+  scored predictions then carry ``x_lo_mm, x_hi_mm, y_lo_mm, y_hi_mm, z_lo_mm, z_hi_mm``;
+  ``Surrogate.info["interval"]`` holds the level (0.9), the members, the calibration folds
+  and factors.
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import logging
 import time
 from collections.abc import Sequence
@@ -22,9 +53,21 @@ from typing import Any
 
 import numpy as np
 
-from esn import ARX, ESN, WindowedLinear, arx_lags_by_cv, cross_validate, save_model, tune
+from esn import (
+    ARX,
+    ESN,
+    Ensemble,
+    PerAxisESN,
+    WindowedLinear,
+    arx_lags_by_cv,
+    clone,
+    cross_validate,
+    save_model,
+    tune,
+)
 
-__all__ = ["KINDS", "ModelEntry", "Param", "Surrogate", "SurrogateConfig", "train_entry",
+__all__ = ["KINDS", "EnsembleSpec", "ModelEntry", "Param", "Surrogate", "SurrogateConfig",
+           "load_model_file", "nominal_prior", "save_model_file", "train_entry",
            "train_surrogates"]
 
 logger = logging.getLogger(__name__)
@@ -92,11 +135,16 @@ class Param:
         return float(value) if want is float else value
 
 
+def _esn_params(sizes: tuple[int, ...]) -> dict[str, Param]:
+    """The fixed-parameter ESN's budget (the source study's fixed parameters by default)."""
+    return {"sizes": Param(sizes, low=1), "n_folds": Param(4, low=2),
+            "spectral_radius": Param(0.95, low=0, open_low=True),
+            "sparsity": Param(0.97, low=0, high=1), "ridge": Param(0.1, low=0)}
+
+
 #: Model kinds and their parameters (the budget), with the source study's values as defaults.
 KINDS: dict[str, dict[str, Param]] = {
-    "esn": {"sizes": Param((100, 300, 1000, 2000), low=1), "n_folds": Param(4, low=2),
-            "spectral_radius": Param(0.95, low=0, open_low=True),
-            "sparsity": Param(0.97, low=0, high=1), "ridge": Param(0.1, low=0)},
+    "esn": _esn_params((100, 300, 1000, 2000)),
     "esn-tuned": {"trials": Param(25, low=1), "rounds": Param(3, low=1),
                   "n_folds": Param(4, low=2), "start_size": Param(100, low=1)},
     "lstm": {"hidden": Param(512, low=1), "epochs": Param(400, low=1),
@@ -105,20 +153,60 @@ KINDS: dict[str, dict[str, Param]] = {
     "windowed-linear": {"window": Param(20, low=1)},
     "arx": {"lags": Param((1, 2, 3, 4, 6, 8, 10), low=1), "warmup": Param(10, low=1),
             "n_folds": Param(4, low=2), "ridge": Param(0.0, low=0)},
+    "esn-table1": {},
+    "hybrid": {"prior": Param("nominal", choices=("nominal", "calibrated")),
+               "mode": Param("auto", choices=("residual", "input", "auto")),
+               **_esn_params((100, 300))},
 }
-#: Kinds named in the study's design that do not exist yet, with the reason.
-NOT_AVAILABLE = {"hybrid": "the hybrid (FEA prior + learned residual, issue 17) is not "
-                           "available yet"}
+#: Kinds named in the study's design that do not exist yet, with the reason (none left).
+NOT_AVAILABLE: dict[str, str] = {}
+#: Level of the ensembles' intervals.
+INTERVAL_LEVEL = 0.9
+
+
+@dataclass(frozen=True)
+class EnsembleSpec:
+    """An ensemble over reservoir seeds and bootstrap resamples (:class:`esn.Ensemble`).
+
+    Attributes
+    ----------
+    members
+        Number of members, >= 1.
+    bootstrap
+        Train each member on a resample of the training sequences (within each angle).
+    """
+
+    members: int = 8
+    bootstrap: bool = True
+
+    def __post_init__(self) -> None:
+        if isinstance(self.members, bool) or not isinstance(self.members, int) \
+                or self.members < 1:
+            raise ValueError(f"ensemble members must be an integer >= 1, got {self.members!r}")
+        if not isinstance(self.bootstrap, bool):
+            raise ValueError(f"ensemble bootstrap must be true or false, got "
+                             f"{self.bootstrap!r}")
+
+    @classmethod
+    def of(cls, value: EnsembleSpec | dict | None) -> EnsembleSpec | None:
+        """An EnsembleSpec from itself, a mapping (``{members, bootstrap}``) or None."""
+        if value is None or isinstance(value, EnsembleSpec):
+            return value
+        if not isinstance(value, dict) or set(value) - {"members", "bootstrap"}:
+            raise ValueError(f"ensemble takes members and bootstrap, got {value!r}")
+        return cls(**value)
 
 
 @dataclass(frozen=True)
 class ModelEntry:
-    """One model to train: a name (label in tables), a kind of :data:`KINDS` and the
-    parameters that differ from the kind's defaults (sorted ``(key, value)`` pairs)."""
+    """One model to train: a name (label in tables), a kind of :data:`KINDS`, the parameters
+    that differ from the kind's defaults (sorted ``(key, value)`` pairs) and, optionally, an
+    ensemble (:class:`EnsembleSpec`, or a mapping ``{members, bootstrap}``)."""
 
     name: str
     kind: str
     params: tuple[tuple[str, Any], ...] = ()
+    ensemble: EnsembleSpec | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -128,15 +216,24 @@ class ModelEntry:
         if unknown:
             raise ValueError(f"{self.kind} takes {', '.join(KINDS[self.kind])}; got {unknown}")
         object.__setattr__(self, "params", tuple(sorted(self.params)))
+        object.__setattr__(self, "ensemble", EnsembleSpec.of(self.ensemble))
+        if self.ensemble is not None and self.kind == "lstm":
+            raise ValueError(f"{self.name}: ensemble is not available for lstm entries in "
+                             "the study (the LSTM-A and A-free pair shares one network); "
+                             "esn.Ensemble takes an LSTMRegressor directly")
 
     def get(self, key: str) -> Any:
         """The parameter ``key``, or the kind's default."""
         return dict(self.params).get(key, KINDS[self.kind][key].default)
 
     def as_dict(self) -> dict:
-        """Name, kind and every parameter (defaults included), as plain data."""
-        return {"name": self.name, "kind": self.kind,
-                "params": {k: self.get(k) for k in KINDS[self.kind]}}
+        """Name, kind, every parameter (defaults included) and the ensemble if any, as plain
+        data."""
+        out = {"name": self.name, "kind": self.kind,
+               "params": {k: self.get(k) for k in KINDS[self.kind]}}
+        if self.ensemble is not None:
+            out["ensemble"] = dataclasses.asdict(self.ensemble)
+        return out
 
 
 @dataclass(frozen=True)
@@ -233,16 +330,58 @@ class Surrogate:
                                       else None)
         return self.model.predict(X)
 
+    @property
+    def has_interval(self) -> bool:
+        """Whether the model gives an interval (an ensemble)."""
+        return isinstance(self.model, Ensemble)
+
+    def predict_interval(self, X: Arrays, times: Arrays, Y_true: Arrays
+                         ) -> tuple[Arrays, Arrays | None, Arrays | None]:
+        """Tip and the 90 % interval's lower and upper bounds, lists of (T_i, 3) mm (the
+        bounds None for a model without an interval); arguments as :meth:`predict`."""
+        if not self.has_interval:
+            return self.predict(X, times, Y_true), None, None
+        return self.model.predict_interval(X)
+
     def save(self, folder: Path) -> Path:
-        """Write the model under ``folder`` (``.npz`` + JSON for ESNs, a directory for LSTMs)."""
+        """Write the model under ``folder`` (:func:`save_model_file`: ``.npz`` + JSON for
+        ESNs, a directory for LSTMs, ensembles and hybrids)."""
         folder.mkdir(parents=True, exist_ok=True)
-        if hasattr(self.model, "protocol"):
-            return self.model.save(folder / self.name)
         if isinstance(self.model, WindowedLinear):
             return folder  # a linear baseline is refitted in milliseconds; nothing to keep
-        path = folder / f"{self.name}.npz"
-        save_model(self.model, path)
-        return path
+        return folder / save_model_file(self.model, folder, self.name)
+
+
+def save_model_file(model: Any, folder: Path, stem: str) -> str:
+    """Write a fitted model as ``folder/stem.npz`` (:func:`esn.save_model`) or, for an LSTM,
+    an ensemble (:func:`esn.save_ensemble`) or a hybrid (:meth:`twin.hybrid.HybridModel.save`),
+    as the folder ``folder/stem``; returns the name written (read back by
+    :func:`load_model_file`)."""
+    from esn import save_ensemble
+    from twin.hybrid import HybridModel
+
+    if isinstance(model, Ensemble):
+        save_ensemble(model, folder / stem,
+                      save_member=lambda m, path: save_model_file(m, path.parent, path.name))
+    elif isinstance(model, HybridModel) or hasattr(model, "protocol"):
+        model.save(folder / stem)
+    else:
+        save_model(model, folder / f"{stem}.npz")
+        return f"{stem}.npz"
+    return stem
+
+
+def load_model_file(path: Path) -> Any:
+    """The model :func:`save_model_file` wrote at ``path``."""
+    from esn import load_ensemble, load_model
+    from esn.ensemble_io import ENSEMBLE_FILE
+    from twin.hybrid import HYBRID_FILE, HybridModel
+
+    if (path / ENSEMBLE_FILE).is_file():
+        return load_ensemble(path, load_member=load_model_file)
+    if (path / HYBRID_FILE).is_file():
+        return HybridModel.load(path)
+    return load_model(path)
 
 
 def _timed(fn, *args, **kwargs):
@@ -251,22 +390,93 @@ def _timed(fn, *args, **kwargs):
     return out, time.perf_counter() - start
 
 
+def _fixed_esn_template(e: ModelEntry, n: int, seed: int) -> ESN:
+    """The fixed-parameter ESN of entry ``e`` with ``n`` reservoir units."""
+    return ESN(n_reservoir=n, spectral_radius=e.get("spectral_radius"),
+               sparsity=e.get("sparsity"), ridge=e.get("ridge"), readout=READOUT, seed=seed)
+
+
+def _best_by_cv(X: Arrays, Y: Arrays, e: ModelEntry, seed: int, candidates: dict) -> tuple:
+    """The key of ``candidates`` (key -> unfitted model) with the lowest CV RMSE, and every
+    key's CV RMSE (mm, mean over folds and axes)."""
+    scores = {}
+    for key, model in candidates.items():
+        scores[key] = cross_validate(model, X, Y, n_folds=e.get("n_folds"), seed=seed).mean()
+        logger.info("%s %s: CV RMSE %.3f mm", e.name, key, scores[key])
+    return min(scores, key=scores.get), scores
+
+
 def _fixed_esn(X: Arrays, Y: Arrays, e: ModelEntry, seed: int) -> list[Surrogate]:
     """The source study's fixed-parameter ESN with its size picked by cross-validation."""
-    def esn(n: int) -> ESN:
-        return ESN(n_reservoir=n, spectral_radius=e.get("spectral_radius"),
-                   sparsity=e.get("sparsity"), ridge=e.get("ridge"), readout=READOUT,
-                   seed=seed)
-
-    scores = {}
     start = time.perf_counter()
-    for n in e.get("sizes"):
-        scores[n] = cross_validate(esn(n), X, Y, n_folds=e.get("n_folds"), seed=seed).mean()
-        logger.info("%s N=%d: CV RMSE %.3f mm", e.name, n, scores[n])
-    best = min(scores, key=scores.get)
-    model = esn(best).fit(X, Y)
+    best, scores = _best_by_cv(X, Y, e, seed, {n: _fixed_esn_template(e, n, seed)
+                                              for n in e.get("sizes")})
+    model = _fixed_esn_template(e, best, seed).fit(X, Y)
     return [Surrogate(e.name, model, train_time_s=time.perf_counter() - start,
                       info={"n_reservoir": best, "cv_rmse_mm_by_size": scores})]
+
+
+def _table1_esn(X: Arrays, Y: Arrays, e: ModelEntry) -> list[Surrogate]:
+    """The source study's Table 1 per-axis ESN, as published (its own seed 123)."""
+    model, dt = _timed(PerAxisESN.paper_table1().fit, X, Y)
+    return [Surrogate(e.name, model, train_time_s=dt,
+                      info={"published": "Table 1 (x / y / z sizes 2065 / 100 / 100, seed "
+                                         "123, readout [u; x])"})]
+
+
+def nominal_prior():
+    """The nominal FEA curves shipped with the bench (what it was made from), across angles."""
+    from studies.schema import read_dataset
+    from studies.shipped import bench_curves, bench_dataset_path
+
+    path = bench_dataset_path()
+    return bench_curves(read_dataset(path)[1], path)
+
+
+def _prior(e: ModelEntry, X: Arrays, Y: Arrays, T: Arrays):
+    if e.get("prior") == "nominal":
+        return nominal_prior()
+    try:
+        from studies.calibration import calibrated_prior
+    except ImportError:
+        raise ValueError(f"{e.name}: prior 'calibrated' needs the material calibration "
+                         "(studies.calibration), which is not in this tree yet; use prior "
+                         "'nominal'") from None
+    return calibrated_prior(X, Y, T)
+
+
+def _hybrid(X: Arrays, Y: Arrays, T: Arrays, e: ModelEntry, seed: int) -> list[Surrogate]:
+    """FEA prior + fixed-parameter ESN; the ESN's size and (``mode="auto"``) the mode picked
+    together by cross-validation on the training sequences."""
+    from twin.hybrid import MODES, HybridModel
+
+    start = time.perf_counter()
+    prior = _prior(e, X, Y, T)
+    modes = MODES if e.get("mode") == "auto" else (e.get("mode"),)
+    candidates = {(mode, n): HybridModel(_fixed_esn_template(e, n, seed), prior=prior,
+                                         mode=mode)
+                  for mode in modes for n in e.get("sizes")}
+    best, scores = _best_by_cv(X, Y, e, seed, candidates)
+    model = candidates[best].fit(X, Y)
+    return [Surrogate(e.name, model, train_time_s=time.perf_counter() - start,
+                      info={"prior": e.get("prior"), "mode": best[0], "n_reservoir": best[1],
+                            "cv_rmse_mm": {f"{m} N={n}": v for (m, n), v in scores.items()}})]
+
+
+def _ensembled(s: Surrogate, X: Arrays, Y: Arrays, spec: EnsembleSpec, seed: int) -> Surrogate:
+    """``s`` with its model replaced by an ensemble of its kind (its chosen settings), the
+    interval calibrated by k-fold CV by sequence."""
+    start = time.perf_counter()
+    ens = Ensemble(clone(s.model), members=spec.members, bootstrap=spec.bootstrap,
+                   level=INTERVAL_LEVEL, n_folds=5, seed=seed)
+    groups = [float(np.round(np.rad2deg(x[0, 1]), 6)) for x in X]
+    ens.fit(X, Y, groups=groups)
+    info = dict(s.info, interval={"level": INTERVAL_LEVEL, "members": spec.members,
+                                  "bootstrap": spec.bootstrap, **ens.calibration_,
+                                  "scale": ens.scale_.tolist(),
+                                  "spread_floor_mm": ens.spread_floor_.tolist()})
+    return dataclasses.replace(s, model=ens, info=info,
+                               train_time_s=s.train_time_s + time.perf_counter() - start)
 
 
 def _tuned_esn(X: Arrays, Y: Arrays, e: ModelEntry, seed: int, storage: str | None,
@@ -374,6 +584,10 @@ def train_entry(entry: ModelEntry, X: Sequence[np.ndarray], Y: Sequence[np.ndarr
     X, Y, T = list(X), list(Y), list(T)
     if entry.kind == "esn":
         out = _fixed_esn(X, Y, entry, seed)
+    elif entry.kind == "esn-table1":
+        out = _table1_esn(X, Y, entry)
+    elif entry.kind == "hybrid":
+        out = _hybrid(X, Y, T, entry, seed)
     elif entry.kind == "esn-tuned":
         out = _tuned_esn(X, Y, entry, seed, storage, progress)
     elif entry.kind == "windowed-linear":
@@ -382,6 +596,8 @@ def train_entry(entry: ModelEntry, X: Sequence[np.ndarray], Y: Sequence[np.ndarr
         out = _arx(X, Y, entry, seed)
     else:
         out = _lstms(X, Y, T, entry, seed, progress)
+    if entry.ensemble is not None:
+        out = [_ensembled(s, X, Y, entry.ensemble, seed) for s in out]
     for m in out:
         logger.info("trained %s in %.1f s", m.name, m.train_time_s)
     return out

@@ -1,0 +1,199 @@
+"""The hybrid model: the FEA response as a prior, a learned model for what it lacks.
+
+The prior is the static FEA tip ``f(theta, p)`` at the commanded pressure (any object with
+``tip_at(theta_deg, pressure_mpa) -> (k, 3)`` mm, e.g. :class:`fea.surface.AngleInterpolatedCurves`
+of nominal or calibrated :class:`fea.ResponseCurve` s). The inputs are the twin's
+``u = [pressure_mpa, theta_rad]`` per step. Two ways to combine it with a learner (an ESN, or
+any model with ``fit``/``predict(warmup=)``):
+
+- ``mode="residual"``: the learner maps ``u`` to the residual ``y - f(theta, p)`` (the
+  recording minus the prior: the material's misfit, settling, hysteresis, creep) and the
+  prediction is ``f + learner(u)``;
+- ``mode="input"``: the prior joins the inputs, ``[u; (f - f_mean) / f_scale]`` (standardised
+  with the training prior's column moments), and the learner maps that to ``y``.
+
+Either way the learner sees only the training sequences; the prior carries the angle trend to
+angles never printed. :func:`choose_mode` keeps the mode with the lower cross-validated RMSE.
+
+>>> import numpy as np
+>>> from esn import ARX
+>>> class Line:                                   # a prior: tip = p * [1, theta_deg, 0]
+...     def tip_at(self, theta_deg, p):
+...         return np.outer(p, [1.0, theta_deg, 0.0])
+>>> rng = np.random.default_rng(0)
+>>> X = [np.column_stack([rng.uniform(0.1, 0.6, 30), np.full(30, np.deg2rad(t))])
+...      for t in (40.0, 80.0)]
+>>> Y = [Line().tip_at(np.rad2deg(x[0, 1]), x[:, 0]) * 0.9 for x in X]   # 10 % softer prior
+>>> m = HybridModel(ARX(na=1, nb=1), prior=Line()).fit(X, Y)
+>>> x60 = np.column_stack([np.full(5, 0.3), np.full(5, np.deg2rad(60.0))])
+>>> m.predict([x60])[0][-1].round(2).tolist()      # a residual model of the prior
+[0.27, 16.2, 0.0]
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, Self
+
+import numpy as np
+
+from esn.cv import cross_validate
+from esn.estimator import ParamsMixin, RegressorMixin, check_is_fitted, clone
+from esn.scaled import column_moments
+from esn.sequences import as_sequences, check_pairs
+from esn.warmstart import check_warmup
+from twin.errors import TwinError
+
+__all__ = ["HYBRID_FILE", "MODES", "HybridModel", "choose_mode"]
+
+MODES = ("residual", "input")
+HYBRID_FILE = "hybrid.json"
+_FORMAT = "spa-twin.hybrid"
+_VERSION = 1
+
+Arrays = list[np.ndarray]
+
+
+def prior_tip_mm(prior: Any, u: np.ndarray) -> np.ndarray:
+    """Prior tip (T, 3) mm at the steps ``u`` (T, 2) = ``[pressure_mpa, theta_rad]``."""
+    theta_deg = np.round(np.rad2deg(u[:, 1]), 9)
+    out = np.empty((len(u), 3))
+    for theta in np.unique(theta_deg):
+        at = theta_deg == theta
+        out[at] = prior.tip_at(float(theta), u[at, 0])
+    return out
+
+
+class HybridModel(ParamsMixin, RegressorMixin):
+    """FEA prior + learned model (module docstring).
+
+    Parameters
+    ----------
+    learner : estimator
+        Unfitted template with ``fit(X_list, Y_list)`` and ``predict(X_list, warmup=)``.
+    prior : object
+        ``tip_at(theta_deg, pressure_mpa) -> (k, 3)`` tip positions in mm.
+    mode : {"residual", "input"}
+        How the prior enters.
+
+    Attributes
+    ----------
+    learner_ : estimator
+        The fitted learner.
+    prior_mean_, prior_scale_ : ndarray (3,)
+        Training prior's column moments, mm (the input mode's standardisation).
+    n_inputs_, n_outputs_ : int
+    """
+
+    def __init__(self, learner: Any, *, prior: Any, mode: str = "residual") -> None:
+        self.learner = learner
+        self.prior = prior
+        self.mode = mode
+
+    def _priors(self, X: Arrays) -> Arrays:
+        return [prior_tip_mm(self.prior, x) for x in X]
+
+    def _inputs(self, X: Arrays, F: Arrays) -> Arrays:
+        if self.mode == "residual":
+            return X
+        return [np.hstack([x, (f - self.prior_mean_) / self.prior_scale_])
+                for x, f in zip(X, F, strict=True)]
+
+    def fit(self, X_list: np.ndarray | Sequence[np.ndarray],
+            Y_list: np.ndarray | Sequence[np.ndarray]) -> Self:
+        """Fit the learner on the training sequences (inputs (T_i, 2), tips (T_i, 3) mm)."""
+        if self.mode not in MODES:
+            raise TwinError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
+        X = as_sequences(X_list, "X_list", np.float64)
+        Y = as_sequences(Y_list, "Y_list", np.float64)
+        check_pairs(X, Y)
+        if X[0].shape[1] != 2 or Y[0].shape[1] != 3:
+            raise TwinError(f"the hybrid takes inputs [pressure_mpa, theta_rad] and tips "
+                            f"[x, y, z] mm, got {X[0].shape[1]} and {Y[0].shape[1]} columns")
+        F = self._priors(X)
+        self.prior_mean_, self.prior_scale_ = column_moments(F)
+        target = [y - f for y, f in zip(Y, F, strict=True)] if self.mode == "residual" else Y
+        self.learner_ = clone(self.learner).fit(self._inputs(X, F), target)
+        self.n_inputs_, self.n_outputs_ = 2, 3
+        return self
+
+    def predict(self, X_list: np.ndarray | Sequence[np.ndarray], *,
+                warmup: np.ndarray | Sequence[np.ndarray] | None = None) -> Arrays:
+        """Tip (T_i, 3) mm per sequence; ``warmup`` (list of (K_i, 3) measured tips) warm
+        -starts the learner (:mod:`esn.warmstart`)."""
+        check_is_fitted(self, "learner_")
+        X = as_sequences(X_list, "X_list", np.float64)
+        W = check_warmup(warmup, [len(x) for x in X], 3)
+        F = self._priors(X)
+        if self.mode == "input":
+            return self.learner_.predict(self._inputs(X, F), warmup=W)
+        if W is not None:
+            W = [w - f[:len(w)] for w, f in zip(W, F, strict=True)]
+        return [f + r for f, r in zip(F, self.learner_.predict(X, warmup=W), strict=True)]
+
+    def save(self, folder: str | Path) -> Path:
+        """Write the fitted model into ``folder`` (created): ``hybrid.json``, the learner
+        (``learner.npz``, :func:`esn.save_model`) and the prior's curves (``prior.npz``; the
+        prior must be an :class:`fea.surface.AngleInterpolatedCurves` of curves with
+        ``pressures_mpa`` and ``tip_mm``). Written in place (stage the folder for atomicity)."""
+        from esn.io import save_model
+
+        check_is_fitted(self, "learner_")
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        save_model(self.learner_, folder / "learner.npz")
+        curves = getattr(self.prior, "curves", None)
+        if curves is None:
+            raise TwinError(f"only a prior of fea.surface.AngleInterpolatedCurves can be "
+                            f"saved, got {type(self.prior).__name__}")
+        arrays = {}
+        for k, (theta, c) in enumerate(curves.items()):
+            arrays[f"theta{k}"] = np.array(theta)
+            arrays[f"pressures{k}"] = np.asarray(c.pressures_mpa, float)
+            arrays[f"tip{k}"] = np.asarray(c.tip_mm, float)
+        np.savez(folder / "prior.npz", **arrays)
+        (folder / HYBRID_FILE).write_text(json.dumps({
+            "format": _FORMAT, "version": _VERSION, "mode": self.mode, "n_curves": len(curves),
+            "prior_mean": self.prior_mean_.tolist(), "prior_scale": self.prior_scale_.tolist(),
+        }, indent=2))
+        return folder
+
+    @classmethod
+    def load(cls, folder: str | Path) -> HybridModel:
+        """Read a model written by :meth:`save`."""
+        from esn.io import load_model
+        from fea.curve import ResponseCurve
+        from fea.surface import AngleInterpolatedCurves
+
+        folder = Path(folder)
+        try:
+            meta = json.loads((folder / HYBRID_FILE).read_text())
+            with np.load(folder / "prior.npz") as data:
+                curves = {}
+                for k in range(meta["n_curves"]):
+                    p = data[f"pressures{k}"]
+                    theta = float(data[f"theta{k}"])
+                    curves[theta] = ResponseCurve(theta, p, data[f"tip{k}"], np.zeros(len(p)))
+        except (OSError, KeyError, ValueError) as exc:
+            raise TwinError(f"{folder}: not a saved hybrid model ({exc})") from None
+        if meta.get("format") != _FORMAT or meta.get("version") != _VERSION:
+            raise TwinError(f"{folder / HYBRID_FILE}: format {meta.get('format')!r} version "
+                            f"{meta.get('version')!r}, expected {_FORMAT!r} {_VERSION}")
+        learner = load_model(folder / "learner.npz")
+        model = cls(clone(learner), prior=AngleInterpolatedCurves(curves), mode=meta["mode"])
+        model.learner_ = learner
+        model.prior_mean_ = np.asarray(meta["prior_mean"], float)
+        model.prior_scale_ = np.asarray(meta["prior_scale"], float)
+        model.n_inputs_, model.n_outputs_ = 2, 3
+        return model
+
+
+def choose_mode(learner: Any, prior: Any, X: Sequence[np.ndarray], Y: Sequence[np.ndarray],
+                *, n_folds: int = 4, seed: int = 0) -> tuple[str, dict[str, float]]:
+    """The mode with the lower k-fold CV RMSE (mean over folds and axes, mm) on the training
+    sequences, and every mode's CV RMSE."""
+    scores = {mode: cross_validate(HybridModel(learner, prior=prior, mode=mode), X, Y,
+                                   n_folds=n_folds, seed=seed).mean() for mode in MODES}
+    return min(scores, key=scores.get), scores
