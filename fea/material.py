@@ -45,12 +45,14 @@ from fea.errors import MaterialError
 __all__ = [
     "DEFAULT_BULK_TO_SHEAR",
     "INCOMPRESSIBLE_PATHS",
+    "STABLE_SEARCH_RANGE",
     "STABLE_STRETCH_RANGE",
     "MooneyRivlin",
     "invariant_derivatives",
     "path_derivatives",
     "path_stiffness",
     "stability_grid",
+    "stable_interval",
     "to_voigt_stress",
     "to_voigt_tangent",
 ]
@@ -66,7 +68,8 @@ _CONSTANT_NAMES = ("c10_pa", "c01_pa", "c20_pa", "c11_pa", "c02_pa")
 #: Stretches over which every material must be stable (see the module doc).
 STABLE_STRETCH_RANGE = (0.7, 2.0)
 _N_STABILITY_POINTS = 41
-_STABLE_SEARCH = (0.2, 5.0)  # where the stable interval of a refused material is looked for
+#: Stretches in which `stable_interval` looks for the ends of the stable interval.
+STABLE_SEARCH_RANGE = (0.2, 5.0)
 
 
 def invariant_derivatives(
@@ -168,9 +171,12 @@ def stability_grid(stable_range: tuple[float, float]) -> NDArray:
     return np.union1d(np.linspace(lo, hi, _N_STABILITY_POINTS), [1.0])
 
 
-def _stable_interval(constants: NDArray) -> tuple[float, float] | None:
-    """The stretch interval around 1 where all paths are stable (None if not even at 1)."""
-    grid = np.union1d(np.geomspace(*_STABLE_SEARCH, 400), [1.0])
+def stable_interval(constants: ArrayLike) -> tuple[float, float] | None:
+    """The stretch interval around 1 where ``d²W/dλ² > 0`` on all three paths (the Drucker
+    stability range), found on 400 log-spaced stretches in `STABLE_SEARCH_RANGE` (an end at
+    0.2 or 5.0 means "at least"); None if not even stable at 1. ``constants``: shape (5,),
+    any unit."""
+    grid = np.union1d(np.geomspace(*STABLE_SEARCH_RANGE, 400), [1.0])
     ok = (path_stiffness(constants, grid) > 0.0).all(axis=0)
     i = int(np.flatnonzero(grid == 1.0)[0])
     if not ok[i]:
@@ -270,7 +276,7 @@ class MooneyRivlin:
         mode_i, lam_i = np.unravel_index(np.argmin(stiff), stiff.shape)
         constants = ", ".join(f"{n.removesuffix('_pa')}={getattr(self, n) * 1e-6:g}"
                               for n in _CONSTANT_NAMES)
-        interval = _stable_interval(self.constants_pa)
+        interval = stable_interval(self.constants_pa)
         stable = ("not even at stretch 1" if interval is None else
                   "only for stretches in [{:.3g}, {:.3g}]".format(*interval))
         raise MaterialError(

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fea.fit import fit_mooney_rivlin, read_uniaxial_csv, stability_check
+from fea.fit import fit_mooney_rivlin, read_test_csv, stability_check
 from fea.material import (
     DEFAULT_BULK_TO_SHEAR,
     MooneyRivlin,
@@ -376,14 +376,14 @@ def test_fit_input_errors():
         fit_mooney_rivlin([1.1, 1.2], [1.0, 2.0], stable_range=(1.1, 2.0))
 
 
-def test_read_uniaxial_csv_reports_file_row_and_column(tmp_path):
+def test_read_test_csv_reports_file_row_and_column(tmp_path):
     bad = tmp_path / "bad.csv"
     bad.write_text("stretch,true_stress_mpa\n1.0,0\n1.2,abc\n")
     with pytest.raises(ValueError, match=r"bad\.csv: row 3, column 'true_stress_mpa'"):
-        read_uniaxial_csv(bad)
+        read_test_csv(bad)
     bad.write_text("stretch,stress\n1.0,0\n")
     with pytest.raises(ValueError, match=r"missing column\(s\) \['true_stress_mpa'\]"):
-        read_uniaxial_csv(bad)
+        read_test_csv(bad)
 
 
 @pytest.mark.parametrize("preset, csv_name", [
@@ -392,13 +392,13 @@ def test_read_uniaxial_csv_reports_file_row_and_column(tmp_path):
     (TPU_85A_NINJAFLEX, "ninjatek-ninjaflex-85a"),
 ])
 def test_presets_are_reproduced_by_refitting_the_packaged_data(preset, csv_name):
-    lam, sig = read_uniaxial_csv(FEA_DIR / "data" / f"{csv_name}.csv")
+    lam, sig, _ = read_test_csv(FEA_DIR / "data" / f"{csv_name}.csv")
     res = fit_mooney_rivlin(lam, sig)
     scale = preset.shear_modulus_pa
     np.testing.assert_allclose(res.material.constants_pa, preset.constants_pa, rtol=0,
                                atol=1e-5 * scale)
     record = json.loads((FEA_DIR / "tpu_fits.json").read_text())[csv_name]
-    np.testing.assert_allclose([record["constants_mpa"][k] for k in
+    np.testing.assert_allclose([record[f"{k}_mpa"] for k in
                                 ("c10", "c01", "c20", "c11", "c02")],
                                preset.constants_pa * 1e-6, rtol=1e-5, atol=1e-8)
     # The fit passes through the data in range; the next (unfitted) point is within 4 %.

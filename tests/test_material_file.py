@@ -5,6 +5,7 @@ from __future__ import annotations
 import doctest
 import json
 
+import numpy as np
 import pytest
 
 import fea.material_file
@@ -90,3 +91,18 @@ def test_neither_a_preset_nor_a_file_lists_the_presets(tmp_path):
     one = _write(tmp_path / "one.json", material_record(presets.TPU_95A))
     with pytest.raises(MaterialError, match="holds one material, not named records"):
         load_material(f"{one}:x")
+
+
+def test_the_shipped_fits_file_is_a_material_file():
+    """``fea/tpu_fits.json`` (written by fit-material) gives the presets (rounded to 6
+    significant digits there)."""
+    from pathlib import Path
+
+    path = Path(fea.material_file.__file__).with_name("tpu_fits.json")
+    mat, info = load_material(f"{path}:sainsmart-tpu-95a")
+    np.testing.assert_allclose(mat.constants_pa, presets.TPU_95A_SAINSMART.constants_pa,
+                               rtol=1e-5)
+    assert info["content_hash"] == mat.content_hash() != presets.TPU_95A.content_hash()
+    assert info["metadata"]["rmse_mpa"] < 1e-4
+    with pytest.raises(MaterialError, match="one of sainsmart-tpu-95a, overture-tpu-95a"):
+        load_material(str(path))
