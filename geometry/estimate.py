@@ -21,7 +21,7 @@ from geometry.design import SPADesign
 from geometry.errors import MeshTooLargeError
 from geometry.volumes import cad_body_volume_mm3
 
-__all__ = ["check_mesh_size", "estimate_n_tets"]
+__all__ = ["check_mesh_size", "check_volume_mesh_size", "estimate_n_tets"]
 
 _TET_VOLUME_PER_H3 = 1.0 / (6.0 * math.sqrt(2.0))
 
@@ -30,8 +30,12 @@ def estimate_n_tets(design: SPADesign, size_mm: float, wall_size_mm: float | Non
                     ) -> float:
     """Estimated tetrahedra of ``design`` meshed at ``size_mm`` (``wall_size_mm`` on the
     cavity walls, if finer), from the CAD body volume (see module doc)."""
+    return _n_tets(cad_body_volume_mm3(design), size_mm, wall_size_mm)
+
+
+def _n_tets(volume_mm3: float, size_mm: float, wall_size_mm: float | None) -> float:
     h = size_mm if wall_size_mm is None else min(size_mm, wall_size_mm)
-    return cad_body_volume_mm3(design) / (_TET_VOLUME_PER_H3 * h**3)
+    return volume_mm3 / (_TET_VOLUME_PER_H3 * h**3)
 
 
 def check_mesh_size(design: SPADesign, size_mm: float, wall_size_mm: float | None,
@@ -41,10 +45,17 @@ def check_mesh_size(design: SPADesign, size_mm: float, wall_size_mm: float | Non
     ``override`` names the setting that raises the limit (in the message). Returns the
     estimate.
     """
-    n = estimate_n_tets(design, size_mm, wall_size_mm)
+    return check_volume_mesh_size(cad_body_volume_mm3(design), size_mm, wall_size_mm,
+                                  max_elements, override=override)
+
+
+def check_volume_mesh_size(volume_mm3: float, size_mm: float, wall_size_mm: float | None,
+                           max_elements: int, *, override: str = "--max-elements") -> float:
+    """:func:`check_mesh_size` for any body of volume ``volume_mm3`` (e.g. one read from CAD)."""
+    n = _n_tets(volume_mm3, size_mm, wall_size_mm)
     if n > max_elements:
         h = size_mm if wall_size_mm is None else min(size_mm, wall_size_mm)
-        finest = (cad_body_volume_mm3(design) / (_TET_VOLUME_PER_H3 * max_elements)) ** (1 / 3)
+        finest = (volume_mm3 / (_TET_VOLUME_PER_H3 * max_elements)) ** (1 / 3)
         raise MeshTooLargeError(
             f"element size {h:g} mm gives about {n:.3g} tetrahedra, above the limit of "
             f"{max_elements:,} (meshing would run for a long time and run out of memory); use "
