@@ -77,9 +77,12 @@ def split_boundary(x_range_mm: np.ndarray, links: np.ndarray, *, clamp_x_mm: flo
                 f"{source}: no {name} face found: no flat face normal to x {where} "
                 f"(x = {x:g} mm); give its plane with {flag} x=VALUE (mm, after the transform), "
                 "or turn the body with --cad-rotate so that its length runs along x")
-    if np.intersect1d(groups["clamp"], groups["tip"]).size:
-        raise CADGroupError(f"{source}: the clamp and the tip face are the same plane "
-                            f"x = {lo.min():g} mm; give them with --clamp-plane and --tip-plane")
+    clamp_x, tip_x = lo[groups["clamp"]].min(), lo[groups["tip"]].min()
+    if tip_x <= clamp_x:
+        raise CADGroupError(
+            f"{source}: the tip face (x = {tip_x:g} mm) must lie beyond the clamp face (x = "
+            f"{clamp_x:g} mm) along x; give other planes with --clamp-plane/--tip-plane, or "
+            "turn the body with --cad-rotate 0,0,180")
     keep = np.ones(len(x_range_mm), dtype=bool)
     keep[groups["clamp"]] = False
     links = links[keep[links].all(axis=1)]
