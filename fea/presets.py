@@ -75,3 +75,9 @@ TPU_95A = TPU_95A_SAINSMART
 #: K = 200 MPa; mu0 = 4 MPa), which gave ~31 mm tip travel at 0.6 MPa with 1.2 mm walls.
 #: About 2x softer than any 95A curve above; kept so results can be compared with it.
 PROTOTYPE_TPU = MooneyRivlin.from_mpa(c10=1.5, c01=0.5, bulk_modulus=200.0)
+
+#: The material preset each design preset (`geometry.DESIGN_PRESETS`) is made for, by name
+#: (``--material NAME``). Not a material, so not in ``__all__`` (`fea.material_file` takes
+#: the names there as materials). The large-bending actuator needs the soft 85A grade to bend
+#: past 90 deg within 0.6 MPa (`geometry.presets`).
+DESIGN_MATERIALS = {"default": "TPU_95A", "large-bending": "TPU_85A_NINJAFLEX"}

@@ -13,10 +13,12 @@ True
 
 from geometry.design import THETA_RANGE_DEG, SPADesign
 from geometry.meshing import MeshSettings, cache_key, mesh_design
+from geometry.presets import DESIGN_PRESETS, design_preset
 from geometry.spamesh import SPAMesh
 from geometry.volumes import cad_body_volume_mm3, cad_cavity_volume_mm3
 
 __all__ = [
+    "DESIGN_PRESETS",
     "THETA_RANGE_DEG",
     "MeshSettings",
     "SPADesign",
@@ -24,5 +26,6 @@ __all__ = [
     "cad_body_volume_mm3",
     "cache_key",
     "cad_cavity_volume_mm3",
+    "design_preset",
     "mesh_design",
 ]
