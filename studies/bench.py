@@ -29,6 +29,24 @@ Positions are ``tip(0) + u``, with the tip at rest taken from the curve at 0 MPa
 truth (steps 1-3, no camera) is kept in ``x_true_mm, y_true_mm, z_true_mm`` beside the noisy
 ``x_mm, y_mm, z_mm``, and is available at any angle inside the span of the curves through
 :class:`studies.curves.AngleInterpolatedCurves` (:func:`bench_truth`).
+
+**Profiles.** The default profile is the chain above, the same at every angle. The ``hard``
+profile (:data:`studies.bench_params.BENCH_PROFILES`, :class:`BenchEffects`) adds what makes a
+real bench harder to model:
+
+- *per-print variation*: the actuator at each angle (printed, or any angle the truth is
+  evaluated at) has its own stiffness factor and tip offset, drawn from the seed and the angle
+  (:func:`print_variation`), so the truth at an unseen angle is a print never seen;
+- *Mullins-type softening*: each sequence starts on the virgin material, ``mullins_ratio``
+  times stiffer, and relaxes to the stabilised stiffness as the peak pressure grows and the
+  load cycles accumulate (:func:`mullins_factor`);
+- *rate-dependent settling*: a step's fast time constant grows with its pressure rate
+  (:func:`settle_taus`);
+- *camera calibration bias*: the recorded positions are in a slightly scaled, rotated and
+  shifted frame (:func:`camera_frame`); the truth stays in the true frame.
+
+All of it is synthetic, and labelled so (``source = "bench"``, metadata ``synthetic: true``,
+``bench_profile``).
 """
 
 from __future__ import annotations
@@ -41,15 +59,27 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
-from studies.bench_params import PRINTED_THETAS_DEG, BenchParams
+from studies.bench_params import (
+    PRINTED_THETAS_DEG,
+    BenchEffects,
+    BenchParams,
+    bench_profile,
+    profile_name,
+)
 from studies.curves import AngleInterpolatedCurves, CurveLike, curves_for
 from studies.schema import content_id, validate
 from studies.sequences import split_sequences
 
 __all__ = [
+    "BenchEffects",
     "BenchParams",
     "PRINTED_THETAS_DEG",
+    "bench_settings",
+    "camera_frame",
+    "mullins_factor",
     "play_hysteresis",
+    "print_variation",
+    "settle_taus",
     "bench_truth",
     "bench_trace",
     "bench_dataset",
@@ -88,20 +118,25 @@ def _static(interp: AngleInterpolatedCurves, theta_deg: float, p_eff_mpa: NDArra
     return rest, u
 
 
-def _decay(dt_s: NDArray, tau_s: float) -> NDArray:
-    if tau_s == 0:
-        return np.zeros_like(dt_s)
-    return np.exp(-dt_s / tau_s)
+def _decay(dt_s: NDArray, tau_s: float | NDArray) -> NDArray:
+    if np.ndim(tau_s) == 0:
+        if tau_s == 0:
+            return np.zeros_like(dt_s)
+        return np.exp(-dt_s / tau_s)
+    positive = tau_s > 0
+    return np.where(positive, np.exp(-dt_s / np.where(positive, tau_s, 1.0)), 0.0)
 
 
 def _respond(targets: NDArray, holds_s: NDArray, step_of: NDArray, offset_s: NDArray,
-             params: BenchParams) -> NDArray:
+             params: BenchParams, settle_tau_s: NDArray | None = None) -> NDArray:
     """Displacement (m, 3) at ``offset_s`` (m,) after the start of step ``step_of`` (m,).
 
     ``targets`` (n, 3) are the static displacements of the n steps held ``holds_s`` (n,);
-    the actuator starts at rest.
+    the actuator starts at rest. ``settle_tau_s`` (n,): the fast time constant of every step,
+    s (default ``params.settle_tau_s`` for all).
     """
-    stages = ((1.0 - params.creep_fraction, params.settle_tau_s),
+    fast_tau = params.settle_tau_s if settle_tau_s is None else settle_tau_s
+    stages = ((1.0 - params.creep_fraction, fast_tau),
               (params.creep_fraction, params.creep_tau_s))
     total = np.zeros((len(step_of), 3))
     for share, tau in stages:
@@ -111,8 +146,74 @@ def _respond(targets: NDArray, holds_s: NDArray, step_of: NDArray, offset_s: NDA
             prev_target = share * targets[k - 1]
             start[k] = prev_target + (start[k - 1] - prev_target) * end_decay[k - 1]
         goal = share * targets[step_of]
-        total += goal + (start[step_of] - goal) * _decay(offset_s, tau)[:, None]
+        point_tau = tau if np.ndim(tau) == 0 else tau[step_of]
+        total += goal + (start[step_of] - goal) * _decay(offset_s, point_tau)[:, None]
     return total
+
+
+def print_variation(theta_deg: float, seed: int, effects: BenchEffects
+                    ) -> tuple[float, NDArray]:
+    """Stiffness factor (stiffer > 1) and tip offset (3,) mm of the print at ``theta_deg``.
+
+    Drawn from ``(seed, round(1000 theta))`` alone, so the same print comes back at the same
+    angle whatever else is evaluated, and every angle (printed or not) is its own print.
+    """
+    rng = np.random.default_rng([int(seed), int(round(float(theta_deg) * 1000))])
+    z = rng.standard_normal(4)
+    return float(np.exp(effects.print_stiffness_sd * z[0])), effects.print_offset_mm * z[1:]
+
+
+def mullins_factor(pressure_mpa: ArrayLike, effects: BenchEffects, p_ref_mpa: float) -> NDArray:
+    """Stiffness over the stabilised one (n,) at each step of a sequence starting virgin.
+
+    ``1 + (mullins_ratio - 1) (1 - d)`` with the softening ``d = min(1, peak / p_ref)
+    (1 - exp(-cycles / mullins_cycles))``: ``peak`` the largest pressure so far (this step
+    included), ``cycles`` the pressure peaks passed before this step (a rise followed by a
+    fall; the first step rises from rest).
+    """
+    p = np.asarray(pressure_mpa, dtype=float)
+    previous = np.concatenate([[0.0], p[:-1]])
+    rising = p > previous
+    peaks = np.concatenate([[False], rising[:-1] & ~rising[1:]])  # step k falls after a rise
+    cycles = np.cumsum(peaks)
+    peak = np.maximum.accumulate(p)
+    softened = np.minimum(1.0, peak / p_ref_mpa) * (1.0 - np.exp(-cycles / effects.mullins_cycles))
+    return 1.0 + (effects.mullins_ratio - 1.0) * (1.0 - softened)
+
+
+def settle_taus(pressure_mpa: ArrayLike, hold_s: ArrayLike, params: BenchParams,
+                effects: BenchEffects) -> NDArray:
+    """Fast settling time constant (n,) s of every step of a sequence starting at rest.
+
+    ``settle_tau_s (1 + settle_rate_gain * rate / settle_rate_ref_mpa_s)`` with the step's
+    pressure rate ``rate = |p_k - p_(k-1)| / hold_(k-1)`` MPa/s (the first step: from 0 MPa
+    over its own hold).
+    """
+    p = np.asarray(pressure_mpa, dtype=float)
+    holds = np.asarray(hold_s, dtype=float)
+    jump = np.abs(np.diff(p, prepend=0.0))
+    rate = jump / np.concatenate([holds[:1], holds[:-1]])
+    return params.settle_tau_s * (1.0 + effects.settle_rate_gain * rate
+                                  / effects.settle_rate_ref_mpa_s)
+
+
+def camera_frame(xyz_mm: ArrayLike, effects: BenchEffects) -> NDArray:
+    """Positions (m, 3) mm as the biased camera measures them: ``scale R x + offset`` (R the
+    rotation of ``camera_rotvec_deg`` about the clamp-face origin)."""
+    from scipy.spatial.transform import Rotation
+
+    rot = Rotation.from_rotvec(np.deg2rad(effects.camera_rotvec_deg)).as_matrix()
+    return (effects.camera_scale * np.asarray(xyz_mm, dtype=float) @ rot.T
+            + np.asarray(effects.camera_offset_mm))
+
+
+def bench_settings(meta: dict) -> tuple[BenchParams, BenchEffects, int]:
+    """The bench model of a bench dataset from its metadata: ``(params, effects, seed)``
+    (a dataset without ``bench_effects`` is the default profile)."""
+    effects = meta.get("bench_effects")
+    return (BenchParams(**meta["bench_params"]),
+            BenchEffects() if effects is None else BenchEffects.from_dict(effects),
+            int(meta.get("seed", 0)))
 
 
 def bench_truth(
@@ -124,6 +225,8 @@ def bench_truth(
     *,
     step_of: ArrayLike | None = None,
     offset_s: ArrayLike | None = None,
+    profile: str | BenchEffects | None = None,
+    seed: int = 0,
 ) -> NDArray:
     """True tip positions (m, 3) in mm of one sequence at any angle in the curves' span.
 
@@ -140,6 +243,11 @@ def bench_truth(
     step_of, offset_s
         Where to evaluate: step index (m,) and time after that step's command (m,) s.
         Default: the end of every step's hold (what the camera records), m = n.
+    profile
+        The bench profile: ``"default"`` (or None), ``"hard"`` or its :class:`BenchEffects`.
+    seed
+        The bench's seed, which (with the angle) draws the print of a profile with per-print
+        variation; the dataset's ``seed`` (:func:`bench_settings`).
     """
     p = np.asarray(pressure_mpa, dtype=float)
     holds = np.asarray(hold_s, dtype=float)
@@ -147,8 +255,14 @@ def bench_truth(
         step_of, offset_s = np.arange(len(p)), holds
     step_of = np.asarray(step_of, dtype=int)
     offset_s = np.asarray(offset_s, dtype=float)
+    effects = bench_profile(profile)
     rest, targets = _static(interp, theta_deg, play_hysteresis(p, params), params)
-    return rest + _respond(targets, holds, step_of, offset_s, params)
+    if effects == BenchEffects():  # the default profile, exactly as it always was
+        return rest + _respond(targets, holds, step_of, offset_s, params)
+    stiffness, offset_mm = print_variation(theta_deg, seed, effects)
+    targets = targets / (stiffness * mullins_factor(p, effects, params.p_ref_mpa))[:, None]
+    taus = settle_taus(p, holds, params, effects)
+    return rest + offset_mm + _respond(targets, holds, step_of, offset_s, params, taus)
 
 
 def bench_trace(
@@ -158,16 +272,19 @@ def bench_trace(
     params: BenchParams,
     *,
     points_per_step: int = 25,
+    profile: str | BenchEffects | None = None,
+    seed: int = 0,
 ) -> pd.DataFrame:
     """Dense ground truth of one sequence over time (for plots): ``time_s, pressure_mpa,
-    x_true_mm, y_true_mm, z_true_mm``, ``points_per_step`` samples in every hold."""
+    x_true_mm, y_true_mm, z_true_mm``, ``points_per_step`` samples in every hold
+    (``profile``, ``seed``: as :func:`bench_truth`)."""
     n = len(sequence)
     frac = np.linspace(0.0, 1.0, points_per_step)
     holds = sequence["hold_s"].to_numpy(dtype=float)
     step_of = np.repeat(np.arange(n), points_per_step)
     offset = (holds[:, None] * frac[None, :]).ravel()
     xyz = bench_truth(interp, theta_deg, sequence["pressure_mpa"], holds, params,
-                      step_of=step_of, offset_s=offset)
+                      step_of=step_of, offset_s=offset, profile=profile, seed=seed)
     return pd.DataFrame({
         "time_s": sequence["time_s"].to_numpy(dtype=float)[step_of] + offset,
         "pressure_mpa": sequence["pressure_mpa"].to_numpy(dtype=float)[step_of],
@@ -216,6 +333,7 @@ def bench_dataset(
     n_test: int | None = None,
     n_test_steps: int | None = None,
     design_ids: Mapping[float, str] | None = None,
+    profile: str | BenchEffects | None = None,
 ) -> tuple[pd.DataFrame, dict]:
     """Recordings of the virtual bench, one row per step, with the truth beside them.
 
@@ -239,6 +357,9 @@ def bench_dataset(
         stratified by angle (and holding exactly ``n_test_steps`` steps if given).
     design_ids
         Optional id per angle of the nominal design the curves come from.
+    profile
+        The bench profile (``"default"``, ``"hard"`` or :class:`BenchEffects`); the default
+        profile's table and metadata are exactly the ones of before profiles existed.
 
     Returns
     -------
@@ -247,6 +368,11 @@ def bench_dataset(
         outlier`` (and ``split``), and its metadata.
     """
     params = BenchParams() if params is None else params
+    effects = bench_profile(profile)
+    hard = effects != BenchEffects()
+    model_text = [json.dumps(params.to_dict(), sort_keys=True)]
+    if hard:
+        model_text.append(json.dumps(effects.to_dict(), sort_keys=True))
     if "theta_deg" in sequences.columns:
         theta_of = sequences.groupby("sequence_id")["theta_deg"].first().astype(float)
     else:
@@ -259,11 +385,12 @@ def bench_dataset(
     frames = []
     for sid, seq in sequences.groupby("sequence_id", sort=True):
         theta = float(theta_of.loc[sid])
-        truth = bench_truth(interp, theta, seq["pressure_mpa"], seq["hold_s"], params)
+        truth = bench_truth(interp, theta, seq["pressure_mpa"], seq["hold_s"], params,
+                            profile=effects, seed=seed)
         base_id = (design_ids or {}).get(theta, f"theta={theta!r}")
         frames.append(pd.DataFrame({
             "source": "bench",
-            "design_id": content_id(base_id, json.dumps(params.to_dict(), sort_keys=True)),
+            "design_id": content_id(base_id, *model_text),
             "theta_deg": theta,
             "sequence_id": np.int64(sid),
             "step": seq["step"].to_numpy(dtype="int64"),
@@ -274,7 +401,8 @@ def bench_dataset(
         }))
     df = pd.concat(frames, ignore_index=True)
     truth = df[["x_true_mm", "y_true_mm", "z_true_mm"]].to_numpy()
-    recorded = truth + noise_rng.normal(0.0, params.noise_mm, truth.shape)
+    seen = camera_frame(truth, effects) if hard else truth
+    recorded = seen + noise_rng.normal(0.0, params.noise_mm, truth.shape)
     outlier = outlier_rng.random(len(df)) < params.outlier_rate
     direction = outlier_rng.normal(size=truth.shape)
     direction /= np.linalg.norm(direction, axis=1, keepdims=True)
@@ -294,6 +422,12 @@ def bench_dataset(
         "n_steps": len(df),
         "n_outliers": int(outlier.sum()),
     }
+    if hard:  # the default profile's metadata stays as it was (bench.parquet bit for bit)
+        meta["bench_profile"] = profile_name(effects)
+        meta["bench_effects"] = effects.to_dict()
+        meta["description"] += (f"; {meta['bench_profile']} profile: per-print stiffness and "
+                                "offset, Mullins softening, rate-dependent settling, camera "
+                                "calibration bias (truth in the true frame)")
     if n_test is not None:
         lengths = df.groupby("sequence_id").size()
         split = split_sequences(lengths, n_test=n_test, n_test_steps=n_test_steps,

@@ -1,10 +1,12 @@
 """The data shipped in the package: the bench dataset and the nominal curves behind it.
 
 ``studies/data/bench.parquet`` is the paper-shaped virtual-bench dataset (SYNTHETIC: four
-printed angles, 52 sequences, 1128 steps, the 36/16 split). ``studies/data/bench_curves.parquet``
-holds the nominal FEA tip curves at the 22 angles it was made from (one row per angle and
-pressure), so the bench's ground truth can be evaluated at any angle in 35°..145° without
-running the FEA again.
+printed angles, 52 sequences, 1128 steps, the 36/16 split); ``studies/data/bench_hard.parquet``
+is the same programme on the bench's ``hard`` profile (per-print variation, Mullins softening,
+rate-dependent settling, camera bias; see :mod:`studies.bench`).
+``studies/data/bench_curves.parquet`` holds the nominal FEA tip curves at the 23 angles both
+are made from (one row per angle and pressure), so the bench's ground truth can be evaluated
+at any angle in 35°..145° without running the FEA again.
 """
 
 from __future__ import annotations
@@ -20,10 +22,15 @@ from studies.atomic import atomic_path
 from studies.curves import AngleInterpolatedCurves
 
 __all__ = ["bench_dataset_path", "bench_curves", "bench_curves_path", "write_curves_table",
-           "read_curves_table", "BENCH_REGENERATE"]
+           "read_curves_table", "shipped_curves_path", "BENCH_REGENERATE",
+           "BENCH_HARD_REGENERATE"]
 
-#: How the shipped bench dataset is made (also in its metadata).
+#: How the shipped bench datasets are made (also in their metadata), by profile.
 BENCH_REGENERATE = "spatwin bench --out studies/data/bench.parquet"
+BENCH_HARD_REGENERATE = ("spatwin bench --bench-profile hard --out studies/data/bench_hard.parquet "
+                         "--curves-out studies/data/bench_curves.parquet")
+_DATASETS = {"default": ("bench.parquet", BENCH_REGENERATE),
+             "hard": ("bench_hard.parquet", BENCH_HARD_REGENERATE)}
 _CURVE_COLUMNS = ("theta_deg", "pressure_mpa", "x_mm", "y_mm", "z_mm", "cavity_volume_mm3")
 
 
@@ -31,13 +38,22 @@ def _data(name: str) -> Path:
     return Path(str(files("studies") / "data" / name))
 
 
-def bench_dataset_path() -> Path:
-    """Path of the shipped bench dataset; FileNotFoundError says how to make it."""
-    path = _data("bench.parquet")
+def bench_dataset_path(profile: str = "default") -> Path:
+    """Path of the shipped bench dataset of a profile (``"default"`` or ``"hard"``);
+    FileNotFoundError says how to make it."""
+    if profile not in _DATASETS:
+        raise ValueError(f"profile must be one of {', '.join(_DATASETS)}, got {profile!r}")
+    name, command = _DATASETS[profile]
+    path = _data(name)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: shipped bench dataset missing; make it with "
-                                f"`{BENCH_REGENERATE}`")
+                                f"`{command}`")
     return path
+
+
+def shipped_curves_path() -> Path:
+    """Path of the shipped nominal curves table (``studies/data/bench_curves.parquet``)."""
+    return _data("bench_curves.parquet")
 
 
 def write_curves_table(curves: Mapping[float, object], path: str | Path,

@@ -22,7 +22,7 @@ HELP = ("virtual-bench recordings with ground truth at the printed angles "
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from studies.bench_params import PRINTED_THETAS_DEG, BenchParams
+    from studies.bench_params import BENCH_PROFILES, PRINTED_THETAS_DEG, BenchParams
 
     parser.add_argument("--out", type=Path, default=None,
                         help="output .parquet or .csv (required unless --stream)")
@@ -56,7 +56,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--curves-out", type=Path, default=None,
                         help="also write the nominal curves table (ground truth at any angle); "
                              "default OUT with _curves.parquet")
-    parser.add_argument("--seed", type=int, default=0, help="camera noise, outliers, split")
+    parser.add_argument("--bench-profile", choices=tuple(BENCH_PROFILES), default="default",
+                        help="default: the bench as shipped; hard: adds per-print stiffness "
+                             "and offset, Mullins softening, rate-dependent settling and a "
+                             "camera calibration bias (see studies.bench)")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="camera noise, outliers, split (and the prints of --bench-profile "
+                             "hard)")
     parser.add_argument("--sequence-seed", type=int, default=0, help="pressure sequences")
     parser.add_argument("--n-sequences", type=positive_int, default=52)
     parser.add_argument("--n-steps", type=positive_int, default=1128)
@@ -85,6 +91,10 @@ def _command(args: argparse.Namespace) -> str:
 
     names = [*_DATA_OPTIONS, *(f.name for f in dataclasses.fields(BenchParams))]
     words = ["spatwin", "bench", "--out", str(args.out)]
+    if args.bench_profile != "default":  # the default profile's command reads as it always did
+        words += ["--bench-profile", args.bench_profile]
+    if args.curves_out is not None:
+        words += ["--curves-out", str(args.curves_out)]
     for name in names:
         value = getattr(args, name)
         if isinstance(value, list):  # angles
@@ -128,11 +138,14 @@ def run(args: argparse.Namespace) -> int:
     from studies.errors import UsageError
     from studies.schema import write_dataset
     from studies.sequences import generate_sequences
-    from studies.shipped import write_curves_table
-    from studies.sweep import DEFAULT_CACHE_DIR, settings_hash, sweep_curves
+    from studies.shipped import read_curves_table, shipped_curves_path, write_curves_table
+    from studies.sweep import DEFAULT_CACHE_DIR, seed_cache, settings_hash, sweep_curves
 
     curves_out = args.curves_out or args.out.with_name(args.out.stem + "_curves.parquet")
     png = None
+    if args.plot is not None and args.bench_profile != "default":
+        raise UsageError(f"--plot draws the default profile's truth; leave it out with "
+                         f"--bench-profile {args.bench_profile}")
     if args.plot is not None:
         png = Path(args.plot) if args.plot else args.out.with_suffix(".png")
         check_writable(png, flag="--plot", suffixes=(".png",))
@@ -148,9 +161,12 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--n-test must be in [1, {args.n_sequences - 1}] (fewer than "
                          f"--n-sequences {args.n_sequences}), got {args.n_test}")
     mesh, solver = fea_settings(args)
+    cache_dir = args.cache_dir or DEFAULT_CACHE_DIR
+    seed_cache(read_curves_table(shipped_curves_path()), mesh=mesh, solver=solver,
+               cache_dir=cache_dir)  # the shipped curves, where the settings are the same
     with executor_for(args.workers, None) as executor:
         sweep = sweep_curves(curve_thetas, mesh=mesh, solver=solver,
-                             cache_dir=args.cache_dir or DEFAULT_CACHE_DIR, executor=executor,
+                             cache_dir=cache_dir, executor=executor,
                              progress=not args.no_progress)
     if sweep.failures:
         for failure in sweep.failures:
@@ -160,7 +176,7 @@ def run(args: argparse.Namespace) -> int:
     design_ids = {t: settings_hash(d)[:16] for t, d in sweep.designs.items()}
     df, meta = bench_dataset(interp, seqs, params, args.seed, thetas=thetas, n_test=args.n_test,
                              n_test_steps=None if args.n_test_steps < 0 else args.n_test_steps,
-                             design_ids=design_ids)
+                             design_ids=design_ids, profile=args.bench_profile)
     meta["sequences"] = {"n_sequences": args.n_sequences, "n_steps": args.n_steps,
                          "seed": args.sequence_seed}
     meta["fea"] = {"mesh": dataclasses.asdict(mesh), "solver": dataclasses.asdict(solver),
@@ -174,8 +190,10 @@ def run(args: argparse.Namespace) -> int:
             from studies.plots_data import plot_bench
 
             plot_bench(df, seqs, interp, params, outs.file(png))
+    profile = "" if args.bench_profile == "default" else f", {args.bench_profile} profile"
     print(f"wrote {len(df)} steps in {df['sequence_id'].nunique()} sequences at "
-          f"{', '.join(f'{t:g}' for t in thetas)} deg to {args.out} (synthetic bench data)")
+          f"{', '.join(f'{t:g}' for t in thetas)} deg to {args.out} (synthetic bench "
+          f"data{profile})")
     if png is not None:
         print(f"plot: {png}")
     return 0

@@ -1,0 +1,230 @@
+"""Calibration of the material to recordings: the scale identity the free stiffness scale
+rests on (checked with the solver), recovery of a known material, Drucker stability, the
+material file, the CLI, and what it achieves on the shipped bench at unseen angles."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from fea.errors import MaterialError
+from fea.presets import TPU_95A
+from studies.bench import bench_settings, bench_truth
+from studies.calibration import (
+    CalibrationError,
+    ScaledCurve,
+    calibrate,
+    calibrated_material,
+    settled_rows,
+)
+from studies.calibration_solves import stable_ratio_bracket
+from studies.schema import read_dataset
+from studies.shipped import (
+    bench_curves,
+    bench_dataset_path,
+    read_curves_table,
+    shipped_curves_path,
+)
+
+PRINTED = (35.0, 60.0, 120.0, 145.0)
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    return read_curves_table(shipped_curves_path())
+
+
+def _recordings(curves, scale: float, offsets=None, noise_mm: float = 0.0, seed: int = 0):
+    """Settled recordings of the material scaled by ``scale`` at the printed angles."""
+    rng = np.random.default_rng(seed)
+    p = np.round(rng.uniform(0.1, 0.6, 40), 2)
+    frames = []
+    for i, t in enumerate(PRINTED):
+        xyz = ScaledCurve(curves[t], scale).tip_at(p)
+        xyz = xyz + (0.0 if offsets is None else offsets[i]) + rng.normal(0, noise_mm, xyz.shape)
+        frames.append(pd.DataFrame({"theta_deg": t, "pressure_mpa": p, "x_mm": xyz[:, 0],
+                                    "y_mm": xyz[:, 1], "z_mm": xyz[:, 2]}))
+    return pd.concat(frames, ignore_index=True)
+
+
+def test_scaling_the_energy_is_the_nominal_solve_at_p_over_s_on_a_tube():
+    """W -> s W (five constants and K) under follower pressure p: exactly the nominal solution
+    at p / s (thick tube sector, the default mixed P2 solver)."""
+    from fea import solve
+    from fea.verification import TUBE_SECTOR_SUPPORTS, tube_sector_mesh
+
+    mesh = tube_sector_mesh(0.010, 0.020, 0.002, (1, 4, 1))
+    s, p_pa = 1.6, 4e6
+    kw = dict(pressure_on="inner", fixed=TUBE_SECTOR_SUPPORTS, tip="z1")
+    scaled = solve(mesh, calibrated_material(TPU_95A, s), [p_pa], **kw)
+    nominal = solve(mesh, TPU_95A, [p_pa / s], **kw)
+    assert scaled.converged and nominal.converged
+    travel = np.linalg.norm(nominal.tip_m[-1] - nominal.reference_tip_m)
+    assert travel > 1e-3  # 1.3 mm on a 10 mm bore: well into the nonlinear range
+    np.testing.assert_allclose(scaled.tip_m[-1], nominal.tip_m[-1], rtol=0, atol=1e-6 * travel)
+    np.testing.assert_allclose(scaled.cavity_volume_m3, nominal.cavity_volume_m3, rtol=1e-8)
+
+
+@pytest.mark.slow
+def test_scaling_the_energy_is_the_nominal_solve_at_p_over_s_on_the_spa():
+    """The same on the actuator itself (coarse P1 mesh, tight tolerance)."""
+    from fea import SolverSettings, solve
+    from geometry import MeshSettings, SPADesign, mesh_design
+
+    spa = mesh_design(SPADesign(theta_deg=60.0), MeshSettings(size_mm=10.0, wall_size_mm=10.0,
+                                                              order=1))
+    settings = SolverSettings(order=1, mixed=False, rtol=1e-9)
+    s, p_pa = 1.6, 0.3e6
+    scaled = solve(spa, calibrated_material(TPU_95A, s), [p_pa], settings=settings)
+    nominal = solve(spa, TPU_95A, [p_pa / s], settings=settings)
+    other = solve(spa, TPU_95A, [p_pa], settings=settings)
+    assert scaled.converged and nominal.converged and other.converged
+    travel = np.linalg.norm(nominal.tip_m[-1] - nominal.reference_tip_m)
+    assert travel > 1e-4
+    np.testing.assert_allclose(scaled.tip_m[-1], nominal.tip_m[-1], rtol=0,
+                               atol=1e-6 * travel)
+    np.testing.assert_allclose(scaled.cavity_volume_m3[-1], nominal.cavity_volume_m3[-1],
+                               rtol=1e-9)
+    # and it is not trivially so: at the same pressure the scaled material moves less
+    assert np.linalg.norm(other.tip_m[-1] - nominal.tip_m[-1]) > 0.3 * travel
+
+
+def test_calibrated_material_scales_all_six_constants_and_keeps_drucker_stability():
+    m = calibrated_material(TPU_95A, 1.3, 0.8)
+    np.testing.assert_allclose(m.constants_pa, TPU_95A.constants_pa * [1.3, 1.3, 1.04, 1.04,
+                                                                       1.04])
+    assert m.bulk_modulus_pa == pytest.approx(1.3 * TPU_95A.bulk_modulus_pa)
+    with pytest.raises(MaterialError, match="Drucker-unstable"):
+        calibrated_material(TPU_95A, 1.0, 0.1)
+    lo, hi = stable_ratio_bracket(TPU_95A, 0.1, 2.0)
+    assert 0.1 < lo < 0.5 and hi == 2.0
+    calibrated_material(TPU_95A, 1.0, lo)  # stable at the raised end
+    with pytest.raises(MaterialError):
+        calibrated_material(TPU_95A, 1.0, 0.98 * lo)
+
+
+def test_scale_only_recovers_a_known_stiffer_material_with_its_offsets_and_no_solve(nominal):
+    offsets = np.array([[0.3, -0.2, 0.1], [0.0, 0.4, -0.3], [-0.2, 0.0, 0.2], [0.1, 0.1, 0.1]])
+    cal = calibrate(_recordings(nominal, 1.18, offsets), nominal, TPU_95A)
+    assert cal.scale == pytest.approx(1.18, rel=1e-6)
+    assert cal.n_solves == 0 and cal.ratio == 1.0 and cal.params == ("scale",)
+    np.testing.assert_allclose([cal.offsets_mm[t] for t in PRINTED], offsets, atol=1e-6)
+    assert cal.residual_mm["3d"] < 1e-6 < cal.nominal_residual_mm["3d"]
+    assert cal.material == calibrated_material(TPU_95A, cal.scale)
+    # the calibrated curves at an angle never recorded: the nominal curve at p / s
+    np.testing.assert_allclose(cal.curves.tip_at(90.0, [0.6]),
+                               nominal[90.0].tip_at([0.6 / cal.scale]))
+    assert cal.curves.thetas.tolist() == sorted(nominal)
+
+
+def test_noisy_recordings_give_the_scale_within_its_uncertainty(nominal):
+    cal = calibrate(_recordings(nominal, 1.25, noise_mm=0.3, seed=4), nominal, TPU_95A)
+    assert cal.scale == pytest.approx(1.25, rel=0.02)
+    assert cal.residual_mm["3d"] == pytest.approx(0.3 * np.sqrt(3), rel=0.15)
+
+
+def test_a_softer_material_is_not_extrapolated_beyond_the_curves(nominal, caplog):
+    rec = _recordings(nominal, 1.0)
+    for t in PRINTED:  # 25 % more travel than the nominal FEA
+        rows = rec["theta_deg"] == t
+        rest = nominal[t].tip_at([0.0])[0]
+        rec.loc[rows, ["x_mm", "y_mm", "z_mm"]] = rest + 1.25 * (rec.loc[rows, ["x_mm", "y_mm",
+                                                                            "z_mm"]] - rest)
+    cal = calibrate(rec, nominal, TPU_95A, fit_offsets=False)
+    assert cal.scale == pytest.approx(1.0, abs=2e-3)  # held at max p / p_max
+    assert "lower bound" in caplog.text
+    with pytest.raises(CalibrationError, match="answers pressures up to 0.48"):
+        ScaledCurve(nominal[60.0], 0.8).tip_at([0.5])
+
+
+def test_settled_rows_take_the_last_sample_of_each_step_held_long_enough():
+    rec = pd.DataFrame({"sequence_id": [0, 0, 0, 0, 1], "step": [0, 0, 1, 2, 0],
+                        "time_s": [0.0, 1.0, 2.0, 3.0, 0.0], "hold_s": [3.0, 3.0, 1.0, 5.0, 2.5],
+                        "theta_deg": 60.0, "pressure_mpa": [0.2, 0.2, 0.4, 0.3, 0.5],
+                        "x_mm": [1.0, 2.0, 3.0, 4.0, 5.0], "y_mm": 0.0, "z_mm": 0.0})
+    rows = settled_rows(rec, min_hold_s=2.0)
+    assert rows["x_mm"].tolist() == [2.0, 4.0, 5.0]
+    with pytest.raises(CalibrationError, match="no settled sample"):
+        settled_rows(rec, min_hold_s=10.0)
+    with pytest.raises(CalibrationError, match=r"missing column\(s\) \['z_mm'\]"):
+        settled_rows(rec.drop(columns="z_mm"))
+
+
+def test_calibrate_refuses_unknown_params_and_angles_without_curves(nominal):
+    rec = _recordings(nominal, 1.1)
+    with pytest.raises(CalibrationError, match="params must be one of scale, scale,nonlinear"):
+        calibrate(rec, nominal, TPU_95A, params=("nonlinear",))
+    some = {t: nominal[t] for t in (35.0, 60.0)}
+    with pytest.raises(CalibrationError, match="recordings at 120, 145 deg have no FEA curve"):
+        calibrate(rec, some, TPU_95A)
+
+
+def _unseen_rmse(curves, test, interp, meta) -> dict[str, float]:
+    params, effects, seed = bench_settings(meta)
+    errors = []
+    for theta in interp.thetas:
+        if theta in PRINTED:
+            continue
+        for _, g in test.groupby("sequence_id"):
+            truth = bench_truth(interp, theta, g["pressure_mpa"], g["hold_s"], params,
+                                profile=effects, seed=seed)
+            errors.append(curves.tip_at(theta, g["pressure_mpa"].to_numpy()) - truth)
+    e = np.vstack(errors)
+    return float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
+
+
+@pytest.mark.parametrize("profile, closes", [("default", 0.6), ("hard", 0.45)])
+def test_calibration_on_the_bench_closes_most_of_the_nominal_gap_at_unseen_angles(
+        profile, closes):
+    path = bench_dataset_path(profile)
+    df, meta = read_dataset(path)
+    interp = bench_curves(meta, path)
+    cal = calibrate(df[df["split"] == "train"], interp, TPU_95A)
+    test = df[df["split"] == "test"]
+    nominal, calibrated = (_unseen_rmse(c, test, interp, meta) for c in (interp, cal.curves))
+    assert calibrated < (1 - closes) * nominal
+    assert 1.15 < cal.scale < 1.5  # the bench is stiffer than the nominal FEA
+    assert cal.residual_mm["3d"] < 0.5 * cal.nominal_residual_mm["3d"]
+
+
+def test_record_is_a_material_file_that_loads_back(nominal, tmp_path):
+    from fea.material_file import CONSTANT_KEYS, load_material
+
+    cal = calibrate(_recordings(nominal, 1.2), nominal, TPU_95A)
+    record = cal.record(data_sha256="abc")
+    assert set(CONSTANT_KEYS) <= set(record)
+    assert record["calibration"]["n_solves"] == 0
+    assert record["calibration"]["data_sha256"] == "abc"
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps(record))
+    material, _ = load_material(str(path))
+    assert material == cal.material
+
+
+def test_cli_calibrate_writes_the_material_file(tmp_path, capsys):
+    from fea.material_file import load_material
+    from studies.cli import main
+
+    out = tmp_path / "material.json"
+    assert main(["calibrate", "--data", str(bench_dataset_path()), "--out", str(out)]) == 0
+    record = json.loads(out.read_text())
+    text = capsys.readouterr().out
+    assert "scale" in text and "0 FEA solves" in text
+    assert record["calibration"]["params"] == ["scale"]
+    assert len(record["calibration"]["data_sha256"]) == 64
+    assert record["calibration"]["residual_mm"]["3d"] < 1.5
+    material, _ = load_material(str(out))
+    assert material.shear_modulus_pa > TPU_95A.shear_modulus_pa
+
+
+def test_cli_calibrate_refuses_data_without_positions(tmp_path, capsys):
+    from studies.cli import main
+
+    df, meta = read_dataset(bench_dataset_path())
+    bad = tmp_path / "bad.csv"
+    df.drop(columns=["z_mm"]).to_csv(bad, index=False)
+    assert main(["calibrate", "--data", str(bad), "--out", str(tmp_path / "m.json")]) == 2
+    assert "spatwin calibrate: error:" in capsys.readouterr().err
