@@ -1,12 +1,13 @@
 """The generalisation study: train on the printed angles, score on the simulated angles.
 
 The source study trained an ESN and an LSTM on recordings of four printed actuators (35°, 60°,
-120°, 145°) and judged them on FEA of 22 angles (35°..145° every 5°; we run all 23) they never
-saw. This module does the same with our pipeline and goes further:
+120°, 145°) and judged them on FEA of the angles 35°..145° every 5° (23 angles; the source
+study says 22, without saying which one it left out, and we run all 23) they never saw. This
+module does the same with our pipeline and goes further:
 
-1. **Experimental data** (:mod:`studies.study_sources`): the shipped virtual-bench dataset
-   (SYNTHETIC, with a recorded 36/16 train/test split) or a user's import (a tidy table with a
-   split column).
+1. **Recordings** (:mod:`studies.study_sources`): the shipped virtual-bench dataset
+   (SYNTHETIC, with a recorded 36/16 train/test split; ``bench_profile`` picks the default or
+   the hard bench) or a user's import of real recordings (a tidy table with a split column).
 2. **Protocol** (:mod:`studies.protocols`): the printed split (train on every printed angle),
    leave-one-angle-out, or every subset of n printed angles; one training set per fold.
 3. **Models** (:mod:`studies.surrogates`): any list of model entries (kind + budget); by
@@ -15,10 +16,13 @@ saw. This module does the same with our pipeline and goes further:
    (one-step-ahead: sees the true past positions) and A-free (closed loop, the fair comparison
    with the free-running ESN); also the linear ARX anchor. Each fold x seed x entry is trained
    once and cached by content (:mod:`studies.model_cache`), in parallel worker processes.
-4. **Scores** (:mod:`studies.scoring`) on three sources: ``experiment`` (the test split),
-   ``fea`` (the FEA tip of every test pressure sequence at each angle) and, when the data came
-   from the bench, ``bench-truth`` (the bench actuator's noise-free truth — a ground truth no
-   real lab has); pooled over the fold's held-out angles and per angle.
+4. **Scores** (:mod:`studies.scoring`) on three sources: the test split (source ``bench``
+   for the synthetic bench recordings, ``experiment`` for real ones), ``fea`` (the FEA tip of
+   every test pressure sequence at each angle) and, when the data came from the bench,
+   ``bench-truth`` (the bench actuator's noise-free truth — a ground truth no real lab has);
+   pooled over the fold's held-out angles and per angle. Beside the models, reference rows
+   that are not learned: ``bench truth (reference gap)`` scored on ``fea`` (how far the bench
+   is from the nominal FEA, which every model's ``fea`` score contains).
 5. **Report** (:mod:`studies.report`, :mod:`studies.report_protocols`): the Table 3 analogue
    with the source study's numbers beside ours, error histograms (Fig. 9 analogue), RMSE
    against theta with the printed angles marked, trajectories for a few angles, the held-out
@@ -38,6 +42,7 @@ that is not a study report (no ``report.md``) is refused, before anything is com
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import logging
@@ -52,8 +57,14 @@ from fea import SolverSettings
 from geometry import MeshSettings
 from studies.model_cache import DEFAULT_MODEL_CACHE
 from studies.protocols import PROTOCOLS, folds
-from studies.scoring import AXES, POSITION, score_source, sequences_of
-from studies.study_sources import bench_truth_data, fea_scoring_data, load_experiment
+from studies.scoring import AXES, POSITION, score_reference, score_source, sequences_of
+from studies.study_sources import (
+    BENCH_PROFILES,
+    bench_truth_data,
+    fea_scoring_data,
+    load_experiment,
+    recordings_source,
+)
 from studies.surrogates import ModelEntry, Surrogate, SurrogateConfig
 
 __all__ = ["GeneralisationConfig", "GeneralisationResult", "run", "THETAS_DEG",
@@ -63,6 +74,12 @@ logger = logging.getLogger(__name__)
 
 #: The source study's FEA angles, degrees: 35..145 every 5 deg. That is 23 angles; the study
 #: speaks of 22 (it does not say which one it left out), so we score all 23.
+#: The name of the reference row: the bench's truth scored against the nominal FEA.
+REFERENCE_GAP = "bench truth (reference gap)"
+#: The name of the calibrated FEA's row (scored against the bench truth).
+CALIBRATED_FEA = "calibrated FEA"
+#: The study's modes (``[study] mode``): what the report header says the run is.
+MODES = ("quick", "full")
 THETAS_DEG = tuple(float(t) for t in range(35, 150, 5))
 TRUTH = [f"{a}_true_mm" for a in AXES]
 
@@ -77,7 +94,13 @@ class GeneralisationConfig:
         Report folder (tables, PNGs, report.md, models/).
     experiment_path
         A tidy dataset with a ``split`` column (``train``/``test``); None uses the shipped
-        bench dataset.
+        bench dataset of ``bench_profile``.
+    bench_profile
+        The shipped bench dataset to use when ``experiment_path`` is None: ``default`` or
+        ``hard`` (:data:`studies.study_sources.BENCH_PROFILES`).
+    mode
+        ``quick`` (small budgets; ``description`` says what is cut), ``full`` (the source
+        study's budgets) or None (not stated); printed in the report header.
     thetas_deg
         Angles of the FEA scoring, degrees.
     mesh, solver
@@ -111,13 +134,15 @@ class GeneralisationConfig:
         Cache of trained models (:mod:`studies.model_cache`; reruns train only what is
         missing).
     description
-        What this configuration is and what it cuts (printed at the top of the report).
+        What this configuration is and what it cuts (printed in the report header).
     config_file
         The TOML file the configuration came from, if any (for the manifest).
     """
 
     out_dir: str = "out/generalisation"
     experiment_path: str | None = None
+    bench_profile: str = "default"
+    mode: str | None = None
     thetas_deg: tuple[float, ...] = THETAS_DEG
     mesh: MeshSettings = field(default_factory=MeshSettings)
     solver: SolverSettings = field(default_factory=SolverSettings)
@@ -162,6 +187,15 @@ class GeneralisationConfig:
             raise ValueError(f"model names must differ, got {names}")
         if self.workers < 1:
             raise ValueError(f"workers must be >= 1, got {self.workers}")
+        if self.bench_profile not in BENCH_PROFILES:
+            raise ValueError(f"bench_profile must be one of {', '.join(BENCH_PROFILES)}, "
+                             f"got {self.bench_profile!r}")
+        if self.experiment_path is not None and self.bench_profile != "default":
+            raise ValueError(f"bench_profile {self.bench_profile!r} picks a shipped bench "
+                             f"dataset, but a data path ({self.experiment_path}) is given too; "
+                             "give one of them")
+        if self.mode not in (None, *MODES):
+            raise ValueError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
 
     @property
     def model_entries(self) -> tuple[ModelEntry, ...]:
@@ -177,6 +211,7 @@ class GeneralisationConfig:
         """The configuration as plain data (for the report and metadata)."""
         out = dataclasses.asdict(self)
         del out["surrogates"]  # given as the models it makes
+        out = {("data_path" if k == "experiment_path" else k): v for k, v in out.items()}
         out["models"] = [e.as_dict() for e in self.model_entries]
         out["seeds"] = list(self.seed_list)
         return out
@@ -256,60 +291,71 @@ def run(config: GeneralisationConfig | None = None) -> GeneralisationResult:
         return _run(cfg, out, outs.folder(out))
 
 
+class _Phases:
+    """Times the study's phases (``timings``, s) and shows them as one progress bar."""
+
+    NAMES = {"load_s": "loading the data", "train_s": "training the models",
+             "fea_s": "FEA at the scored angles", "score_s": "scoring",
+             "report_s": "writing the report"}
+
+    def __init__(self, progress: bool) -> None:
+        from tqdm.auto import tqdm
+
+        self.timings: dict[str, float] = {}
+        self.bar = tqdm(total=len(self.NAMES), desc="study phases", unit="phase",
+                        disable=not progress)
+
+    @contextlib.contextmanager
+    def __call__(self, key: str):
+        self.bar.set_postfix_str(self.NAMES[key])
+        t0 = time.perf_counter()
+        yield
+        self.timings[key] = time.perf_counter() - t0
+        self.bar.update()
+
+
 def _run(cfg: GeneralisationConfig, out: Path, stage: Path) -> GeneralisationResult:
     """The study, writing everything into ``stage`` (swapped in at ``out`` by the caller)."""
     from studies.manifest import build_manifest, write_manifest
     from studies.model_cache import train_jobs
     from studies.report import write_report
 
-    timings: dict[str, float] = {}
-    t0 = time.perf_counter()
-    exp, exp_meta = load_experiment(cfg)
-    train, test = exp[exp["split"] == "train"], exp[exp["split"] == "test"]
-    fold_list = folds(cfg.protocol, sorted(exp["theta_deg"].unique()), cfg.thetas_deg,
-                      n=cfg.n_printed)
-    jobs = _jobs(cfg, fold_list, train)
-    timings["load_s"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    trained, counts = train_jobs(jobs, cfg.model_cache_dir, workers=cfg.workers)
-    timings["train_s"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    # the fold protocols score the FEA at their held-out printed angles too
-    fea_thetas = cfg.thetas_deg if cfg.protocol == "printed-split" else tuple(
-        sorted(set(cfg.thetas_deg) | set(exp["theta_deg"].astype(float))))
-    fea = fea_scoring_data(cfg, test, exp_meta, fea_thetas)
-    timings["fea_s"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    sources = {"experiment": test, "fea": fea.data}
-    truth = bench_truth_data(exp_meta, test, tuple(sorted(fea.data["theta_deg"].unique())))
-    if truth is not None:
-        sources["bench-truth"] = truth
-    pooled, by_theta, errors, preds = [], [], [], []
-    for i, (job_fold, seed, models) in enumerate(_by_fold_and_seed(fold_list, cfg, trained)):
-        tags = {"protocol": job_fold.protocol, "fold": job_fold.name, "seed": seed,
-                "trained_thetas_deg": job_fold.trained_label,
-                "heldout_theta_deg": job_fold.heldout_theta_deg}
-        for name, df in sources.items():
-            p, b, e, tr = score_source(models, name, df, fold=job_fold,
-                                       keep_predictions=i == 0)
-            pooled += [dict(r, **tags) for r in p]
-            if name != "experiment" or cfg.protocol != "printed-split":
-                by_theta += [dict(r, **tags) for r in b]
-            errors += [x.assign(fold=job_fold.name, seed=seed) for x in e]
-            preds += tr
-    timings["score_s"] = time.perf_counter() - t0
+    phase = _Phases(cfg.progress)
+    with phase("load_s"):
+        exp, exp_meta = load_experiment(cfg)
+        train, test = exp[exp["split"] == "train"], exp[exp["split"] == "test"]
+        fold_list = folds(cfg.protocol, sorted(exp["theta_deg"].unique()), cfg.thetas_deg,
+                          n=cfg.n_printed)
+        jobs = _jobs(cfg, fold_list, train)
+    with phase("train_s"):
+        trained, counts = train_jobs(jobs, cfg.model_cache_dir, workers=cfg.workers)
+    with phase("fea_s"):
+        # the fold protocols score the FEA at their held-out printed angles too
+        fea_thetas = cfg.thetas_deg if cfg.protocol == "printed-split" else tuple(
+            sorted(set(cfg.thetas_deg) | set(exp["theta_deg"].astype(float))))
+        fea = fea_scoring_data(cfg, test, exp_meta, fea_thetas)
+    with phase("score_s"):
+        recorded = recordings_source(exp_meta)
+        sources = {recorded: test, "fea": fea.data}
+        truth = bench_truth_data(exp_meta, test,
+                                 tuple(sorted(fea.data["theta_deg"].unique())))
+        references: dict[str, list[tuple[str, pd.DataFrame]]] = {}
+        if truth is not None:
+            sources["bench-truth"] = truth
+            references["fea"] = [(REFERENCE_GAP, truth)]
+        pooled, by_theta, errors, preds = _score(cfg, fold_list, trained, sources,
+                                                 references, per_theta_recordings=(
+                                                     cfg.protocol != "printed-split"))
 
     first = [s for job in trained[:len(cfg.model_entries)] for s in job]
     result = GeneralisationResult(
         scores=pd.DataFrame(pooled), scores_by_theta=pd.DataFrame(by_theta),
         errors=pd.concat(errors, ignore_index=True), models=first,
-        fea_failures=list(fea.failures), timings_s=timings, out_dir=out,
+        fea_failures=list(fea.failures), timings_s=phase.timings, out_dir=out,
         trajectories=pd.concat(preds, ignore_index=True),
-        meta={"config": cfg.to_dict(), "experiment": {k: exp_meta.get(k) for k in
-              ("path", "source", "synthetic", "seed", "n_sequences", "n_steps")},
+        meta={"config": cfg.to_dict(), "recordings": {k: exp_meta.get(k) for k in
+              ("path", "source", "synthetic", "bench_profile", "seed", "n_sequences",
+               "n_steps")},
               "fea": {k: fea.meta.get(k) for k in ("mesh", "solver", "material",
                                                    "thetas_done_deg", "failures")},
               "folds": [f.name for f in fold_list], "model_cache": counts},
@@ -320,11 +366,41 @@ def _run(cfg: GeneralisationConfig, out: Path, stage: Path) -> GeneralisationRes
         (stage / "models" / "inputs.json").write_text(json.dumps(
             {"inputs": ["pressure_mpa", "theta_rad"], "outputs": POSITION}, indent=2))
     _copy_tuning_records(cfg, jobs, stage)
-    t0 = time.perf_counter()
-    write_report(result, cfg, folder=stage)
-    timings["report_s"] = time.perf_counter() - t0
-    write_manifest(stage / "manifest.json", build_manifest(cfg, exp_meta, timings, counts))
+    with contextlib.closing(phase.bar), phase("report_s"):
+        write_report(result, cfg, folder=stage)
+    write_manifest(stage / "manifest.json",
+                   build_manifest(cfg, exp_meta, phase.timings, counts))
     return result
+
+
+def _score(cfg: GeneralisationConfig, fold_list, trained: list[list[Surrogate]],
+           sources: dict[str, pd.DataFrame],
+           references: dict[str, list[tuple[str, pd.DataFrame]]],
+           per_theta_recordings: bool) -> tuple[list, list, list, list]:
+    """Every fold x seed's models, and the reference rows, on every source.
+
+    ``references`` maps a source to the ``(row name, table)`` pairs scored on it beside the
+    models (:func:`studies.scoring.score_reference`). Returns the pooled score rows, the rows
+    per angle (the recordings' only if ``per_theta_recordings``), the per-step error frames
+    and the prediction frames of the first fold and seed.
+    """
+    pooled, by_theta, errors, preds = [], [], [], []
+    for i, (job_fold, seed, models) in enumerate(_by_fold_and_seed(fold_list, cfg, trained)):
+        tags = {"protocol": job_fold.protocol, "fold": job_fold.name, "seed": seed,
+                "trained_thetas_deg": job_fold.trained_label,
+                "heldout_theta_deg": job_fold.heldout_theta_deg}
+        for name, df in sources.items():
+            parts = [score_source(models, name, df, fold=job_fold, keep_predictions=i == 0)]
+            parts += [score_reference(row, name, df, table, fold=job_fold,
+                                      keep_predictions=i == 0)
+                      for row, table in references.get(name, [])]
+            for p, b, e, tr in parts:
+                pooled += [dict(r, **tags) for r in p]
+                if name in ("fea", "bench-truth") or per_theta_recordings:
+                    by_theta += [dict(r, **tags) for r in b]
+                errors += [x.assign(fold=job_fold.name, seed=seed) for x in e]
+                preds += tr
+    return pooled, by_theta, errors, preds
 
 
 def _jobs(cfg: GeneralisationConfig, fold_list, train: pd.DataFrame):
@@ -379,9 +455,11 @@ def compare_at_theta(model, name: str, cfg: GeneralisationConfig, png: Path) -> 
     if fea.failures:
         raise ValueError(f"FEA failed at theta = {fea.failures}")
     from studies.atomic import atomic_path
+    from studies.report_header import data_note
 
     surrogate = Surrogate(name, model, needs_true_past=getattr(model, "protocol", None) == "A")
     pooled, _, _, preds = score_source([surrogate], "fea", fea.data)
+    note = f"{name} against the FEA; pressures of the test split of {data_note(exp_meta, None)}"
     with atomic_path(png) as tmp:
-        plot_trajectories(pd.concat(preds, ignore_index=True), cfg.thetas_deg, tmp)
+        plot_trajectories(pd.concat(preds, ignore_index=True), cfg.thetas_deg, tmp, note=note)
     return pd.DataFrame(pooled)

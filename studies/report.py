@@ -16,7 +16,10 @@ import numpy as np
 import pandas as pd
 
 from studies.atomic import output_set
+from studies.report_header import data_note, header
+from studies.report_reading import reading_the_table
 from studies.schema import software_versions
+from studies.study_sources import recordings_source
 
 if TYPE_CHECKING:
     from studies.generalisation import GeneralisationConfig, GeneralisationResult
@@ -25,7 +28,8 @@ __all__ = ["PAPER_RMSE_MM", "table3", "write_report"]
 
 logger = logging.getLogger(__name__)
 
-#: The source study's RMSE (mm) per axis: (model, source) -> (x, y, z).
+#: The source study's RMSE (mm) per axis: (model, source) -> (x, y, z). Its ``experiment`` is
+#: real recordings; ours sit beside them whatever their source (``bench`` or ``experiment``).
 PAPER_RMSE_MM = {
     ("ESN-tuned", "experiment"): (5.72162, 4.63309, 15.74720),
     ("LSTM-A", "experiment"): (1.66453, 0.83381, 0.83234),
@@ -42,9 +46,11 @@ def table3(scores: pd.DataFrame) -> pd.DataFrame:
                               values=["rmse_mm", "nrmse", "max_abs_mm"])
     wide.columns = [f"{metric}_{axis}" for metric, axis in wide.columns]
     wide = wide.reset_index()
+    paper_source = ["experiment" if s not in ("fea", "bench-truth") else s
+                    for s in wide["source"]]
     for i, a in enumerate(AXES):
         wide[f"paper_rmse_{a}_mm"] = [PAPER_RMSE_MM.get((m, s), (np.nan,) * 3)[i]
-                                      for s, m in zip(wide["source"], wide["model"], strict=True)]
+                                      for s, m in zip(paper_source, wide["model"], strict=True)]
     order = [c for a in AXES for c in (f"rmse_mm_{a}", f"paper_rmse_{a}_mm")]
     order += [f"nrmse_{a}" for a in AXES] + [f"max_abs_mm_{a}" for a in AXES]
     return wide[["source", "model", *order]]
@@ -127,8 +133,13 @@ def plot_rmse_vs_theta(by_theta: pd.DataFrame, path: Path, note: str = "") -> Pa
 
 def plot_trajectories(traj: pd.DataFrame, thetas: tuple[float, ...], path: Path,
                       source: str = "fea", note: str = "") -> Path | None:
-    """Predicted vs simulated tip over one test sequence for a few angles; ``note`` as the
-    figure's title."""
+    """Predicted vs target tip over one test sequence for a few angles, with the pressure
+    under each; ``note`` as the figure's title.
+
+    Every sample is the tip at the end of a step's hold, so each is drawn as a stair over its
+    step (``drawstyle="steps-post"`` from the step's command time, as the pressure); a model
+    with an interval (``{axis}_lo_mm`` / ``{axis}_hi_mm`` columns) gets a shaded band.
+    """
     plt = _plt()
     sub = traj[traj["source"] == source]
     if sub.empty:
@@ -137,17 +148,27 @@ def plot_trajectories(traj: pd.DataFrame, thetas: tuple[float, ...], path: Path,
     picks = [float(have[np.argmin(np.abs(have - t))]) for t in thetas]
     picks = list(dict.fromkeys(picks))
     sid = sub["sequence_id"].iloc[0]
-    fig, axes = plt.subplots(len(picks), 3, figsize=(13, 2.8 * len(picks)), squeeze=False)
+    fig, axes = plt.subplots(2 * len(picks), 3, figsize=(13, 3.8 * len(picks)), squeeze=False,
+                             gridspec_kw={"height_ratios": [3, 1] * len(picks)})
     for r, t in enumerate(picks):
         seq = sub[(sub["theta_deg"] == t) & (sub["sequence_id"] == sid)]
+        first = seq[seq["model"] == seq["model"].iloc[0]]
         for c, a in enumerate(AXES):
-            ax = axes[r, c]
-            first = seq[seq["model"] == seq["model"].iloc[0]]
-            ax.plot(first["time_s"], first[f"{a}_mm"], "k-", lw=2.2, label=f"{source} (target)")
-            for m, g in seq.groupby("model", sort=False):
-                ax.plot(g["time_s"], g[f"{a}_pred_mm"], lw=1, label=m)
+            ax, pax = axes[2 * r, c], axes[2 * r + 1, c]
+            pax.sharex(ax)
+            ax.plot(first["time_s"], first[f"{a}_mm"], "k-", lw=2.2, drawstyle="steps-post",
+                    label=f"{source} (target)")
+            for k, (m, g) in enumerate(seq.groupby("model", sort=False)):
+                line, = ax.plot(g["time_s"], g[f"{a}_pred_mm"], lw=1, drawstyle="steps-post",
+                                color=f"C{k}", label=m)
+                if f"{a}_lo_mm" in g and g[f"{a}_lo_mm"].notna().all():
+                    ax.fill_between(g["time_s"], g[f"{a}_lo_mm"], g[f"{a}_hi_mm"], step="post",
+                                    color=line.get_color(), alpha=0.2, lw=0)
             ax.set_title(f"theta = {t:g} deg, sequence {sid}: {a}", fontsize=9)
             ax.set_ylabel(f"{a} (mm)")
+            ax.tick_params(labelbottom=False)
+            pax.plot(first["time_s"], first["pressure_mpa"], "k-", lw=1, drawstyle="steps-post")
+            pax.set_ylabel("p (MPa)")
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
     axes[0, -1].legend(fontsize=7)
@@ -180,7 +201,7 @@ def write_report(result: GeneralisationResult, cfg: GeneralisationConfig,
         if split:
             t3.to_csv(target("table3.csv"), index=False)
         result.errors.to_parquet(target("errors.parquet"), index=False)
-        note = f"{cfg.protocol}; {data_note(result)}"
+        note = f"{cfg.protocol}; {data_note(result.meta['recordings'], cfg.mode)}"
         plot_histograms(result.errors, target("error_histograms.png"), note=note)
         plot_rmse_vs_theta(result.scores_by_theta, target("rmse_vs_theta.png"), note=note)
         traj = target("trajectories.png")
@@ -195,13 +216,6 @@ def write_report(result: GeneralisationResult, cfg: GeneralisationConfig,
     return path
 
 
-def data_note(result: GeneralisationResult) -> str:
-    """One line on where the recordings came from (SYNTHETIC for the virtual bench)."""
-    exp = result.meta.get("experiment", {})
-    kind = "SYNTHETIC (virtual bench)" if exp.get("synthetic") else "recorded"
-    return f"data: {kind}, {Path(str(exp.get('path'))).name}"
-
-
 def _protocol_outputs(result: GeneralisationResult, cfg: GeneralisationConfig, target) -> str:
     """Write the fold protocol's tables and figures; returns their Markdown section."""
     from studies.report_protocols import (
@@ -211,7 +225,8 @@ def _protocol_outputs(result: GeneralisationResult, cfg: GeneralisationConfig, t
         rmse_vs_n,
     )
 
-    note = f"{cfg.protocol}; {data_note(result)}"
+    recordings = result.meta["recordings"]
+    note = f"{cfg.protocol}; {data_note(recordings, cfg.mode)}"
     held = heldout_table(result.scores)
     held.to_csv(target("heldout_table.csv"), index=False)
     by = result.scores_by_theta
@@ -219,9 +234,9 @@ def _protocol_outputs(result: GeneralisationResult, cfg: GeneralisationConfig, t
     plot_rmse_vs_distance(by, target("rmse_vs_distance.png"), source, note)
     text = f"""## {cfg.protocol}: RMSE (mm) at the held-out angles
 
-One row per fold and model; columns per source and axis (`experiment` = the held-out angles'
-test recordings; `fea` / `bench-truth` = the held-out angles of the fold). Also
-`heldout_table.csv`.
+One row per fold and model; columns per source and axis (`{recordings_source(recordings)}` =
+the held-out angles' test recordings; `fea` / `bench-truth` = the held-out angles of the fold).
+Also `heldout_table.csv`.
 
 {_markdown_table(held)}
 
@@ -243,6 +258,19 @@ trained on. Also `rmse_vs_n.csv`, figure `rmse_vs_n.png`.
     return text
 
 
+def _reference_rows(t3: pd.DataFrame) -> str:
+    """What the table's rows that are not learned models are (those it has)."""
+    from studies.generalisation import CALIBRATED_FEA, REFERENCE_GAP
+
+    about = {REFERENCE_GAP: "the bench truth scored against the nominal FEA: the gap the "
+                            "bench builds in, which every model's `fea` score contains",
+             CALIBRATED_FEA: "the FEA with the material calibrated on the training "
+                             "recordings only"}
+    rows = [f"`{m}` on `{s}` is {about[m]}" for s, m in zip(t3["source"], t3["model"],
+                                                            strict=True) if m in about]
+    return " Rows that are not learned models: " + "; ".join(rows) + "." if rows else ""
+
+
 def _report_text(result: GeneralisationResult, cfg: GeneralisationConfig,
                  t3: pd.DataFrame | None, has_trajectories: bool, protocol_md: str) -> str:
     models = "\n".join(
@@ -251,7 +279,10 @@ def _report_text(result: GeneralisationResult, cfg: GeneralisationConfig,
     failures = ("none" if not result.fea_failures else
                 "; ".join(f"{f['theta_deg']:g}°: {f['reason']}" for f in result.fea_failures))
     traj_png = "trajectories.png" if has_trajectories else "-"
-    exp = result.meta["experiment"]
+    recordings = result.meta["recordings"]
+    recorded = recordings_source(recordings)
+    kind = ("SYNTHETIC noisy recordings of the virtual bench" if recorded == "bench" else
+            "real recordings")
     if t3 is not None:
         rmse_cols = ["source", "model"] + [c for c in t3.columns
                                            if "rmse" in c and "nrmse" not in c]
@@ -261,11 +292,13 @@ def _report_text(result: GeneralisationResult, cfg: GeneralisationConfig,
 
 {_markdown_table(t3[rmse_cols])}
 
-Sources: `experiment` = the test split (noisy recordings); `fea` = FEA tip of every test
-pressure sequence at {len(cfg.thetas_deg)} angles; `bench-truth` = the bench actuator's
-noise-free truth at the same angles. `LSTM-A` sees the true past positions (one-step-ahead,
-as the source study's LSTM did); `LSTM-A-free` and the ESNs run free.
+Sources: `{recorded}` = the test split ({kind}; the source study's numbers beside it are
+its real recordings); `fea` = FEA tip of every test pressure sequence at
+{len(cfg.thetas_deg)} angles; `bench-truth` = the bench actuator's noise-free truth at the
+same angles. `LSTM-A` sees the true past positions (one-step-ahead, as the source study's
+LSTM did); `LSTM-A-free` and the ESNs run free.{_reference_rows(t3)}
 
+{reading_the_table(t3, cfg, recorded, recordings)}
 ## NRMSE and maximum error
 
 {_markdown_table(t3[other_cols])}
@@ -275,18 +308,14 @@ as the source study's LSTM did); `LSTM-A-free` and the ESNs run free.
     counts = result.meta.get("model_cache", {})
     return f"""# Generalisation study ({cfg.protocol})
 
-{cfg.description or "Train on the printed angles, score on angles never seen."}
-
-Experimental data: `{exp.get('path')}` (source `{exp.get('source')}`,
-synthetic: {exp.get('synthetic')}){" — SYNTHETIC recordings of the virtual bench, made from "
-"the FEA; no real actuator was measured" if exp.get('synthetic') else ""}.
-
+{header(recordings, cfg)}
 {tables}
 ## Figures
 
 - Error histograms (Fig. 9 analogue): `error_histograms.png`
 - RMSE against theta, printed angles dotted: `rmse_vs_theta.png`
-- Predicted vs simulated trajectories: `{traj_png}`
+- Predicted vs simulated trajectories, drawn as stairs (one sample per step, at the end of
+  its hold) above the pressure; shaded: a model's interval where it has one: `{traj_png}`
 
 ## What was run
 

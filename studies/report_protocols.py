@@ -1,7 +1,8 @@
 """Tables and figures of the fold protocols (leave-one-angle-out, n-printed).
 
 - :func:`heldout_table`: RMSE per held-out angle (or fold), model and axis, on the recordings
-  (``experiment``), the FEA and the bench truth at the fold's held-out angles.
+  (source ``bench`` for the synthetic bench, ``experiment`` for real ones), the FEA and the
+  bench truth at the fold's held-out angles.
 - :func:`rmse_vs_n`: the mean over subsets of the RMSE at the unseen angles, per number of
   printed angles n.
 - :func:`plot_rmse_vs_distance`: RMSE at each scored angle against its distance to the nearest
@@ -52,7 +53,7 @@ def rmse_vs_n(scores: pd.DataFrame) -> pd.DataFrame:
 def plot_rmse_vs_distance(by_theta: pd.DataFrame, path: Path, source: str, note: str) -> Path:
     """RMSE per axis at every scored angle of every fold against the distance to the fold's
     nearest trained angle, one colour per model; the recordings at held-out angles
-    (``experiment``, distance > 0) as large squares."""
+    (any source but ``fea`` and ``bench-truth``, distance > 0) as large squares."""
     plt = _plt()
     fig, axes = plt.subplots(1, 3, figsize=(14, 4), sharex=True)
     models = list(dict.fromkeys(by_theta["model"]))
@@ -65,7 +66,7 @@ def plot_rmse_vs_distance(by_theta: pd.DataFrame, path: Path, source: str, note:
                     label=f"{m} ({source})")
             mean = g.groupby("distance_deg")["rmse_mm"].mean()
             ax.plot(mean.index, mean.to_numpy(), "-", color=colours[m], lw=1)
-            rec = sub[(sub["model"] == m) & (sub["source"] == "experiment")
+            rec = sub[(sub["model"] == m) & ~sub["source"].isin(["fea", "bench-truth"])
                       & (sub["distance_deg"] > 0)]
             ax.plot(rec["distance_deg"], rec["rmse_mm"], "s", color=colours[m], ms=8,
                     mfc="none", label=f"{m} (recordings, held out)")

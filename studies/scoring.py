@@ -15,7 +15,8 @@ from esn import max_abs_error, nrmse, rmse
 from studies.protocols import Fold, nearest_distance_deg
 from studies.surrogates import Surrogate
 
-__all__ = ["AXES", "POSITION", "score_rows", "score_source", "sequences_of"]
+__all__ = ["AXES", "POSITION", "score_reference", "score_rows", "score_source",
+           "sequences_of"]
 
 AXES = ("x", "y", "z")
 POSITION = [f"{a}_mm" for a in AXES]
@@ -61,7 +62,8 @@ def score_source(models: list[Surrogate], source: str, df: pd.DataFrame,
     models
         Trained surrogates.
     source
-        Label of the source (``experiment``, ``fea``, ``bench-truth``).
+        Label of the source (``bench`` or ``experiment`` for the test recordings, ``fea``,
+        ``bench-truth``).
     df
         The source's tidy table.
     y_cols
@@ -76,33 +78,73 @@ def score_source(models: list[Surrogate], source: str, df: pd.DataFrame,
     -------
     pooled, by_theta, errors, predictions
         Lists of score rows (dicts), of score rows per angle, of per-step error frames and of
-        prediction frames. Nothing is pooled when no angle of ``df`` is held out.
+        prediction frames. Nothing is pooled when no angle of ``df`` is held out. A model
+        with an interval (:meth:`studies.surrogates.Surrogate.predict_interval`) adds
+        ``{axis}_lo_mm`` and ``{axis}_hi_mm`` to its predictions.
     """
     X, Y, T, keys = sequences_of(df, y_cols)
+    out: tuple[list, list, list, list] = ([], [], [], [])
+    for m in models:
+        P, lo, hi = m.predict_interval(X, T, Y) if keep_predictions else (
+            m.predict(X, T, Y), None, None)
+        _add(out, _scored(m.name, source, keys, X, T, Y, P, fold, keep_predictions, lo,
+                           hi))
+    return out
+
+
+def score_reference(name: str, source: str, target: pd.DataFrame, reference: pd.DataFrame,
+                    fold: Fold | None = None, keep_predictions: bool = True):
+    """Score a table that is not a model (the nominal FEA, the calibrated FEA, the bench
+    truth) against a source, as :func:`score_source` scores a model.
+
+    ``target`` and ``reference`` are tidy tables over the same angles, sequences and steps;
+    ``reference``'s tip is the "prediction" of a row named ``name``.
+    """
+    X, Y, T, keys = sequences_of(target)
+    _, P, _, ref_keys = sequences_of(reference)
+    if ref_keys != keys or any(len(p) != len(y) for p, y in zip(P, Y, strict=True)):
+        raise ValueError(f"{name}: the reference table does not cover the {source} table's "
+                         "angles, sequences and steps")
+    out: tuple[list, list, list, list] = ([], [], [], [])
+    _add(out, _scored(name, source, keys, X, T, Y, P, fold, keep_predictions))
+    return out
+
+
+def _add(out: tuple, part: tuple) -> None:
+    for acc, new in zip(out, part, strict=True):
+        acc += new
+
+
+def _scored(name: str, source: str, keys: list, X: list, T: list, Y: list, P: list,
+            fold: Fold | None, keep_predictions: bool, lo: list | None = None,
+            hi: list | None = None):
+    """The four outputs of :func:`score_source` for one model's predictions ``P`` of the
+    sequences ``keys`` (inputs ``X``, times ``T``, targets ``Y``; bands ``lo``/``hi``)."""
     thetas = np.array([k[0] for k in keys])
     held = np.ones(len(keys), bool) if fold is None or fold.heldout_thetas_deg is None else \
         np.isin(thetas, fold.heldout_thetas_deg)
-    pooled, by_theta, errors, preds = [], [], [], []
-    for m in models:
-        P = m.predict(X, T, Y)
-        if held.any():
-            idx = np.flatnonzero(held)
-            pooled += score_rows(m.name, source, [Y[i] for i in idx], [P[i] for i in idx])
-        for theta in np.unique(thetas):
-            idx = np.flatnonzero(thetas == theta)
-            extra = {} if fold is None else {
-                "distance_deg": nearest_distance_deg(float(theta), fold.train_thetas_deg)}
-            by_theta += score_rows(m.name, source, [Y[i] for i in idx], [P[i] for i in idx],
-                                   theta_deg=float(theta), **extra)
-        err = np.abs(np.concatenate(Y) - np.concatenate(P))
-        th = np.concatenate([np.full(len(y), t) for y, t in zip(Y, thetas, strict=True)])
-        errors.append(pd.DataFrame({"model": m.name, "source": source, "theta_deg": th,
-                                    **{f"abs_error_{a}_mm": err[:, i]
-                                       for i, a in enumerate(AXES)}}))
-        if keep_predictions:
-            for (theta, sid), t, y, p in zip(keys, T, Y, P, strict=True):
-                preds.append(pd.DataFrame({
-                    "model": m.name, "source": source, "theta_deg": theta, "sequence_id": sid,
-                    "time_s": t, **{f"{a}_mm": y[:, i] for i, a in enumerate(AXES)},
-                    **{f"{a}_pred_mm": p[:, i] for i, a in enumerate(AXES)}}))
+    pooled, by_theta, preds = [], [], []
+    if held.any():
+        idx = np.flatnonzero(held)
+        pooled += score_rows(name, source, [Y[i] for i in idx], [P[i] for i in idx])
+    for theta in np.unique(thetas):
+        idx = np.flatnonzero(thetas == theta)
+        extra = {} if fold is None else {
+            "distance_deg": nearest_distance_deg(float(theta), fold.train_thetas_deg)}
+        by_theta += score_rows(name, source, [Y[i] for i in idx], [P[i] for i in idx],
+                               theta_deg=float(theta), **extra)
+    err = np.abs(np.concatenate(Y) - np.concatenate(P))
+    th = np.concatenate([np.full(len(y), t) for y, t in zip(Y, thetas, strict=True)])
+    errors = [pd.DataFrame({"model": name, "source": source, "theta_deg": th,
+                            **{f"abs_error_{a}_mm": err[:, i] for i, a in enumerate(AXES)}})]
+    if keep_predictions:
+        for k, ((theta, sid), x, t, y, p) in enumerate(zip(keys, X, T, Y, P, strict=True)):
+            band = {} if lo is None else {
+                **{f"{a}_lo_mm": lo[k][:, i] for i, a in enumerate(AXES)},
+                **{f"{a}_hi_mm": hi[k][:, i] for i, a in enumerate(AXES)}}
+            preds.append(pd.DataFrame({
+                "model": name, "source": source, "theta_deg": theta, "sequence_id": sid,
+                "time_s": t, "pressure_mpa": x[:, 0],
+                **{f"{a}_mm": y[:, i] for i, a in enumerate(AXES)},
+                **{f"{a}_pred_mm": p[:, i] for i, a in enumerate(AXES)}, **band}))
     return pooled, by_theta, errors, preds

@@ -1,13 +1,15 @@
 """Study configuration files: TOML in, a checked :class:`GeneralisationConfig` out.
 
 A configuration names the data, the angles, the protocol, the models with their budgets, the
-FEA settings and how to run (``studies/configs/`` ships ``paper.toml``, ``quick.toml`` and
-``loao.toml``)::
+FEA settings and how to run (``studies/configs/`` ships ``paper.toml``, ``quick.toml``,
+``hard.toml``, ``loao.toml`` and ``nprinted.toml``)::
 
     [study]
     description = "what this run is and what it cuts"
+    mode = "quick"                     # quick | full (said in the report header)
     [data]
     path = "my_recordings.parquet"     # default: the shipped (synthetic) bench dataset
+    bench_profile = "hard"             # or: the shipped hard bench (default | hard), no path
     split_column = "split"             # train / test per sequence
     [angles]
     score = "35:145:5"                 # FEA / bench-truth angles (or a list of degrees)
@@ -17,8 +19,9 @@ FEA settings and how to run (``studies/configs/`` ships ``paper.toml``, ``quick.
     n = [2, 3, 4]                      # subset sizes (n-printed only)
     [[models]]
     name = "ESN-fixed"
-    kind = "esn"                       # esn | esn-tuned | lstm | arx | windowed-linear
+    kind = "esn"                       # one of studies.surrogates.KINDS
     params = { sizes = [100, 300], n_folds = 3 }
+    ensemble = { members = 8, bootstrap = true }   # optional: a mean and a 90 % interval
     [fea]
     mesh_size_mm = 4.0                 # also wall_size_mm, order, material, cache_dir
     solver = { rtol = 1e-5 }           # any field of fea.SolverSettings
@@ -31,8 +34,8 @@ Every section, key and value is checked: a wrong one is a :class:`studies.errors
 that names the file, the key and what is allowed (the CLI prints it in one line, exit 2).
 
 >>> cfg = load_config(config_path("quick"))
->>> cfg.protocol, [e.name for e in cfg.model_entries]
-('printed-split', ['ESN-fixed', 'ESN-tuned', 'Linear-window', 'LSTM'])
+>>> cfg.protocol, cfg.mode, [e.name for e in cfg.model_entries]
+('printed-split', 'quick', ['ESN-fixed', 'ESN-tuned', 'Linear-window', 'LSTM', 'ARX'])
 """
 
 from __future__ import annotations
@@ -44,6 +47,7 @@ from typing import Any
 
 from studies.errors import ConfigError
 from studies.protocols import PROTOCOLS
+from studies.study_sources import BENCH_PROFILES
 from studies.surrogates import KINDS, NOT_AVAILABLE, ModelEntry
 
 __all__ = ["CONFIG_DIR", "config_path", "load_config", "parse_config"]
@@ -52,15 +56,15 @@ __all__ = ["CONFIG_DIR", "config_path", "load_config", "parse_config"]
 CONFIG_DIR = Path(__file__).with_name("configs")
 
 _SECTIONS = {
-    "study": {"description"},
-    "data": {"path", "split_column"},
+    "study": {"description", "mode"},
+    "data": {"path", "split_column", "bench_profile"},
     "angles": {"score", "trajectories"},
     "protocol": {"kind", "n"},
     "models": None,  # an array of tables, checked entry by entry
     "fea": {"mesh_size_mm", "wall_size_mm", "order", "material", "cache_dir", "solver"},
     "run": {"seeds", "workers", "dask", "model_cache", "progress"},
 }
-_MODEL_KEYS = {"name", "kind", "params"}
+_MODEL_KEYS = {"name", "kind", "params", "ensemble"}
 
 
 def config_path(name: str) -> Path:
@@ -152,7 +156,10 @@ def _model(w: _Where, i: int, raw: Any) -> ModelEntry:
             checked.append((k, spec[k].check(v)))
         except ValueError as exc:
             raise w.error(f"{where} ({name}) params.{k}", str(exc), v) from None
-    return ModelEntry(name, kind, tuple(checked))
+    try:
+        return ModelEntry(name, kind, tuple(checked), ensemble=m.get("ensemble"))
+    except ValueError as exc:
+        raise ConfigError(f"{w.source}: {where} ({name}) {exc}") from None
 
 
 def _fea(w: _Where, fea: dict) -> dict:
@@ -197,7 +204,7 @@ def parse_config(data: dict, source: str = "<config>", **overrides) -> Any:
     ``overrides`` replace fields of the result (e.g. ``out_dir``, ``progress``). Raises
     :class:`ConfigError` naming ``source``, the key and what is allowed.
     """
-    from studies.generalisation import GeneralisationConfig
+    from studies.generalisation import MODES, GeneralisationConfig
 
     w = _Where(source)
     w.known(data, set(_SECTIONS), "[top level]")
@@ -206,6 +213,11 @@ def parse_config(data: dict, source: str = "<config>", **overrides) -> Any:
         w.known(table, _SECTIONS[k], k)
     kw: dict[str, Any] = {"config_file": source}
     kw["description"] = w.value(sec["study"], "description", "study", str, "a string", "")
+    kw["mode"] = w.value(sec["study"], "mode", "study", str, "one of " + ", ".join(MODES),
+                         None, ok=lambda v: v in MODES)
+    kw["bench_profile"] = w.value(sec["data"], "bench_profile", "data", str,
+                                  "one of " + ", ".join(BENCH_PROFILES), "default",
+                                  ok=lambda v: v in BENCH_PROFILES)
     kw["experiment_path"] = w.value(sec["data"], "path", "data", str, "a file path", None)
     kw["split_column"] = w.value(sec["data"], "split_column", "data", str, "a column name",
                                  "split")

@@ -1,6 +1,8 @@
 """The data a generalisation study trains and scores on: the recordings, the FEA, the truth.
 
-- :func:`load_experiment`: the tidy recordings with their train/test split column.
+- :func:`load_experiment`: the tidy recordings with their train/test split column (the shipped
+  bench dataset of a profile, or the user's file); :func:`recordings_source` names them
+  (``bench`` for synthetic recordings, ``experiment`` for real ones).
 - :func:`fea_scoring_data`: the FEA tip of every test pressure sequence at every scored angle,
   through the curve sweep (:func:`studies.sweep.fea_dataset`: cached, local processes or Dask).
 - :func:`bench_truth_data`: on the virtual bench, its actuator's noise-free truth there.
@@ -17,19 +19,33 @@ import pandas as pd
 
 from studies.scoring import POSITION
 
-__all__ = ["bench_truth_data", "fea_scoring_data", "load_experiment", "material_preset"]
+__all__ = ["BENCH_PROFILES", "bench_truth_data", "fea_scoring_data", "load_experiment",
+           "material_preset", "recordings_source"]
 
 logger = logging.getLogger(__name__)
 
 
+#: The bench profiles a study can take its shipped recordings from.
+BENCH_PROFILES = ("default", "hard")
+
+
+def recordings_source(meta: dict) -> str:
+    """The ``source`` label of a dataset's test recordings in the study's tables: ``bench``
+    for synthetic recordings (the virtual bench), ``experiment`` for real ones only."""
+    return "bench" if meta.get("synthetic") or meta.get("source") == "bench" else "experiment"
+
+
 def load_experiment(cfg) -> tuple[pd.DataFrame, dict]:
+    """The recordings of ``cfg`` (a table with a ``split`` column) and their metadata (with
+    ``path``); the shipped bench dataset of ``cfg.bench_profile`` if no path is given."""
     from studies.errors import StudiesError
     from studies.schema import read_dataset
 
     if cfg.experiment_path is None:
         from studies.shipped import bench_dataset_path
 
-        path = bench_dataset_path()
+        path = bench_dataset_path() if cfg.bench_profile == "default" else \
+            bench_dataset_path(cfg.bench_profile)
     else:
         path = Path(cfg.experiment_path)
     df, meta = read_dataset(path)

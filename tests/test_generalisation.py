@@ -8,8 +8,10 @@ import pytest
 
 from fea import SolverSettings
 from geometry import MeshSettings
-from studies.bench import bench_dataset
-from studies.generalisation import GeneralisationConfig, run
+from studies.bench import bench_dataset, bench_truth
+from studies.bench_params import BenchParams
+from studies.curves import AngleInterpolatedCurves
+from studies.generalisation import REFERENCE_GAP, GeneralisationConfig, run
 from studies.schema import write_dataset
 from studies.sequences import generate_sequences
 from studies.shipped import write_curves_table
@@ -40,14 +42,19 @@ def study(tmp_path_factory):
         surrogates=SurrogateConfig(esn_sizes=(60, 120), n_folds=2, tune_trials=3,
                                    tune_rounds=1, lstm_hidden=8, lstm_epochs=3),
         trajectory_thetas_deg=(90.0,), progress=False, model_cache_dir=str(tmp / "models"))
-    return run(cfg)
+    result = run(cfg)
+    # what the reference-gap test recomputes the gap from
+    result.curves, result.test = curves, df[df["split"] == "test"]
+    result.params = BenchParams(**meta["bench_params"])
+    return result
 
 
 def test_every_cell_is_filled_with_a_finite_number(study):
     models = {m.name for m in study.models}
     assert models == {"ESN-fixed", "ESN-tuned", "Linear-window", "LSTM-A", "LSTM-A-free"}
-    s = study.scores
-    full = pd.MultiIndex.from_product([sorted(models), ["bench-truth", "experiment", "fea"],
+    s = study.scores[study.scores["model"] != REFERENCE_GAP]
+    # the bench's recordings are synthetic: source "bench", never "experiment"
+    full = pd.MultiIndex.from_product([sorted(models), ["bench", "bench-truth", "fea"],
                                        ["x", "y", "z"]])
     got = pd.MultiIndex.from_frame(s[["model", "source", "axis"]]).sort_values()
     assert got.equals(full.sort_values())
@@ -55,6 +62,24 @@ def test_every_cell_is_filled_with_a_finite_number(study):
     by = study.scores_by_theta
     assert set(by["theta_deg"]) == set(THETAS)
     assert np.isfinite(by["rmse_mm"]).all()
+
+
+def test_the_reference_gap_is_the_bench_truth_against_the_nominal_fea(study):
+    """Recomputed here from the curves and the bench model, sequence by sequence."""
+    interp = AngleInterpolatedCurves(study.curves)
+    sq = np.zeros(3)
+    n = 0
+    for theta in THETAS:
+        for _, g in study.test.drop_duplicates(["sequence_id", "step"]).groupby("sequence_id"):
+            g = g.sort_values("step")
+            truth = bench_truth(interp, theta, g["pressure_mpa"], g["hold_s"], study.params)
+            fea = study.curves[theta].tip_at(g["pressure_mpa"].to_numpy())
+            sq += ((truth - fea) ** 2).sum(axis=0)
+            n += len(g)
+    gap = study.scores[(study.scores["model"] == REFERENCE_GAP)]
+    assert set(gap["source"]) == {"fea"}
+    np.testing.assert_allclose(gap.sort_values("axis")["rmse_mm"], np.sqrt(sq / n), rtol=1e-9)
+    assert (gap["rmse_mm"] > 0.05).all()  # the bench is warped away from the FEA
 
 
 def test_report_files_are_written(study):
@@ -65,6 +90,17 @@ def test_report_files_are_written(study):
     report = (out / "report.md").read_text()
     assert "Table 3" in report and "5.722" in report  # the source study's numbers beside ours
     assert (out / "models" / "ESN-tuned.npz").is_file()
+    assert "- **Data**: SYNTHETIC" in report and "- **Bench profile**: default" in report
+    assert "- **Mode**: not stated" in report  # a configuration that does not say
+    assert "## Reading the table" in report and REFERENCE_GAP in report
+
+
+def test_synthetic_data_is_never_called_experiment_in_the_outputs(study):
+    out = study.out_dir
+    for name in ("report.md", "scores.csv", "scores_by_theta.csv", "table3.csv"):
+        assert "experiment" not in (out / name).read_text().lower(), name
+    traj = study.trajectories
+    assert {"pressure_mpa", "time_s"} <= set(traj.columns)
 
 
 def test_seen_angles_score_better_than_unseen_for_the_esn_on_bench_truth(study):

@@ -27,7 +27,7 @@ def with_(section: str, key: str, value):
 
 
 def test_the_shipped_configurations_load():
-    for name in ("paper", "quick", "loao", "nprinted"):
+    for name in ("paper", "quick", "hard", "loao", "nprinted"):
         cfg = load_config(config_path(name))
         assert cfg.thetas_deg[0] == 35.0 and len(cfg.thetas_deg) == 23
         assert cfg.description
@@ -38,14 +38,42 @@ def test_the_shipped_configurations_load():
 
 
 def test_quick_toml_is_the_quick_study_as_it_was_coded():
-    """Before the configuration files, quick mode was this SurrogateConfig with workers=2."""
+    """Before the configuration files, quick mode was this SurrogateConfig with workers=2;
+    the ARX anchor (issue 17) comes after today's models, so their scores keep their order."""
     before = SurrogateConfig(esn_sizes=(100, 300), n_folds=3, tune_trials=8, tune_rounds=2,
                              lstm_hidden=64, lstm_epochs=30)
     cfg = load_config(config_path("quick"))
-    assert cfg.model_entries == before.entries()
+    n = len(before.entries())
+    assert cfg.model_entries[:n] == before.entries()
+    assert [e.kind for e in cfg.model_entries[n:]] == ["arx"]
     assert cfg.seed_list == (42,) and cfg.workers == 2 and cfg.protocol == "printed-split"
     paper = load_config(config_path("paper"))
-    assert paper.model_entries == SurrogateConfig().entries()
+    assert paper.model_entries[:n] == SurrogateConfig().entries()
+    assert [e.kind for e in paper.model_entries[n:]] == ["arx"]
+
+
+def test_the_shipped_configurations_say_their_mode_and_profile():
+    modes = {name: load_config(config_path(name)).mode
+             for name in ("paper", "quick", "hard", "loao", "nprinted")}
+    assert modes == {"paper": "full", "quick": "quick", "hard": "quick", "loao": "quick",
+                     "nprinted": "quick"}
+    hard, quick = load_config(config_path("hard")), load_config(config_path("quick"))
+    assert hard.bench_profile == "hard" and quick.bench_profile == "default"
+    assert hard.model_entries == quick.model_entries  # quick-sized, on the other bench
+    assert quick.description.startswith("What quick mode cuts")
+
+
+@pytest.mark.parametrize(("data", "match"), [
+    (with_("study", "mode", "fast"), r"\[study\] mode must be one of quick, full, got 'fast'"),
+    (with_("data", "bench_profile", "harder"),
+     r"\[data\] bench_profile must be one of default, hard, got 'harder'"),
+    ({**with_("data", "bench_profile", "hard"), "data": {"bench_profile": "hard",
+                                                        "path": "mine.parquet"}},
+     r"bench_profile 'hard' picks a shipped bench dataset, but a data path"),
+])
+def test_a_wrong_mode_or_profile_names_the_key(data, match):
+    with pytest.raises(ConfigError, match=match):
+        parse_config(data, "s.toml")
 
 
 def test_a_good_config_reads():
@@ -76,8 +104,6 @@ def test_a_good_config_reads():
     (with_("fea", "solver", {"rtoll": 1}), r"\[fea.solver\] has no key 'rtoll'"),
     (with_("fea", "solver", {"rtol": "small"}), r"\[fea.solver\] rtol must be a float"),
     (with_("data", "split_column", 3), r"\[data\] split_column must be a column name"),
-    ({**GOOD, "models": [{"name": "H", "kind": "hybrid"}]},
-     r"\[\[models\]\] #1 \(H\) kind 'hybrid': the hybrid .* is not available yet"),
     ({**GOOD, "models": [{"name": "E", "kind": "esm"}]},
      r"\[\[models\]\] #1 \(E\) kind must be one of esn, esn-tuned, lstm, windowed-linear, arx"),
     ({**GOOD, "models": [{"name": "E", "kind": "esn", "params": {"size": [5]}}]},
@@ -90,7 +116,9 @@ def test_a_good_config_reads():
      r"params.protocols must be a non-empty list, each one of 'A', 'A-free', 'B'"),
     ({**GOOD, "models": [{"kind": "esn"}]}, r"\[\[models\]\] #1 needs a name"),
     ({**GOOD, "models": [{"name": "E", "kind": "esn", "colour": 1}]},
-     r"\[\[models\]\] #1 has no key 'colour'; allowed: kind, name, params"),
+     r"\[\[models\]\] #1 has no key 'colour'; allowed: ensemble, kind, name, params"),
+    ({**GOOD, "models": [{"name": "E", "kind": "esn", "ensemble": {"members": 0}}]},
+     r"#1 \(E\) ensemble members must be an integer >= 1, got 0"),
     ({**GOOD, "models": [{"name": "E", "kind": "esn"}, {"name": "E", "kind": "arx"}]},
      r"model names must differ"),
 ])
@@ -115,14 +143,14 @@ def test_the_cli_prints_one_line_and_exits_2(tmp_path):
         kind = "leave-one-angle-out"
         [[models]]
         name = "H"
-        kind = "hybrid"
+        kind = "hybird"
     """))
     done = subprocess.run([sys.executable, "-m", "studies.cli", "study", "run", str(path),
                            "--out", str(tmp_path / "out")], capture_output=True, text=True)
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1, done.stderr
-    assert lines[0].startswith("spatwin study: error: ") and "not available yet" in lines[0]
+    assert lines[0].startswith("spatwin study: error: ") and "kind must be one of" in lines[0]
     assert not (tmp_path / "out").exists()
 
 

@@ -103,7 +103,7 @@ def test_leave_one_angle_out_tables_and_figure(loao):
     out = loao / "a"
     scores = pd.read_csv(out / "scores.csv")
     assert set(scores["protocol"]) == {"leave-one-angle-out"}
-    exp = scores[scores["source"] == "experiment"]
+    exp = scores[scores["source"] == "bench"]  # the synthetic recordings: never "experiment"
     assert sorted(exp["heldout_theta_deg"].unique()) == [35.0, 60.0, 120.0, 145.0]
     assert len(exp) == 4 * 3 * 3  # held-out angles x models x axes
     for _, row in exp.drop_duplicates("fold").iterrows():
@@ -111,7 +111,8 @@ def test_leave_one_angle_out_tables_and_figure(loao):
         assert row["heldout_theta_deg"] not in trained and len(trained) == 3
     held = pd.read_csv(out / "heldout_table.csv")
     assert len(held) == 4 * 3
-    assert {"experiment_rmse_x_mm", "fea_rmse_z_mm", "bench-truth_rmse_y_mm"} <= set(held)
+    assert {"bench_rmse_x_mm", "fea_rmse_z_mm", "bench-truth_rmse_y_mm"} <= set(held)
+    assert not [c for c in held.columns if "experiment" in c]
     by = pd.read_csv(out / "scores_by_theta.csv")
     at = by[(by["theta_deg"] == by["heldout_theta_deg"]) & (by["source"] == "fea")]
     assert set(at["distance_deg"]) == {25.0} and len(at) == 4 * 3 * 3
@@ -122,7 +123,7 @@ def test_leave_one_angle_out_tables_and_figure(loao):
     # bench truth is the truth: the ESN's recordings error at a held-out angle includes the
     # sensor noise, its bench-truth error there does not
     e = held[held["model"] == "ESN"]
-    assert (e["bench-truth_rmse_x_mm"] <= e["experiment_rmse_x_mm"] + 1e-9).mean() >= 0.75
+    assert (e["bench-truth_rmse_x_mm"] <= e["bench_rmse_x_mm"] + 1e-9).mean() >= 0.75
 
 
 def test_a_rerun_reuses_every_model_and_compares_equal(loao):
@@ -162,8 +163,12 @@ def test_quick_toml_gives_the_quick_scores_of_before_the_configuration_files(tmp
     """``tests/data/quick_scores_before_configs.csv`` is the scores.csv of `make run` (then
     ``spatwin study generalisation --quick``) made before studies had configuration files,
     protocols and the model cache. On the machine that made it, quick.toml matched it cell for
-    cell (``==``); other BLAS builds sum in other orders, hence the tolerance here."""
+    cell (``==``); other BLAS builds sum in other orders, hence the tolerance here.
+
+    Since issue 17 the bench's recordings are source ``bench`` (they were ``experiment``), and
+    the study adds rows (the ARX anchor, the reference gap, ...): today's rows must not move."""
     ref = pd.read_csv(Path(__file__).with_name("data") / "quick_scores_before_configs.csv")
+    ref["source"] = ref["source"].replace({"experiment": "bench"})
     proc = _spatwin("study", "run", "studies/configs/quick.toml", "--out", str(tmp_path / "q"),
                     "--model-cache", str(tmp_path / "models"), "--no-progress",
                     cwd=Path(__file__).parents[1])
@@ -171,4 +176,7 @@ def test_quick_toml_gives_the_quick_scores_of_before_the_configuration_files(tmp
     assert proc.returncode == 0, err
     got = pd.read_csv(tmp_path / "q" / "scores.csv")
     assert list(got.columns[:len(ref.columns)]) == list(ref.columns)
-    pd.testing.assert_frame_equal(got[ref.columns], ref, rtol=1e-5)
+    assert "experiment" not in set(got["source"])
+    kept = got.merge(ref[["model", "source", "axis"]], on=["model", "source", "axis"])
+    pd.testing.assert_frame_equal(kept[ref.columns], ref, rtol=1e-5)
+    assert {"ARX", "bench truth (reference gap)"} <= set(got["model"])

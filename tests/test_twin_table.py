@@ -9,7 +9,7 @@ from scipy.interpolate import PchipInterpolator
 from twin import ResponseTableSimulator
 from twin.pchip import evaluate_piecewise, hermite_coefficients, pchip_slopes
 
-THETA = np.arange(35.0, 91.0, 5.0)  # half the 22-angle sweep; the mirror gives the rest
+THETA = np.arange(35.0, 91.0, 5.0)  # half the 23-angle sweep; the mirror gives the rest
 P = np.array([0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
 
 

@@ -5,6 +5,7 @@ study, and compare two runs.
   ``paper.toml``, ``quick.toml``, ``loao.toml``, ``nprinted.toml``).
 - ``spatwin study generalisation [--quick]``: shorthand for ``paper.toml`` / ``quick.toml``,
   with the data, mesh, worker and cache flags on top.
+- ``--bench-profile hard`` (either): run on the shipped hard bench dataset instead.
 - ``spatwin study compare DIR1 DIR2``: score differences cell by cell, manifest differences.
 """
 
@@ -15,6 +16,7 @@ import dataclasses
 from pathlib import Path
 
 from studies.commands._args import add_mesh_arguments, positive_int
+from studies.study_sources import BENCH_PROFILES
 
 NAME = "study"
 HELP = "run a study (a TOML configuration, or the generalisation study) or compare two runs"
@@ -58,6 +60,10 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model-cache", type=Path, default=None,
                    help="trained-model cache (default: the configuration's, "
                         ".cache/study-models)")
+    p.add_argument("--bench-profile", choices=BENCH_PROFILES, default=None,
+                   help="the shipped bench dataset to run on: default, or hard (per-print "
+                        "variation, Mullins softening, rate-dependent settling, camera bias); "
+                        "default: the configuration's")
     p.add_argument("--no-progress", action="store_true")
 
 
@@ -82,6 +88,8 @@ def _config(args: argparse.Namespace):
     overrides = {"out_dir": str(args.out), "progress": not args.no_progress}
     if args.workers is not None:
         overrides["workers"] = args.workers
+    if args.bench_profile is not None:
+        overrides["bench_profile"] = args.bench_profile
     if args.model_cache is not None:
         check_writable(args.model_cache, flag="--model-cache", folder=True)
         overrides["model_cache_dir"] = str(args.model_cache)

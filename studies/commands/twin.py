@@ -21,8 +21,11 @@ import time
 from pathlib import Path
 
 from studies.commands._args import (
+    add_design_arguments,
+    add_material_argument,
     add_mesh_arguments,
     angle_list,
+    design_from_args,
     positive_float,
     theta_deg,
 )
@@ -52,6 +55,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_mesh_arguments(parser, wall=False)
     parser.add_argument("--cache-dir", type=Path, default=None,
                         help="FEA curve cache (default: the one of `spatwin fea-dataset`)")
+    add_material_argument(parser)
+    add_design_arguments(parser)
     parser.add_argument("--dtype", choices=("float64", "float32"), default="float64",
                         help="arithmetic of the model's steps (float32: ~1.3x faster, tip "
                              "within ~1e-4 mm)")
@@ -106,9 +111,8 @@ def _make_table(args: argparse.Namespace) -> int:
     from tqdm.auto import tqdm
 
     from fea.curve import response_curve
-    from fea.presets import TPU_95A
+    from fea.material_file import load_material
     from fea.pressure_limit import check_pressure
-    from geometry import SPADesign
     from studies.atomic import check_writable
     from studies.commands.fea_dataset import fea_settings
     from studies.sweep import DEFAULT_CACHE_DIR
@@ -122,14 +126,15 @@ def _make_table(args: argparse.Namespace) -> int:
 
         curves = list(read_curves_table(args.curves).values())
     else:
-        mesh, solver = fea_settings(args)
+        material, _ = load_material(args.material)
+        mesh, solver = fea_settings(args, design=design_from_args(args))
         cache = args.cache_dir or DEFAULT_CACHE_DIR
-        thetas = args.thetas
-        for theta in thetas:  # response_curve's material is fea.TPU_95A
-            check_pressure(args.p_max, SPADesign(theta_deg=theta), TPU_95A, flag="--p-max")
+        designs = [design_from_args(args, theta=t) for t in args.thetas]
+        for design in designs:
+            check_pressure(args.p_max, design, material, flag="--p-max")
         curves = [
-            response_curve(SPADesign(theta_deg=t), None, args.p_max, mesh, solver, cache)
-            for t in tqdm(thetas, desc="FEA curves", disable=args.no_progress)
+            response_curve(design, material, args.p_max, mesh, solver, cache)
+            for design in tqdm(designs, desc="FEA curves", disable=args.no_progress)
         ]
     table = ResponseTableSimulator.from_curves(curves)
     table.save(args.table)
@@ -212,12 +217,12 @@ def _simulator(args: argparse.Namespace):
     from twin import LiveFEASimulator, ResponseTableSimulator
 
     if args.live_fea:
-        from fea.presets import TPU_95A
-        from geometry import SPADesign
+        from fea.material_file import load_material
         from studies.commands.fea_dataset import fea_settings
 
-        mesh, solver = fea_settings(args)
-        return LiveFEASimulator.for_design(SPADesign(theta_deg=args.theta), TPU_95A,
+        design = design_from_args(args, theta=args.theta)
+        mesh, solver = fea_settings(args, design=design)
+        return LiveFEASimulator.for_design(design, load_material(args.material)[0],
                                            mesh_settings=mesh, solver_settings=solver)
     return ResponseTableSimulator.load(args.table)
 
@@ -250,8 +255,9 @@ def _spread(args: argparse.Namespace, model):
     return PredictiveSpread.from_residuals(*cv_residuals(model, X, Y, n_folds=5))
 
 
-def plot_log(log, path: Path, title: str) -> Path:
-    """PNG of model vs simulator vs measurement over the replay, alarms marked."""
+def plot_log(log, path: Path, title: str, measured: str = "measurement") -> Path:
+    """PNG of model vs simulator vs measurement over the replay, alarms marked; ``measured``
+    labels the measured points (e.g. "synthetic measurement (virtual bench)")."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -268,7 +274,7 @@ def plot_log(log, path: Path, title: str) -> Path:
     clock = np.cumsum(np.maximum(step, 0.0))
     fig, axes = plt.subplots(4, 1, figsize=(11, 9), sharex=True)
     for ax, axis in zip(axes[:3], "xyz", strict=True):
-        ax.plot(clock, log[f"meas_{axis}_mm"], ".", ms=3, color="0.45", label="measurement")
+        ax.plot(clock, log[f"meas_{axis}_mm"], ".", ms=3, color="0.45", label=measured)
         ax.plot(clock, log[f"sim_{axis}_mm"], lw=1.2, color="tab:blue", label="simulator",
                 drawstyle="steps-post")
         ax.plot(clock, log[f"model_{axis}_mm"], lw=1.0, color="tab:orange", label="model",
@@ -368,6 +374,7 @@ def run(args: argparse.Namespace) -> int:
     from esn import load_model
     from studies.atomic import check_writable, output_set
     from studies.schema import read_dataset
+    from studies.study_sources import recordings_source
     from twin import Twin
     from twin.replay import replay
 
@@ -377,7 +384,7 @@ def run(args: argparse.Namespace) -> int:
     _check_model(model, args.model)
     if args.dtype != "float64":
         model = model.astype(args.dtype)
-    run_table, _ = read_dataset(args.replay)
+    run_table, run_meta = read_dataset(args.replay)
     rows = _select(run_table, args.theta, args.sequences)
     simulator = _simulator(args)
     try:
@@ -393,9 +400,12 @@ def run(args: argparse.Namespace) -> int:
     source = "live FEA" if args.live_fea else "FEA table"
     with output_set() as outs:  # the log and its plot together, or neither
         log.to_parquet(outs.file(log_path), index=False)
+        synthetic = recordings_source(run_meta) == "bench"
         plot_log(log, outs.file(png),
                  f"twin at theta = {args.theta:g} deg: {args.model.stem} vs {source} vs "
-                 f"{args.replay.name}" + (" (adapting)" if args.adapt else ""))
+                 f"{args.replay.name}" + (" (SYNTHETIC: virtual bench)" if synthetic else "")
+                 + (" (adapting)" if args.adapt else ""),
+                 measured="synthetic measurement" if synthetic else "measurement")
     counts = twin.alarm_counts
     lat = log["step_latency_us"]
     print(f"replayed {len(log)} steps ({log['sequence_id'].nunique()} sequences) at "

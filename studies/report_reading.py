@@ -1,0 +1,202 @@
+"""The "reading the table" paragraphs of the study report, written from the numbers.
+
+From the Table 3 analogue (:func:`studies.report.table3`) and the configuration they say:
+
+- which model has the lowest RMSE on each axis of each source (ties named together), and
+  where the tuned ESN equals the fixed one (its tuning kept the untuned start);
+- how big the reference gap is (the bench truth scored against the nominal FEA) and what share
+  of the ``fea`` column it is, and how much of it the calibrated FEA closes;
+- where our ESN / LSTM ordering reverses the source study's, and what differs (in quick mode:
+  the LSTM's budget).
+
+Nothing here is fixed text about the result: every claim is chosen by a comparison of numbers.
+
+>>> import pandas as pd
+>>> t3 = pd.DataFrame({"source": ["fea", "fea"], "model": ["A", "B"],
+...                    "rmse_mm_x": [1.0, 2.0], "rmse_mm_y": [2.0, 2.0],
+...                    "rmse_mm_z": [3.0, 1.0]})
+>>> winners(t3, "fea", ["A", "B"])
+'x: A (1.000 mm); y: A and B (2.000 mm); z: B (1.000 mm)'
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pandas as pd
+
+if TYPE_CHECKING:
+    from studies.generalisation import GeneralisationConfig
+
+__all__ = ["reading_the_table", "winners"]
+
+AXES = ("x", "y", "z")
+#: The source study's LSTM (Table 2 analogue of its trial 2): units, epochs, batch.
+PAPER_LSTM = {"hidden": 512, "epochs": 500, "batch": 1}
+#: RMSEs closer than this (mm) count as equal (the same model, e.g. an untuned start).
+TIE_MM = 1e-9
+
+
+def _rmse(t3: pd.DataFrame, source: str, model: str) -> np.ndarray | None:
+    """RMSE x/y/z (mm) of one row of the table, or None if it has no such row."""
+    row = t3[(t3["source"] == source) & (t3["model"] == model)]
+    if row.empty:
+        return None
+    return row[[f"rmse_mm_{a}" for a in AXES]].to_numpy(float)[0]
+
+
+def _triple(v, unit: str = "mm", fmt: str = ".3f") -> str:
+    return " / ".join(f"{x:{fmt}}" for x in v) + (f" {unit}" if unit else "")
+
+
+def _names(names: list[str]) -> str:
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+
+
+def winners(t3: pd.DataFrame, source: str, models: list[str]) -> str:
+    """Per axis, the model(s) with the lowest RMSE on ``source`` among ``models``."""
+    sub = t3[(t3["source"] == source) & t3["model"].isin(models)]
+    parts = []
+    for a in AXES:
+        col = sub[f"rmse_mm_{a}"].to_numpy(float)
+        best = float(np.nanmin(col))
+        tied = [m for m, v in zip(sub["model"], col, strict=True) if v - best <= TIE_MM]
+        parts.append(f"{a}: {_names(tied)} ({best:.3f} mm)")
+    return "; ".join(parts)
+
+
+def _entry(cfg: GeneralisationConfig, kind: str):
+    return next((e for e in cfg.model_entries if e.kind == kind), None)
+
+
+def _untuned(t3: pd.DataFrame, cfg: GeneralisationConfig) -> str:
+    """Where ESN-tuned equals ESN-fixed on every source (the tuning kept its start)."""
+    tuned, fixed = _entry(cfg, "esn-tuned"), _entry(cfg, "esn")
+    if tuned is None or fixed is None:
+        return ""
+    same = []
+    for i, a in enumerate(AXES):
+        pairs = [(_rmse(t3, s, tuned.name), _rmse(t3, s, fixed.name))
+                 for s in dict.fromkeys(t3["source"])]
+        pairs = [(t, f) for t, f in pairs if t is not None and f is not None]
+        if pairs and all(abs(t[i] - f[i]) <= TIE_MM for t, f in pairs):
+            same.append(a)
+    if not same:
+        return ""
+    return (f"{tuned.name} equals {fixed.name} on {_names(same)} on every source: on "
+            f"{'that axis' if len(same) == 1 else 'those axes'} the tuning "
+            f"({tuned.get('trials')} trials x at most {tuned.get('rounds')} rounds) found "
+            "nothing better than its untuned start, which is what was kept.")
+
+
+def _gap(t3: pd.DataFrame, learned: list[str], meta: dict) -> str:
+    """The reference gap, its share of the ``fea`` column and what the calibration closes."""
+    from studies.generalisation import CALIBRATED_FEA, REFERENCE_GAP
+
+    gap = _rmse(t3, "fea", REFERENCE_GAP)
+    if gap is None:
+        return ""
+    fea = t3[(t3["source"] == "fea") & t3["model"].isin(learned)]
+    best = fea[[f"rmse_mm_{a}" for a in AXES]].min().to_numpy(float)
+    share = gap / best
+    params = meta.get("bench_params") or {}
+    warp = (f" (a stiffness ratio of {params['stiffness_ratio']:g} and a pressure "
+            f"nonlinearity of {params['nonlinearity']:g})"
+            if {"stiffness_ratio", "nonlinearity"} <= set(params) else "")
+    mostly = int((share >= 0.5).sum())
+    verdict = ("so on most axes the `fea` column measures the bench's own difference from the "
+               "FEA more than the models' error" if mostly >= 2 else
+               "so on most axes the models' own error dominates the `fea` column")
+    text = (f"The reference gap, the bench truth scored against the nominal FEA, is "
+            f"{_triple(gap)} (x / y / z): the difference the bench builds in{warp}, which "
+            f"every model's `fea` score contains. It is {_triple(100 * share, '%', '.0f')} of "
+            f"the best learned model's `fea` RMSE ({_triple(best)}), {verdict}")
+    if (share > 1.0).any():
+        over = [a for a, s in zip(AXES, share, strict=True) if s > 1.0]
+        text += (f"; on {_names(over)} the best model is nearer the nominal FEA than the bench "
+                 "truth itself is")
+    text += "."
+    cal = _rmse(t3, "bench-truth", CALIBRATED_FEA)
+    if cal is not None:
+        closed = 100 * (1 - cal / gap)
+        text += (f" The FEA calibrated on the training recordings is {_triple(cal)} from the "
+                 f"bench truth: it closes {_triple(closed, '%', '.0f')} of the gap.")
+    return text
+
+
+def _reversal(t3: pd.DataFrame, cfg: GeneralisationConfig, recorded: str,
+              meta: dict) -> str:
+    """Where ESN-tuned beats LSTM-A (the source study's pair) against its finding, and why."""
+    from studies.report import PAPER_RMSE_MM
+
+    lstm = _entry(cfg, "lstm")
+    esn, net = "ESN-tuned", None if lstm is None else f"{lstm.name}-A"
+    out = []
+    for source, paper in ((recorded, "experiment"), ("fea", "fea")):
+        ours_esn, ours_lstm = _rmse(t3, source, esn), _rmse(t3, source, net or "")
+        if ours_esn is None or ours_lstm is None:
+            continue
+        p_esn, p_lstm = PAPER_RMSE_MM[("ESN-tuned", paper)], PAPER_RMSE_MM[("LSTM-A", paper)]
+        flipped = [a for i, a in enumerate(AXES) if (ours_esn[i] < ours_lstm[i])
+                   != (p_esn[i] < p_lstm[i])]
+        if flipped:
+            idx = [AXES.index(a) for a in flipped]
+            out.append(f"on `{source}`, {esn} beats {net} on {_names(flipped)} "
+                       f"({_triple(ours_esn[idx])} against {_triple(ours_lstm[idx])}), where "
+                       f"the source study's LSTM beat its ESN ({_triple(np.take(p_lstm, idx))} "
+                       f"against {_triple(np.take(p_esn, idx))})")
+    if not out:
+        return (f"As in the source study, {net} beats {esn} on every axis where both are "
+                "scored." if net and _rmse(t3, "fea", net) is not None else "")
+    text = "Our result reverses the source study's " + "; ".join(out) + ". "
+    hidden, epochs = lstm.get("hidden"), lstm.get("epochs")
+    small = hidden < PAPER_LSTM["hidden"] or epochs < 0.5 * PAPER_LSTM["epochs"]
+    if small:
+        cut = "This quick run's" if cfg.mode == "quick" else "This run's"
+        text += (f"{cut} LSTM has {hidden} units and trains for {epochs} epochs, against "
+                 f"the source study's {PAPER_LSTM['hidden']} units for {PAPER_LSTM['epochs']} "
+                 f"epochs (batch {PAPER_LSTM['batch']}); the ESN's readout is a closed-form "
+                 "ridge fit that no budget cut shortens. The two are not compared at equal "
+                 "footing here: read the ordering from the full study "
+                 "(`studies/configs/paper.toml`), not from this run.")
+    else:
+        text += (f"This run's LSTM has {hidden} units and trains up to {epochs} epochs, near "
+                 f"the source study's {PAPER_LSTM['hidden']} units for "
+                 f"{PAPER_LSTM['epochs']} epochs, so its budget does not explain the "
+                 "reversal. What still differs: ")
+        text += ("the recordings are synthetic (the nominal FEA warped, with camera noise), "
+                 "not a real actuator's; " if meta.get("synthetic") else "")
+        text += (f"the LSTM trains on the step-end samples in batches of "
+                 f"{lstm.get('batch')} with early stopping, where the source study's trained "
+                 "on data interpolated between the steps at batch 1.")
+    return text
+
+
+def reading_the_table(t3: pd.DataFrame, cfg: GeneralisationConfig, recorded: str,
+                      meta: dict) -> str:
+    """The report's "Reading the table" section (Markdown), from the Table 3 analogue.
+
+    Parameters
+    ----------
+    t3
+        :func:`studies.report.table3` of the study's pooled scores (``rmse_mm_<axis>``).
+    cfg
+        The study's configuration (its mode and model budgets).
+    recorded
+        Source label of the test recordings (``bench`` or ``experiment``).
+    meta
+        The recordings' metadata (``synthetic``, ``bench_params``).
+    """
+    from studies.generalisation import CALIBRATED_FEA, REFERENCE_GAP
+
+    learned = [m for m in dict.fromkeys(t3["model"]) if m not in (REFERENCE_GAP,
+                                                                  CALIBRATED_FEA)]
+    kinds = {"bench": "the bench recordings (SYNTHETIC)", "experiment": "the recordings",
+             "fea": "the FEA", "bench-truth": "the bench truth"}
+    lines = [f"- Lowest RMSE on {kinds.get(s, s)} (`{s}`): {winners(t3, s, learned)}."
+             for s in dict.fromkeys(t3["source"])]
+    paras = ["\n".join(lines)]
+    paras += [p for p in (_untuned(t3, cfg), _gap(t3, learned, meta),
+                          _reversal(t3, cfg, recorded, meta)) if p]
+    return "## Reading the table\n\n" + "\n\n".join(paras) + "\n"
