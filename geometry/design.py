@@ -48,8 +48,12 @@ class SPADesign:
     ----------
     theta_deg : float
         Chamber orientation in the top view, in ``THETA_RANGE_DEG``; 90 = perpendicular to x.
-    length_mm, width_mm, height_mm : float
-        Outer box along x, y, z.
+    length_mm : float
+        Outer length along x.
+    width_mm : float
+        Outer width along y.
+    height_mm : float
+        Outer height along z.
     base_thickness_mm : float
         Strain-limiting base layer at the bottom.
     floor_thickness_mm : float
@@ -64,10 +68,14 @@ class SPADesign:
         Solid between neighbouring chambers along x.
     chamber_height_mm : float
         Chamber height along z, from the chamber floor.
-    channel_width_mm, channel_height_mm : float
-        Cross-section of the inner channel (y, z).
-    inlet_diameter_mm, inlet_length_mm : float
-        Round inlet bore through the clamped end face (x from 0 to ``inlet_length_mm``).
+    channel_width_mm : float
+        Width (y) of the inner channel joining the chambers.
+    channel_height_mm : float
+        Height (z) of the inner channel, from the chamber floor.
+    inlet_diameter_mm : float
+        Diameter of the round inlet bore through the clamped end face.
+    inlet_length_mm : float
+        Length of the inlet bore, from x = 0 to the channel.
 
     Raises
     ------

@@ -84,10 +84,7 @@ def _docstring_parameters() -> dict[str, str]:
     out: dict[str, str] = {}
     for block in re.split(r"\n    (?=\S)", "\n" + section):
         head, _, body = block.strip().partition("\n")
-        names = head.split(":", 1)[0]
-        text = " ".join(body.split())
-        for name in names.split(","):
-            out[name.strip()] = text
+        out[head.split(":", 1)[0].strip()] = " ".join(body.split())
     return out
 
 
@@ -99,8 +96,8 @@ def design_fields() -> tuple[DesignField, ...]:
     for f in dataclasses.fields(SPADesign):
         unit = "mm" if f.name.endswith("_mm") else "deg" if f.name.endswith("_deg") else ""
         value = getattr(default, f.name)
-        fields.append(DesignField(f.name, type(value), value, unit,
-                                  descriptions.get(f.name, f.name.replace("_", " "))))
+        text = descriptions.get(f.name, f.name.replace("_", " "))  # an undocumented field
+        fields.append(DesignField(f.name, type(value), value, unit, text))
     return tuple(fields)
 
 

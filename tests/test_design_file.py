@@ -44,6 +44,9 @@ def test_every_field_has_a_flag_with_its_unit_but_theta():
     assert "--theta-deg" not in help_text
     assert "(length_mm, mm; default 140)" in help_text
     assert "(n_chambers; default 13)" in help_text
+    assert "Outer length along x (length_mm, mm; default 140)" in help_text
+    descriptions = [f.description for f in design_fields()]
+    assert len(set(descriptions)) == len(names)  # each field documented on its own line
 
 
 def test_round_trip_of_every_field(tmp_path):
@@ -124,3 +127,15 @@ def test_design_command_errors_are_one_line(tmp_path, capsys):
     assert cli.main(["design", "--chamber-height-mm", "17"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "chamber_height_mm must be in (0, 16]" in err[0]
+
+
+def test_design_takes_a_preset_name_too(tmp_path):
+    from geometry.presets import design_preset
+
+    got = design_from_args(_parse(["--design", "large-bending", "--n-chambers", "16"]), theta=60)
+    assert got == design_preset("large-bending", theta_deg=60.0, n_chambers=16)
+    with pytest.raises(DesignError, match=r"--design 'large_bend': neither a design file nor "
+                                          r"a preset of geometry.presets \(default, "):
+        design_from_args(_parse(["--design", "large_bend"]))
+    with pytest.raises(FileNotFoundError):
+        design_from_args(_parse(["--design", tmp_path / "missing.json"]))

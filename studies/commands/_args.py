@@ -26,6 +26,7 @@ from geometry.errors import DesignError
 __all__ = [
     "DEFAULT_MAX_ELEMENTS",
     "add_design_arguments",
+    "add_material_argument",
     "add_mesh_arguments",
     "angle_list",
     "dask_address",
@@ -140,8 +141,10 @@ def add_design_arguments(parser: argparse.ArgumentParser) -> None:
     """
     group = parser.add_argument_group(
         "design", "the actuator (default: geometry.SPADesign()); a flag overrides the file")
-    group.add_argument("--design", type=Path, default=None, metavar="FILE",
-                       help="design file (JSON; `spatwin design --template` writes the default)")
+    group.add_argument("--design", default=None, metavar="FILE|PRESET",
+                       help="design file (JSON; `spatwin design --template` writes the "
+                            "default) or a preset of geometry.presets (default, "
+                            "large-bending, ...)")
     for f in design_fields():
         if f.name == "theta_deg":
             continue
@@ -149,7 +152,20 @@ def add_design_arguments(parser: argparse.ArgumentParser) -> None:
         group.add_argument(f"--{f.name.replace('_', '-')}", dest=f"design_{f.name}",
                            type=positive_int if f.type is int else positive_float,
                            default=None, metavar="N" if f.type is int else f.unit.upper(),
-                           help=f"{f.description} ({f.name}{unit}; default {f.default:g})")
+                           help=f"{f.description.rstrip('.')} ({f.name}{unit}; default "
+                                f"{f.default:g})")
+
+
+def _named_design(spec: str) -> SPADesign:
+    """The design of ``--design``: a design file, else a preset of :mod:`geometry.presets`."""
+    from geometry.presets import DESIGN_PRESETS, design_preset
+
+    if Path(spec).is_file() or spec not in DESIGN_PRESETS and spec.endswith(".json"):
+        return read_design(spec)
+    if spec in DESIGN_PRESETS:
+        return design_preset(spec)
+    raise DesignError(f"--design {spec!r}: neither a design file nor a preset of "
+                      f"geometry.presets ({', '.join(DESIGN_PRESETS)})")
 
 
 def design_from_args(args: argparse.Namespace, *, theta: float | None = None) -> SPADesign:
@@ -158,7 +174,8 @@ def design_from_args(args: argparse.Namespace, *, theta: float | None = None) ->
     Parameters
     ----------
     args : argparse.Namespace
-        Parsed flags of a parser given `add_design_arguments`.
+        Parsed flags of a parser given `add_design_arguments` (``--design``: a design file,
+        or a preset name of :mod:`geometry.presets`).
     theta : float, optional
         Chamber angle, deg, replacing the design's (a sweep's angle, or ``--theta``); None
         keeps the file's (90 without a file).
@@ -171,7 +188,7 @@ def design_from_args(args: argparse.Namespace, *, theta: float | None = None) ->
     OSError
         The design file cannot be read.
     """
-    base = SPADesign() if args.design is None else read_design(args.design)
+    base = SPADesign() if args.design is None else _named_design(args.design)
     changes = {f.name: getattr(args, f"design_{f.name}") for f in design_fields()
                if getattr(args, f"design_{f.name}", None) is not None}
     if theta is not None:
@@ -186,3 +203,12 @@ def design_from_args(args: argparse.Namespace, *, theta: float | None = None) ->
             ([f"--design {args.design}"] if args.design is not None else [])
             + ([" ".join(flags)] if flags else []) + ([f"theta {theta:g}"] if theta else []))
         raise DesignError(f"design from {origin}: {exc}") from None
+
+
+def add_material_argument(parser: argparse.ArgumentParser) -> None:
+    """``--material``: a preset of :mod:`fea.presets` or a material file (see
+    `fea.material_file.load_material`, which reads it)."""
+    parser.add_argument("--material", default="TPU_95A", metavar="NAME|FILE[:NAME]",
+                        help="material: a preset of fea.presets (TPU_95A, the default; "
+                             "TPU_85A_NINJAFLEX, ...) or a material file (JSON of `spatwin "
+                             "fit-material --json`; FILE.json:NAME picks one of its fits)")

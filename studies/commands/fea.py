@@ -6,7 +6,15 @@ import argparse
 import logging
 from pathlib import Path
 
-from studies.commands._args import add_mesh_arguments, positive_float, positive_int, theta_deg
+from studies.commands._args import (
+    add_design_arguments,
+    add_material_argument,
+    add_mesh_arguments,
+    design_from_args,
+    positive_float,
+    positive_int,
+    theta_deg,
+)
 
 NAME = "fea"
 HELP = "solve one actuator 0 -> p_max: tip curve (Parquet/CSV), ParaView VTU series, plot"
@@ -15,16 +23,16 @@ log = logging.getLogger(__name__)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--theta", type=theta_deg, default=90.0,
-                        help="chamber angle, deg (35..145)")
+    parser.add_argument("--theta", type=theta_deg, default=None,
+                        help="chamber angle, deg (35..145; default: the design's, 90)")
     parser.add_argument("--pmax", type=positive_float, default=0.6,
                         help="highest pressure, MPa (at most where the walls leave the "
                              "material's fitted range: 4.2 MPa for the default design)")
     parser.add_argument("--steps", type=positive_int, default=12,
                         help="recorded pressure levels")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
-    parser.add_argument("--material", default="TPU_95A",
-                        help="preset in fea.presets (e.g. TPU_95A, PROTOTYPE_TPU)")
+    add_material_argument(parser)
+    add_design_arguments(parser)
     add_mesh_arguments(parser, order_default=2)
     parser.add_argument("--linear-solver", choices=("pardiso", "superlu"), default="pardiso")
     parser.add_argument("--mesh-cache", type=Path, default=Path(".cache/meshes"))
@@ -59,21 +67,19 @@ def run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from fea import SolverSettings, presets, solve
+    from fea import SolverSettings, solve
     from fea.curve import curve_from_result, curve_pressures_mpa
+    from fea.material_file import load_material
     from fea.pressure_limit import check_pressure
-    from geometry import MeshSettings, SPADesign, mesh_design
+    from geometry import MeshSettings, mesh_design
     from geometry.estimate import check_mesh_size
     from studies.atomic import check_writable, output_set
-    from studies.errors import SolverFailure, UsageError
+    from studies.errors import SolverFailure
 
     check_writable(args.out, flag="--out", folder=True)
     check_writable(args.mesh_cache, flag="--mesh-cache", folder=True)
-    if args.material not in presets.__all__:
-        raise UsageError(f"--material must name a preset of fea.presets "
-                         f"({', '.join(presets.__all__)}), got {args.material!r}")
-    material = getattr(presets, args.material)
-    design = SPADesign(theta_deg=args.theta)
+    material, material_info = load_material(args.material)
+    design = design_from_args(args, theta=args.theta)
     check_pressure(args.pmax, design, material, flag="--pmax")
     mesh = MeshSettings()
     if args.mesh_size is not None:
@@ -85,8 +91,9 @@ def run(args: argparse.Namespace) -> int:
                             linear_solver=args.linear_solver)
     pressures = curve_pressures_mpa(args.pmax, args.pmax / args.steps)
     spa = mesh_design(design, mesh, cache_dir=args.mesh_cache)
-    print(f"theta = {args.theta:g} deg: {spa.meta['n_tets']} tetrahedra; solving "
-          f"{len(pressures) - 1} levels to {args.pmax:g} MPa")
+    print(f"design {design.content_hash()[:12]}, theta = {design.theta_deg:g} deg, material "
+          f"{material_info['name']} ({material.content_hash()[:12]}): {spa.meta['n_tets']} "
+          f"tetrahedra; solving {len(pressures) - 1} levels to {args.pmax:g} MPa")
     result = solve(spa, material, pressures[1:] * 1e6, settings=solver)
     print(result.summary())
     # all outputs as one set; a failed solve keeps the last good run's files and puts the
@@ -98,12 +105,14 @@ def run(args: argparse.Namespace) -> int:
             print(f"VTU series: {vtu / 'level.pvd'}")
         if result.converged:
             curve = curve_from_result(design, result, material, mesh, solver, spa.meta)
+            curve.meta["material_source"] = {k: material_info[k] for k in
+                                             ("spec", "name", "source", "density_kg_m3")}
             curve.save(outs.file(args.out / "tip_curve.parquet"))
             curve.to_frame().to_csv(outs.file(args.out / "tip_curve.csv"), index=False,
                                     float_format="%.6f")
             _plot(curve, outs.file(args.out / "tip_curve.png"))
     if not result.converged:  # exit 1 in one line; the converged levels are in vtu-failed/
-        raise SolverFailure(f"theta = {args.theta:g} deg did not reach {args.pmax:g} MPa: "
+        raise SolverFailure(f"theta = {design.theta_deg:g} deg did not reach {args.pmax:g} MPa: "
                             f"{result.failure}")
     travel = np.linalg.norm(curve.tip_mm[-1] - curve.tip_mm[0])
     print(f"tip travel at {args.pmax:g} MPa: {travel:.2f} mm "

@@ -8,9 +8,12 @@ from pathlib import Path
 
 from studies.commands._args import (
     DEFAULT_MAX_ELEMENTS,
+    add_design_arguments,
+    add_material_argument,
     add_mesh_arguments,
     angle_list,
     dask_address,
+    design_from_args,
     positive_float,
     positive_int,
 )
@@ -40,15 +43,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cache-dir", type=Path, default=None,
                         help="per-angle curve cache (default .cache/fea-curves)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    add_material_argument(parser)
+    add_design_arguments(parser)
 
 
-def fea_settings(args: argparse.Namespace, mesh=None, solver=None):
+def fea_settings(args: argparse.Namespace, mesh=None, solver=None, *, design=None):
     """``(mesh, solver)``: ``mesh`` and ``solver`` (default: `geometry.MeshSettings()` and
     `fea.SolverSettings()`) with ``--mesh-size``, ``--wall-size`` and ``--order`` applied
     (order 2 is mixed u-p, order 1 pure displacement).
 
-    Raises `geometry.errors.MeshTooLargeError` if the mesh of the default design would have
-    more than ``--max-elements`` tetrahedra (the body volume barely changes with theta)."""
+    Raises `geometry.errors.MeshTooLargeError` if the mesh of ``design`` (default
+    `geometry.SPADesign()`) would have more than ``--max-elements`` tetrahedra (the body
+    volume barely changes with theta)."""
     import dataclasses
 
     from fea import SolverSettings
@@ -65,7 +71,8 @@ def fea_settings(args: argparse.Namespace, mesh=None, solver=None):
         mesh = dataclasses.replace(mesh, order=args.order)
         solver = dataclasses.replace(solver, order=args.order, mixed=args.order == 2)
     max_elements = getattr(args, "max_elements", DEFAULT_MAX_ELEMENTS)
-    check_mesh_size(SPADesign(), mesh.size_mm, mesh.wall_size_mm, max_elements)
+    design = SPADesign() if design is None else design
+    check_mesh_size(design, mesh.size_mm, mesh.wall_size_mm, max_elements)
     return mesh, solver
 
 
@@ -97,9 +104,8 @@ def executor_for(workers: int, dask: str | None):
 
 
 def run(args: argparse.Namespace) -> int:
-    from fea.presets import TPU_95A
+    from fea.material_file import load_material
     from fea.pressure_limit import check_pressure
-    from geometry import SPADesign
     from studies.atomic import check_writable
     from studies.errors import SolverFailure
     from studies.sequences import generate_sequences, read_sequences
@@ -109,12 +115,16 @@ def run(args: argparse.Namespace) -> int:
     check_writable(args.out, flag="--out", suffixes=(".parquet", ".csv"))
     check_writable(cache_dir, flag="--cache-dir", folder=True)
     thetas = args.thetas
-    for theta in thetas:  # the sweep's material is fea.TPU_95A
-        check_pressure(args.p_max, SPADesign(theta_deg=theta), TPU_95A, flag="--p-max")
+    material, _ = load_material(args.material)
+    design = design_from_args(args)
+    for theta in thetas:  # the design is feasible, and p_max in range, at every angle
+        check_pressure(args.p_max, design_from_args(args, theta=theta), material,
+                       flag="--p-max")
     seqs = read_sequences(args.sequences) if args.sequences else generate_sequences()
-    mesh, solver = fea_settings(args)
+    mesh, solver = fea_settings(args, design=design)
     with executor_for(args.workers, args.dask) as executor:
-        result = fea_dataset(thetas, seqs, mesh=mesh, solver=solver, p_max_mpa=args.p_max,
+        result = fea_dataset(thetas, seqs, design=design, material=material, mesh=mesh,
+                             solver=solver, p_max_mpa=args.p_max,
                              cache_dir=cache_dir, executor=executor, out=args.out,
                              progress=not args.no_progress)
     done = len(result.meta["thetas_done_deg"])

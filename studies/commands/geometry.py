@@ -7,14 +7,18 @@ import dataclasses
 
 from geometry import (
     MeshSettings,
-    SPADesign,
     cad_body_volume_mm3,
     cad_cavity_volume_mm3,
     mesh_design,
 )
 from geometry.estimate import check_mesh_size
 from geometry.export import output_paths, write_all
-from studies.commands._args import add_mesh_arguments, theta_deg
+from studies.commands._args import (
+    add_design_arguments,
+    add_mesh_arguments,
+    design_from_args,
+    theta_deg,
+)
 
 NAME = "geometry"
 HELP = "Mesh an SPA design (theta in degrees) and write STL (mm), VTU/MSH (m) and a PNG."
@@ -22,8 +26,9 @@ HELP = "Mesh an SPA design (theta in degrees) and write STL (mm), VTU/MSH (m) an
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``spatwin geometry`` (lengths in mm, angles in degrees)."""
-    parser.add_argument("--theta", type=theta_deg, default=90.0,
-                        help="chamber angle, deg (35..145, default 90)")
+    parser.add_argument("--theta", type=theta_deg, default=None,
+                        help="chamber angle, deg (35..145; default: the design's, 90)")
+    add_design_arguments(parser)
     add_mesh_arguments(parser, order_default=2)
     parser.add_argument("--seed", type=int, default=0, help="gmsh random seed (0)")
     parser.add_argument("--cache-dir", default=None, help="mesh cache folder (default: none)")
@@ -40,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
         check_writable(path, flag="--out")
     if args.cache_dir is not None:
         check_writable(args.cache_dir, flag="--cache-dir", folder=True)
-    design = SPADesign(theta_deg=args.theta)
+    design = design_from_args(args, theta=args.theta)
     settings = MeshSettings(order=args.order, wall_size_mm=args.wall_size, seed=args.seed)
     if args.mesh_size is not None:
         settings = dataclasses.replace(settings, size_mm=args.mesh_size)

@@ -21,8 +21,11 @@ import time
 from pathlib import Path
 
 from studies.commands._args import (
+    add_design_arguments,
+    add_material_argument,
     add_mesh_arguments,
     angle_list,
+    design_from_args,
     positive_float,
     theta_deg,
 )
@@ -52,6 +55,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_mesh_arguments(parser, wall=False)
     parser.add_argument("--cache-dir", type=Path, default=None,
                         help="FEA curve cache (default: the one of `spatwin fea-dataset`)")
+    add_material_argument(parser)
+    add_design_arguments(parser)
     parser.add_argument("--dtype", choices=("float64", "float32"), default="float64",
                         help="arithmetic of the model's steps (float32: ~1.3x faster, tip "
                              "within ~1e-4 mm)")
@@ -106,9 +111,8 @@ def _make_table(args: argparse.Namespace) -> int:
     from tqdm.auto import tqdm
 
     from fea.curve import response_curve
-    from fea.presets import TPU_95A
+    from fea.material_file import load_material
     from fea.pressure_limit import check_pressure
-    from geometry import SPADesign
     from studies.atomic import check_writable
     from studies.commands.fea_dataset import fea_settings
     from studies.sweep import DEFAULT_CACHE_DIR
@@ -122,14 +126,15 @@ def _make_table(args: argparse.Namespace) -> int:
 
         curves = list(read_curves_table(args.curves).values())
     else:
-        mesh, solver = fea_settings(args)
+        material, _ = load_material(args.material)
+        mesh, solver = fea_settings(args, design=design_from_args(args))
         cache = args.cache_dir or DEFAULT_CACHE_DIR
-        thetas = args.thetas
-        for theta in thetas:  # response_curve's material is fea.TPU_95A
-            check_pressure(args.p_max, SPADesign(theta_deg=theta), TPU_95A, flag="--p-max")
+        designs = [design_from_args(args, theta=t) for t in args.thetas]
+        for design in designs:
+            check_pressure(args.p_max, design, material, flag="--p-max")
         curves = [
-            response_curve(SPADesign(theta_deg=t), None, args.p_max, mesh, solver, cache)
-            for t in tqdm(thetas, desc="FEA curves", disable=args.no_progress)
+            response_curve(design, material, args.p_max, mesh, solver, cache)
+            for design in tqdm(designs, desc="FEA curves", disable=args.no_progress)
         ]
     table = ResponseTableSimulator.from_curves(curves)
     table.save(args.table)
@@ -212,12 +217,12 @@ def _simulator(args: argparse.Namespace):
     from twin import LiveFEASimulator, ResponseTableSimulator
 
     if args.live_fea:
-        from fea.presets import TPU_95A
-        from geometry import SPADesign
+        from fea.material_file import load_material
         from studies.commands.fea_dataset import fea_settings
 
-        mesh, solver = fea_settings(args)
-        return LiveFEASimulator.for_design(SPADesign(theta_deg=args.theta), TPU_95A,
+        design = design_from_args(args, theta=args.theta)
+        mesh, solver = fea_settings(args, design=design)
+        return LiveFEASimulator.for_design(design, load_material(args.material)[0],
                                            mesh_settings=mesh, solver_settings=solver)
     return ResponseTableSimulator.load(args.table)
 
