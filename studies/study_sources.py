@@ -108,20 +108,20 @@ def bench_truth_data(exp_meta: dict, test: pd.DataFrame, thetas: tuple[float, ..
     the bench's and its nominal curves cover the angles."""
     if exp_meta.get("source") != "bench" or "hold_s" not in test.columns:
         return None
-    from studies.bench import bench_truth
-    from studies.bench_params import BenchParams
+    from studies.bench import bench_settings, bench_truth
     from studies.shipped import bench_curves
 
     interp = bench_curves(exp_meta, exp_meta["path"])
     if interp is None or min(thetas) < interp.thetas.min() or max(thetas) > interp.thetas.max():
         logger.warning("bench nominal curves do not span %s; no bench-truth scores", thetas)
         return None
-    params = BenchParams(**exp_meta["bench_params"])
+    params, effects, seed = bench_settings(exp_meta)  # the profile's prints and effects too
     seqs = test.drop_duplicates(["sequence_id", "step"]).sort_values(["sequence_id", "step"])
     frames = []
     for theta in thetas:
         for sid, g in seqs.groupby("sequence_id", sort=True):
-            truth = bench_truth(interp, theta, g["pressure_mpa"], g["hold_s"], params)
+            truth = bench_truth(interp, theta, g["pressure_mpa"], g["hold_s"], params,
+                                profile=effects, seed=seed)
             frames.append(pd.DataFrame({
                 "theta_deg": theta, "sequence_id": sid, "step": g["step"].to_numpy(),
                 "time_s": g["time_s"].to_numpy(), "pressure_mpa": g["pressure_mpa"].to_numpy(),
