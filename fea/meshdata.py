@@ -48,6 +48,12 @@ class MeshData:
     input_vertex: NDArray = field(repr=False)
     input_edges: NDArray = field(repr=False)
 
+    def volume_m3(self) -> float:
+        """Volume of the mesh (m^3)."""
+        p = self.points_m[self.tets]
+        return float(np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]),
+                               p[:, 3] - p[:, 0]).sum() / 6.0)
+
     def facet_group(self, name: str) -> NDArray:
         """Triangles (n_f, 3) of facet group ``name``."""
         if name not in self.groups:

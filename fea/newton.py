@@ -250,7 +250,8 @@ def _shear_residual(model: TLModel, x: NDArray) -> NDArray:
 
 
 def march(model: TLModel, levels: list[Load], settings: SolverSettings,
-          callback=None) -> tuple[list[LevelStatus], list[NDArray]]:
+          callback=None, x0: NDArray | None = None
+          ) -> tuple[list[LevelStatus], list[NDArray]]:
     """Follow the load path through ``levels`` from rest.
 
     Parameters
@@ -261,6 +262,9 @@ def march(model: TLModel, levels: list[Load], settings: SolverSettings,
     settings : SolverSettings
     callback : callable, optional
         ``callback(index, status)`` after each requested level.
+    x0 : ndarray, shape (n_free,), optional
+        Equilibrium state at rest to start from (default the undeformed state; under self
+        weight, `fea.gravity.settle`'s).
 
     Returns
     -------
@@ -272,7 +276,7 @@ def march(model: TLModel, levels: list[Load], settings: SolverSettings,
     jac = Jacobian(model, settings)
     names = tuple(model.prescribed_names)
     current = Load(0.0, tuple((n, 0.0) for n in names))
-    x = model.zero_state()
+    x = model.zero_state() if x0 is None else x0
     history: list[tuple[float, NDArray]] = [(0.0, x)]  # (path parameter, state)
     s_path = 0.0
     step_pa = settings.first_step_pa

@@ -3,13 +3,15 @@
 Equations (reference configuration Ω, virtual fields v, q)::
 
     ∫ S_iso(u) : δE(v)  [+ ∫ -p J C^-1 : δE(v)  |  + ∫ K (J-1) J C^-1 : δE(v)]
-        + π ∫_cavity J ν·F^-1·v dA = 0                      (follower pressure π)
+        + π ∫_cavity J ν·F^-1·v dA - s ∫ ρ0 g·v dV = 0     (follower pressure π, dead body
+                                                              force ρ0 g scaled by s)
     [ ∫ q (J - 1) + ∫ q p / K = 0 ]                          (mixed u-p only)
 
 ``S_iso`` comes from the material's sfepy term (`fea.terms`; in the mixed form one term holds
 ``S_iso - p J C^-1``, so the displacement block is integrated and assembled once). The cavity
 term is sfepy's ``dw_tl_surface_traction`` with the identity as traction, scaled by the current
-pressure through the term sign, so changing the load rebuilds nothing.
+pressure through the term sign, so changing the load rebuilds nothing; the body force (sfepy's
+``dw_volume_lvf``, per unit reference volume) is scaled the same way.
 """
 
 from __future__ import annotations
@@ -88,11 +90,14 @@ class TLModel:
     prescribed : dict of str to str
         Facet group -> components with a prescribed displacement set per load (`set_load`).
     settings : SolverSettings
+    body_force_n_m3 : array_like, shape (3,), optional
+        Dead body force per unit reference volume (N/m^3), e.g. ``rho * g`` for self weight
+        (`fea.gravity`); it acts in full (scale 1) until `set_body_force_scale` changes it.
     """
 
     def __init__(self, data: MeshData, material: MooneyRivlin, pressure_on: str | None,
                  fixed: dict[str, str], prescribed: dict[str, str],
-                 settings: SolverSettings) -> None:
+                 settings: SolverSettings, *, body_force_n_m3: NDArray | None = None) -> None:
         from sfepy.base.base import output
 
         output.set_output(quiet=True)
@@ -103,8 +108,12 @@ class TLModel:
         self.prescribed_names = tuple(prescribed)
         self._prescribed_values = dict.fromkeys(prescribed, 0.0)
         self._fixed = dict(fixed)
+        self._prescribed_specs = dict(prescribed)
+        self.body_force_n_m3 = (None if body_force_n_m3 is None
+                                else np.asarray(body_force_n_m3, dtype=float).reshape(3))
         self._companion: TLModel | None = None
         self._pressure = 0.0
+        self._body_scale = 1.0
         t0 = time.perf_counter()
         self._build(fixed, prescribed)
         #: Accumulated wall times (s) and counts of the expensive operations.
@@ -195,6 +204,12 @@ class TLModel:
                                       self._region(self.pressure_on), v=v, u=u)
             self._traction.sign = 0.0
             terms.append(self._traction)
+        self._body = None
+        if self.body_force_n_m3 is not None:
+            load = Material("load", values={"f": self.body_force_n_m3.reshape(3, 1)})
+            self._body = Term.new("dw_volume_lvf(load.f, v)", integral, omega, load=load, v=v)
+            self._body.sign = -1.0  # an applied load: minus on the residual's side
+            terms.append(self._body)
         balance = terms[0]
         for t in terms[1:]:
             balance = balance + t
@@ -241,12 +256,8 @@ class TLModel:
             # step from rest dominate the norm and stall the line search)
             p_rows = pb.equations.variables.adi.indx["p"]
             self.row_signs[p_rows] = -1.0
-            pts = d.points_m[d.tets]
-            vol = np.abs(np.einsum("ij,ij->i", np.cross(pts[:, 1] - pts[:, 0],
-                                                        pts[:, 2] - pts[:, 0]),
-                                   pts[:, 3] - pts[:, 0])).sum() / 6.0
             self.residual_scale[p_rows] = (mat.shear_modulus_pa
-                                           / (vol / len(d.tets)) ** (1.0 / 3.0))
+                                           / (d.volume_m3() / len(d.tets)) ** (1.0 / 3.0))
         self._field_u = field_u
         self._node_tree = cKDTree(field_u.get_coor())
         self._tip = None
@@ -269,6 +280,12 @@ class TLModel:
                 self._prescribed_values[name] = float(val)
             if changed:
                 self.problem.time_update()
+
+    def set_body_force_scale(self, scale: float) -> None:
+        """Scale the body force (1: in full, 0: off) of the next solves; no-op without one."""
+        self._body_scale = float(scale)
+        if self._body is not None:
+            self._body.sign = -self._body_scale
 
     def zero_state(self) -> NDArray:
         """Free-DOF vector (n_free,) of the undeformed state."""
@@ -385,15 +402,13 @@ class TLModel:
         _, weights, centroid = self._tip
         return centroid + np.asarray(weights @ self.nodal_displacement(full)).ravel()
 
-    def cavity_volume(self, full: NDArray | None, group: str | None = None) -> float:
-        """Volume (m^3) enclosed by a facet group, deformed by the full DOF vector ``full``
-        (``None``: reference). Default group: the pressure group.
+    def _deformed_facets(self, full: NDArray | None, group: str) -> tuple[NDArray, NDArray]:
+        """Positions and area vectors at the facet quadrature points of a group, deformed by the
+        full DOF vector ``full`` (``None``: reference), as (quadratic, for P2) 6-node triangles
+        with the body's outward normal.
 
-        ``V = -1/3 ∮ x·n da`` over the (quadratic, for P2) deformed facets with the body's
-        outward normal. Exact for a closed surface; an opening that lies in a plane through the
-        origin (the inlet on the clamped face x = 0) contributes nothing.
-        """
-        group = group or self.pressure_on
+        Returns ``pos`` (n_f, n_qp, 3) in m and ``da`` (n_f, n_qp, 3) in m^2: the outward
+        normal times the area weight of each point (``sum(da)`` is ``∮ n da``)."""
         if self._cavity is None or self._cavity[0] != group:
             tris = self._outward(self.data.facet_group(group))
             self._cavity = (group, tris, self._six_node_operator(tris))
@@ -410,8 +425,27 @@ class TLModel:
         pos = np.einsum("qa,fai->fqi", n, nodes)
         t1 = np.einsum("qa,fai->fqi", dxi, nodes)
         t2 = np.einsum("qa,fai->fqi", deta, nodes)
-        flux = np.einsum("fqi,fqi->fq", pos, np.cross(t1, t2))
-        return float(-(flux @ _TRI_W).sum() / 3.0)
+        return pos, np.cross(t1, t2) * _TRI_W[None, :, None]
+
+    def cavity_volume(self, full: NDArray | None, group: str | None = None) -> float:
+        """Volume (m^3) enclosed by a facet group, deformed by the full DOF vector ``full``
+        (``None``: reference). Default group: the pressure group.
+
+        ``V = -1/3 ∮ x·n da`` over the (quadratic, for P2) deformed facets with the body's
+        outward normal. Exact for a closed surface; an opening that lies in a plane through the
+        origin (the inlet on the clamped face x = 0) contributes nothing.
+        """
+        pos, da = self._deformed_facets(full, group or self.pressure_on)
+        return float(-np.einsum("fqi,fqi->", pos, da) / 3.0)
+
+    def pressure_resultant(self, full: NDArray) -> NDArray:
+        """Resultant force (N, (3,)) of the current pressure on the deformed pressure group:
+        ``-p ∫ n da`` with the body's outward normal, integrated on the deformed (quadratic)
+        facets independently of the solver's pressure term. Zeros without a pressure group."""
+        if self.pressure_on is None:
+            return np.zeros(3)
+        _, da = self._deformed_facets(full, self.pressure_on)
+        return -self._pressure * da.sum(axis=(0, 1))
 
     def _outward(self, tris: NDArray) -> NDArray:
         """Reorder triangles so their normals point out of the body."""
@@ -431,19 +465,21 @@ class TLModel:
         return out
 
     def reaction_force(self, full: NDArray, group: str) -> NDArray:
-        """Sum of the internal nodal forces (N, (3,)) on the nodes of a facet group, at the
-        full DOF vector ``full``.
+        """Sum of the internal minus applied nodal forces (N, (3,)) on the nodes of a facet
+        group, at the full DOF vector ``full``: the force the supports exert on the body there.
 
         For a group with prescribed or fixed displacements this is the reaction force. It is
-        the residual of a companion problem in which the group is not constrained (built on
-        first use). A component that another group constrains on some of these nodes is NaN.
+        the residual of a companion problem without any essential boundary condition (built on
+        first use), so the reactions of every group come from one residual. A component that
+        another group also constrains on some of these nodes is NaN (their shared nodes carry
+        both reactions).
         """
         if self._companion is None:
-            free_fixed = {k: v for k, v in self._fixed.items() if k != group}
-            self._companion = TLModel(self.data, self.material, self.pressure_on, free_fixed,
-                                      {}, self.settings)
+            self._companion = TLModel(self.data, self.material, self.pressure_on, {}, {},
+                                      self.settings, body_force_n_m3=self.body_force_n_m3)
         comp = self._companion
         comp.set_load(self._pressure)
+        comp.set_body_force_scale(self._body_scale)
         # sfepy orders the unknowns (u, p) per problem, not always alike: map them by name
         mine = self.problem.equations.variables.di.indx
         theirs = comp.problem.equations.variables.di.indx
@@ -453,8 +489,18 @@ class TLModel:
         r = comp.residual(comp.problem.equations.reduce_vec(comp_full))
         var = comp.problem.get_variables()["u"]
         nodes = comp._field_u.get_dofs_in_region(comp._region(group), merge=True)
-        dofs = (3 * nodes[:, None] + np.arange(3)).ravel()
-        rows = var.eq_map.eq[dofs].reshape(-1, 3)
+        rows = var.eq_map.eq[(3 * nodes[:, None] + np.arange(3)).ravel()].reshape(-1, 3)
         start = comp.problem.equations.variables.adi.indx["u"].start
-        forces = np.where(rows >= 0, r[start + np.maximum(rows, 0)], 0.0).sum(axis=0)
-        return np.where((rows >= 0).all(axis=0), forces, np.nan)
+        forces = r[start + rows].sum(axis=0)
+        return np.where(self._shared_components(group, nodes), np.nan, forces)
+
+    def _shared_components(self, group: str, nodes: NDArray) -> NDArray:
+        """(3,) bool: components that a constrained group other than ``group`` holds on some
+        of ``nodes``."""
+        shared = np.zeros(3, dtype=bool)
+        for name, spec in {**self._fixed, **self._prescribed_specs}.items():
+            if name != group:
+                theirs = self._field_u.get_dofs_in_region(self._region(name), merge=True)
+                if np.intersect1d(nodes, theirs).size:
+                    shared[_components(spec, name)] = True
+        return shared

@@ -8,8 +8,11 @@ import shlex
 from pathlib import Path
 
 from studies.commands._args import (
+    add_design_arguments,
+    add_material_argument,
     add_mesh_arguments,
     angle_list,
+    design_from_args,
     finite_float,
     positive_float,
     positive_int,
@@ -79,6 +82,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=positive_int, default=1,
                         help="local FEA worker processes")
     parser.add_argument("--no-progress", action="store_true")
+    add_material_argument(parser)
+    add_design_arguments(parser)
 
 
 _DATA_OPTIONS = ("thetas", "curve_thetas", "seed", "sequence_seed", "n_sequences", "n_steps",
@@ -101,6 +106,13 @@ def _command(args: argparse.Namespace) -> str:
             value = ",".join(f"{v:g}" for v in value)
         if value is not None:
             words += [f"--{name.replace('_', '-')}", str(value)]
+    if args.material != "TPU_95A":  # the actuator, when not the default one
+        words += ["--material", args.material]
+    if args.design is not None:
+        words += ["--design", str(args.design)]
+    for name, value in sorted(vars(args).items()):
+        if name.startswith("design_") and value is not None:
+            words += [f"--{name.removeprefix('design_').replace('_', '-')}", f"{value:g}"]
     return shlex.join(words)
 
 
@@ -131,6 +143,8 @@ def run(args: argparse.Namespace) -> int:
         return _stream(args)
     if args.out is None:
         raise ValueError("--out is required (or --stream URL to play a run to a live twin)")
+    from fea.material_file import load_material
+    from fea.pressure_limit import check_pressure
     from studies.atomic import check_writable, output_set
     from studies.bench import BenchParams, bench_dataset
     from studies.commands.fea_dataset import executor_for, fea_settings
@@ -160,13 +174,18 @@ def run(args: argparse.Namespace) -> int:
     if not 0 < args.n_test < args.n_sequences:  # checked here, before the FEA sweep
         raise UsageError(f"--n-test must be in [1, {args.n_sequences - 1}] (fewer than "
                          f"--n-sequences {args.n_sequences}), got {args.n_test}")
-    mesh, solver = fea_settings(args)
+    material, _ = load_material(args.material)
+    design = design_from_args(args)
+    for theta in curve_thetas:  # the design is feasible, and the curves' 0.6 MPa in range
+        check_pressure(0.6, design_from_args(args, theta=theta), material,
+                       flag="the bench's top pressure")
+    mesh, solver = fea_settings(args, design=design)
     cache_dir = args.cache_dir or DEFAULT_CACHE_DIR
-    seed_cache(read_curves_table(shipped_curves_path()), mesh=mesh, solver=solver,
-               cache_dir=cache_dir)  # the shipped curves, where the settings are the same
+    seed_cache(read_curves_table(shipped_curves_path()), design=design, material=material,
+               mesh=mesh, solver=solver, cache_dir=cache_dir)  # where the settings are the same
     with executor_for(args.workers, None) as executor:
-        sweep = sweep_curves(curve_thetas, mesh=mesh, solver=solver,
-                             cache_dir=cache_dir, executor=executor,
+        sweep = sweep_curves(curve_thetas, design=design, material=material, mesh=mesh,
+                             solver=solver, cache_dir=cache_dir, executor=executor,
                              progress=not args.no_progress)
     if sweep.failures:
         for failure in sweep.failures:
@@ -179,7 +198,8 @@ def run(args: argparse.Namespace) -> int:
                              design_ids=design_ids, profile=args.bench_profile)
     meta["sequences"] = {"n_sequences": args.n_sequences, "n_steps": args.n_steps,
                          "seed": args.sequence_seed}
-    meta["fea"] = {"mesh": dataclasses.asdict(mesh), "solver": dataclasses.asdict(solver),
+    meta["fea"] = {"design": dataclasses.asdict(design), "material": material.to_dict(),
+                   "mesh": dataclasses.asdict(mesh), "solver": dataclasses.asdict(solver),
                    "curves": {f"{t:g}": getattr(c, "meta", {}) for t, c in sweep.curves.items()}}
     meta["regenerate"] = _command(args)
     meta["curves_file"] = curves_out.name
