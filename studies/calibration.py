@@ -66,7 +66,7 @@ from studies.curves import AngleInterpolatedCurves, CurveLike
 from studies.errors import StudiesError
 
 __all__ = ["CALIBRATION_PARAMS", "Calibration", "CalibrationError", "ScaledCurve", "calibrate",
-           "calibrated_material", "settled_rows"]
+           "calibrated_material", "position_rmse", "settled_rows"]
 
 logger = logging.getLogger(__name__)
 
@@ -234,7 +234,7 @@ class Calibration:
             **meta}}
 
 
-def _rmse(residual: NDArray) -> dict[str, float]:
+def position_rmse(residual: NDArray) -> dict[str, float]:
     """``x, y, z`` RMSE and the 3D root mean squared distance (mm) of residuals (n, 3)."""
     per_axis = np.sqrt(np.mean(residual**2, axis=0))
     return {"x": float(per_axis[0]), "y": float(per_axis[1]), "z": float(per_axis[2]),
@@ -366,7 +366,8 @@ def calibrate(
     material = calibrated_material(base_material, fit.scale, ratio)
     return Calibration(
         material=material, scale=fit.scale, ratio=ratio, params=params,
-        residual_mm=_rmse(fit.residual), nominal_residual_mm=_rmse(nominal_residual),
+        residual_mm=position_rmse(fit.residual),
+        nominal_residual_mm=position_rmse(nominal_residual),
         offsets_mm={t: fit.offsets[i].tolist() for i, t in enumerate(printed)},
         n_solves=n_solves, n_rows=len(rows),
         curves=AngleInterpolatedCurves({t: ScaledCurve(c, fit.scale)
