@@ -1,4 +1,9 @@
-"""Deformed-mesh time series for ParaView: one VTU per level plus a ``.pvd`` collection."""
+"""Deformed-mesh time series for ParaView: one VTU per level plus a ``.pvd`` collection.
+
+Point data ``u`` (m); with the material, cell data per element (`fea.fields`): the Cauchy
+stress tensor ``cauchy_stress_mpa`` (9 components, row-major), ``von_mises_mpa``,
+``max_principal_stretch``, ``J`` and ``J_min``.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +13,9 @@ from pathlib import Path
 import meshio
 import numpy as np
 from numpy.typing import NDArray
+
+from fea.fields import element_fields, volume_block
+from fea.material import MooneyRivlin
 
 __all__ = ["write_vtu_series"]
 
@@ -19,7 +27,8 @@ def _atomic_write_text(path: Path, text: str) -> None:
 
 
 def write_vtu_series(mesh: meshio.Mesh, displacement_m: NDArray, pressures_pa: NDArray,
-                     folder: str | Path, stem: str = "level") -> Path:
+                     folder: str | Path, stem: str = "level",
+                     material: MooneyRivlin | None = None) -> Path:
     """Write ``<stem>_NNN.vtu`` per level and ``<stem>.pvd`` (time = pressure in MPa).
 
     Parameters
@@ -30,6 +39,10 @@ def write_vtu_series(mesh: meshio.Mesh, displacement_m: NDArray, pressures_pa: N
     pressures_pa : ndarray, shape (k,)
     folder : path
         Created if missing.
+    stem : str
+        File name stem.
+    material : MooneyRivlin, optional
+        Adds the stress and strain cell data (module doc); without it only ``u`` is written.
 
     Returns
     -------
@@ -41,11 +54,18 @@ def write_vtu_series(mesh: meshio.Mesh, displacement_m: NDArray, pressures_pa: N
     if displacement_m.ndim != 3 or displacement_m.shape[1:] != (len(mesh.points), 3):
         raise ValueError(f"displacement_m must have shape (k, {len(mesh.points)}, 3), got "
                          f"{displacement_m.shape}")
-    cells = [(b.type, b.data) for b in mesh.cells if b.type in ("tetra", "tetra10")]
+    block = volume_block(mesh)
+    cells = [(block.type, block.data)]
     entries = []
     for i, (u, p) in enumerate(zip(displacement_m, pressures_pa, strict=True)):
         name = f"{stem}_{i:03d}.vtu"
-        out = meshio.Mesh(np.asarray(mesh.points, dtype=float), cells, point_data={"u": u})
+        cell_data = {}
+        if material is not None:
+            fields = element_fields(mesh, u, material)
+            fields["cauchy_stress_mpa"] = fields["cauchy_stress_mpa"].reshape(-1, 9)
+            cell_data = {k: [v] for k, v in fields.items()}
+        out = meshio.Mesh(np.asarray(mesh.points, dtype=float), cells, point_data={"u": u},
+                          cell_data=cell_data)
         tmp = folder / (name + ".tmp")
         meshio.write(tmp, out, file_format="vtu")
         os.replace(tmp, folder / name)

@@ -9,6 +9,8 @@ import meshio
 import numpy as np
 from numpy.typing import NDArray
 
+from fea.material import MooneyRivlin
+
 __all__ = ["LevelStatus", "SolveResult"]
 
 
@@ -68,13 +70,11 @@ class SolveResult:
         The input mesh (points in m), for export.
     timings : dict
         Wall times (s) and counts: problem build, residuals, tangents, factorisations, solves.
+    material : MooneyRivlin or None
+        The material solved with (stresses in the VTU series need it).
     reactions_n : dict of str to ndarray (k, 3)
         Reaction forces (N) on the requested facet groups (NaN for a component another group
         constrains on shared nodes).
-    pressure_resultant_n : ndarray, shape (k, 3)
-        Resultant force (N) of the pressure on the deformed pressure group, integrated apart
-        from the solver's pressure term (`fea.problem.TLModel.pressure_resultant`); zeros
-        without one. With the reactions (and the weight) it closes the body's equilibrium.
     """
 
     pressures_pa: NDArray
@@ -89,7 +89,7 @@ class SolveResult:
     mesh: meshio.Mesh = field(repr=False)
     reactions_n: dict[str, NDArray] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
-    pressure_resultant_n: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
+    material: MooneyRivlin | None = field(default=None, repr=False)
 
     @property
     def converged(self) -> bool:
@@ -120,14 +120,34 @@ class SolveResult:
         return text + (f"; FAILED: {self.failure}" if self.failure else "")
 
     def write_vtu_series(self, folder: str | Path) -> Path:
-        """Write one VTU per converged level (point data ``u``, m) and a ParaView ``.pvd``.
+        """Write one VTU per converged level and a ParaView ``.pvd``: point data ``u`` (m)
+        and, when the material is known, the stress and strain cell data of `fea.export`.
 
         Returns the path of the ``.pvd`` file. Writes are atomic per file.
         """
         from fea.export import write_vtu_series
 
         return write_vtu_series(self.mesh, self.displacement_m,
-                                self.pressures_pa[: self.n_converged], folder)
+                                self.pressures_pa[: self.n_converged], folder,
+                                material=self.material)
+
+    def min_jacobian(self) -> NDArray:
+        """Smallest ``J = det F`` (k,) over the elements and quadrature points of each
+        converged level (`fea.fields`); > 0: no inverted element."""
+        from fea.fields import deformation_gradients
+
+        return np.array([np.linalg.det(deformation_gradients(self.mesh, u)).min()
+                         for u in self.displacement_m])
+
+    def tip_angles_deg(self, group: str = "tip") -> NDArray:
+        """Bending angle and twist (k, 2) deg of the facet group ``group`` at each converged
+        level (`fea.tip_orientation`)."""
+        from fea.meshdata import mesh_data
+        from fea.tip_orientation import tip_angles_deg
+
+        data = mesh_data(self.mesh)
+        return tip_angles_deg(data.points_m, data.facet_group(group),
+                              self.displacement_m[:, data.input_vertex])
 
     def as_arrays(self) -> dict[str, NDArray]:
         """Per-level arrays (converged levels): pressure, tip, cavity volume, iterations."""
