@@ -6,7 +6,8 @@ touch (share a curve or an edge). The clamp is every flat piece in the clamp pla
 largest x). Taking the clamp out of the boundary leaves the outer surface, which holds the
 tip, and one part per inner boundary: a cavity open through a hole in the clamp face (the
 inlet) falls apart from the outside there, and a closed void is apart already. Everything that
-is not connected to the tip is the cavity.
+is connected neither to the tip nor to a part behind the clamp plane (a peg, a barb: outside
+too) is the cavity.
 
 >>> import numpy as np
 >>> # a ring of 4 outer pieces around the tip (4), the clamp (5) and a closed void (6, 7)
@@ -89,13 +90,16 @@ def split_boundary(x_range_mm: np.ndarray, links: np.ndarray, *, clamp_x_mm: flo
     n = len(x_range_mm)
     graph = coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])), shape=(n, n))
     _, part = connected_components(graph, directed=False)
-    outer = keep & np.isin(part, part[groups["tip"]])
+    behind = np.unique(part[keep & (lo < clamp_x - PLANE_TOL_MM)])  # e.g. a peg, a barb
+    outer = keep & np.isin(part, np.concatenate([part[groups["tip"]], behind]))
     cavity = keep & ~outer
     if not cavity.any():
         raise CADGroupError(
             f"{source}: no cavity found: every inner surface joins the outside other than "
-            "through the clamp face; the cavity must be closed, or open only through a hole in "
-            "the clamp face (the inlet); or give a .msh with a physical group named 'cavity'")
+            "through the clamp face (parts behind the clamp face, such as a peg or a nozzle, "
+            "are outside); the cavity must be closed, or open only through a hole in the "
+            "clamp face (the inlet); give the clamp face with --clamp-plane x=VALUE, or a .msh "
+            "with a physical group named 'cavity'")
     groups["cavity"] = np.flatnonzero(cavity)
     groups["outer"] = np.flatnonzero(outer & ~np.isin(np.arange(n), groups["tip"]))
     return groups
