@@ -75,6 +75,10 @@ class SolveResult:
     reactions_n : dict of str to ndarray (k, 3)
         Reaction forces (N) on the requested facet groups (NaN for a component another group
         constrains on shared nodes).
+    pressure_resultant_n : ndarray, shape (k, 3)
+        Resultant force (N) of the pressure on the deformed pressure group, integrated apart
+        from the solver's pressure term (`fea.problem.TLModel.pressure_resultant`); zeros
+        without one. With the reactions (and the weight) it closes the body's equilibrium.
     """
 
     pressures_pa: NDArray
@@ -89,6 +93,7 @@ class SolveResult:
     mesh: meshio.Mesh = field(repr=False)
     reactions_n: dict[str, NDArray] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
+    pressure_resultant_n: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
     material: MooneyRivlin | None = field(default=None, repr=False)
 
     @property

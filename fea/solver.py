@@ -9,6 +9,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
+from fea.gravity import settle
 from fea.material import MooneyRivlin
 from fea.meshdata import _as_meshio, mesh_data
 from fea.newton import Load, march
@@ -40,7 +41,8 @@ def solve(mesh: object, material: MooneyRivlin, pressures_pa: Sequence[float] | 
           fixed: Mapping[str, str] | None = None,
           settings: SolverSettings | None = None,
           prescribed: Mapping[str, tuple[str, ArrayLike]] | None = None,
-          tip: str = "tip", reactions: Sequence[str] = (), callback=None) -> SolveResult:
+          tip: str = "tip", reactions: Sequence[str] = (), callback=None,
+          body_force_n_m3: ArrayLike | None = None) -> SolveResult:
     """Follow the load levels ``pressures_pa`` from rest and return the converged states.
 
     Total-Lagrangian quasi-static analysis with a follower pressure on the deformed
@@ -70,6 +72,11 @@ def solve(mesh: object, material: MooneyRivlin, pressures_pa: Sequence[float] | 
         Facet groups whose reaction forces (N) to report per level (``result.reactions_n``).
     callback : callable, optional
         ``callback(index, LevelStatus)`` after each level.
+    body_force_n_m3 : array_like, shape (3,), optional
+        Dead body force per unit reference volume (N/m^3), e.g. the self weight
+        `fea.gravity.body_force_n_m3`. It acts in full at rest: the march starts from the sagged
+        state (`fea.gravity.settle`), which is then the result's rest (reference tip and cavity
+        volume); the displacements stay measured from the undeformed mesh.
 
     Returns
     -------
@@ -80,6 +87,8 @@ def solve(mesh: object, material: MooneyRivlin, pressures_pa: Sequence[float] | 
     ValueError
         For bad input (unknown group, bad component spec, non-finite pressure), before any
         solving.
+    RuntimeError
+        If the body cannot carry its own weight (`fea.gravity.settle`).
     """
     t0 = time.perf_counter()
     settings = settings or SolverSettings()
@@ -91,28 +100,33 @@ def solve(mesh: object, material: MooneyRivlin, pressures_pa: Sequence[float] | 
     if pressure_on is None and np.any(p != 0.0):
         raise ValueError("pressures_pa must be zero when pressure_on is None")
     data = mesh_data(mesh)
-    model = TLModel(data, material, pressure_on, fixed, specs, settings)
+    model = TLModel(data, material, pressure_on, fixed, specs, settings,
+                    body_force_n_m3=body_force_n_m3)
     levels = [Load(float(pi), tuple((n, float(values[n][i])) for n in specs))
               for i, pi in enumerate(p)]
     log.info("solving %d levels, %d DOFs", len(levels), model.n_free)
-    statuses, states = march(model, levels, settings, callback=callback)
+    model.set_load(0.0, dict.fromkeys(specs, 0.0))
+    x0 = settle(model, settings)
+    statuses, states = march(model, levels, settings, callback=callback, x0=x0)
 
     to_input = model.edge_operator(data.input_edges)
     has_tip = tip in data.groups
     model.set_load(0.0, dict.fromkeys(specs, 0.0))
-    rest = model.full(model.zero_state())
+    rest = model.full(x0)
     ref_tip = model.tip_position(rest, tip) if has_tip else np.full(3, np.nan)
-    ref_vol = model.cavity_volume(None) if pressure_on else np.nan
+    ref_vol = model.cavity_volume(rest) if pressure_on else np.nan
     disp = np.array([to_input @ model.nodal_displacement(x) for x in states]).reshape(
         len(states), len(data.input_edges), 3)
     tips = np.array([model.tip_position(x, tip) if has_tip else np.full(3, np.nan)
                      for x in states]).reshape(len(states), 3)
     vols = np.array([model.cavity_volume(x) if pressure_on else np.nan for x in states])
     forces = {g: np.zeros((len(states), 3)) for g in reactions}
+    resultants = np.zeros((len(states), 3))
     for i, full in enumerate(states):
         model.set_load(levels[i].pressure_pa)
+        resultants[i] = model.pressure_resultant(full)
         for g in reactions:
             forces[g][i] = model.reaction_force(full, g)
     return SolveResult(p, statuses, disp, tips, vols, ref_tip, ref_vol, model.n_free,
                        time.perf_counter() - t0, _as_meshio(mesh), forces, dict(model.timings),
-                       material=material)
+                       resultants, material=material)
