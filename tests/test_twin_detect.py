@@ -65,3 +65,32 @@ def test_a_dropout_is_reported_as_a_dropout(bench) -> None:
     assert log.loc[150, "events"] == "dropout:measurement:xyz"
     assert log["events"].str.contains("dropout_end").sum() == 1
     assert alarmed_steps(log) == 0
+
+
+def test_with_an_exact_model_a_stiffening_is_found_within_20_steps() -> None:
+    """The stiffening's slow runs are the model's, not the detector's: with the bench's
+    noise-free truth as the model (the residual is the camera's 0.3 mm noise), the same
+    detector finds a 10 % stiffening within 20 steps at 90 deg, also at test steps 150 and 250,
+    where the study's ESN needs 45 and 53 (benchmarks/RESULTS.md, issue 19)."""
+    from twin.detect import ResidualDetector
+
+    cols, true_cols = ["x_mm", "y_mm", "z_mm"], ["x_true_mm", "y_true_mm", "z_true_mm"]
+    train = bench_run(THETA, seed=3, split="train")
+    spread = PredictiveSpread.from_residuals(  # the camera's spread
+        train[true_cols].to_numpy() - train[cols].to_numpy(), train["pressure_mpa"].to_numpy(),
+        train.groupby("sequence_id").cumcount().to_numpy())
+    clean = bench_run(90.0, seed=2015)
+    truth = clean[true_cols].to_numpy()  # the actuator as built
+    p = clean["pressure_mpa"].to_numpy()
+    seq_step = clean.groupby("sequence_id").cumcount().to_numpy()
+    for fault in (None, Fault("stiffening", 150), Fault("stiffening", 250)):
+        run = clean if fault is None else inject(clean, fault, bench_responder(90.0))
+        meas = run[cols].to_numpy()
+        det = ResidualDetector("measurement", spread, nan_is_dropout=True)
+        onsets = [e.step for k in range(len(run))
+                  for e in det.check(k, truth[k] - meas[k], p[k], int(seq_step[k]), truth[k])
+                  if e.kind == "fault"]
+        if fault is None:
+            assert onsets == []
+        else:
+            assert onsets and 0 <= onsets[0] - fault.step <= 20, onsets
