@@ -13,10 +13,16 @@ so the interval is calibrated on the training data alone by a normalised split-c
 For every fold of a cross-validation — k-fold by sequence, or (``calibration="groups"``) leave
 one group out (e.g. the angle of each sequence: the errors are then those of an unseen
 group) — an ensemble of the same settings is trained on the other folds and predicts the
-held-out sequences. Per output column, ``s0`` is the median held-out spread (the floor that
-carries the shared error) and ``q`` the conformal quantile of ``|y - m| / (s + s0)`` over every
-held-out step (the ``ceil((n + 1) level) / n`` empirical quantile), so that a share ``level``
-of the held-out steps falls inside.
+held-out sequences. Per output column, ``s0`` is a tenth of the median held-out spread (so
+that a point where the members agree still gets a width) and ``q`` the conformal quantile of
+``|y - m| / (s + s0)`` over every held-out step (the ``ceil((n + 1) level)`` -th smallest), so
+that a share ``level`` of the held-out steps falls inside: the interval of a new measurement.
+
+With a known measurement noise ``noise_sd`` (a sensor's jitter, e.g. a camera tracking a
+static marker) the interval is for the noise-free output instead: the held-out residuals hold
+the model's error and the noise, independent, so ``q`` is scaled by
+``sqrt(1 - noise_sd**2 / sd_r**2)``, ``sd_r`` their robust standard deviation
+(1.4826 x median absolute residual, blind to tracking outliers).
 
 Any model with ``fit(X_list, Y_list)`` and ``predict(X_list, warmup=...)`` works: ESN,
 PerAxisESN, ARX, WindowedLinear, Standardized, the LSTM (pass ``times``).
@@ -48,6 +54,8 @@ __all__ = ["CALIBRATIONS", "Ensemble", "conformal_quantile", "reseeded"]
 
 #: Folds of the interval's calibration: k-fold by sequence, or leave one group out.
 CALIBRATIONS = ("k-fold", "groups")
+_FLOOR_SHARE = 0.1  # s0 as a share of the median held-out spread
+_MAD = 1.4826  # median absolute value -> standard deviation of a normal distribution
 
 Arrays = list[np.ndarray]
 
@@ -103,6 +111,10 @@ class Ensemble(ParamsMixin):
         ``groups``; the errors of an unseen group).
     n_folds : int
         Folds of the k-fold calibration.
+    noise_sd : float or sequence of float
+        Known standard deviation of the measurement noise in the training outputs (one value,
+        or one per output), >= 0, in the outputs' units; > 0 makes the interval one for the
+        noise-free output (module docstring), 0 one for a new measurement.
     seed : int
         Seed of the resamples and of the calibration folds. Member 0 keeps the template's own
         seeds; member k draws its seeds from (template seed, k) (:func:`reseeded`).
@@ -112,25 +124,27 @@ class Ensemble(ParamsMixin):
     members_ : list of estimator
         The fitted members.
     spread_floor_ : ndarray (n_out,)
-        ``s0``: median held-out member spread, in the outputs' units (1 where the members
-        agree everywhere: the interval is then a constant ``q``).
+        ``s0``: a tenth of the median held-out member spread, in the outputs' units (1 where
+        the members agree everywhere: the interval is then a constant ``q``).
     scale_ : ndarray (n_out,)
-        ``q``: conformal factor on ``s + s0``.
+        ``q``: conformal factor on ``s + s0`` (noise removed when ``noise_sd`` > 0).
     calibration_ : dict
-        ``folds`` (``"groups"`` or ``"k-fold"``), ``n_folds``, ``n_steps`` held out and the
-        held-out ``rmse`` per output of the calibration.
+        ``folds`` (``"groups"`` or ``"k-fold"``), ``n_folds``, ``n_steps`` held out, the
+        held-out ``rmse`` and robust ``sd`` per output and the ``noise_factor`` applied to
+        ``q`` per output.
     n_inputs_, n_outputs_ : int
     """
 
     def __init__(self, estimator: Any, *, members: int = 8, bootstrap: bool = True,
                  level: float = 0.9, calibration: str = "k-fold", n_folds: int = 5,
-                 seed: int = 0) -> None:
+                 noise_sd: float | Sequence[float] = 0.0, seed: int = 0) -> None:
         self.estimator = estimator
         self.members = members
         self.bootstrap = bootstrap
         self.level = level
         self.calibration = calibration
         self.n_folds = n_folds
+        self.noise_sd = noise_sd
         self.seed = seed
 
     def _check_params(self) -> None:
@@ -138,6 +152,8 @@ class Ensemble(ParamsMixin):
             raise ValueError(f"members must be an integer >= 1, got {self.members!r}")
         if not 0.0 < self.level < 1.0:
             raise ValueError(f"level must be in (0, 1), got {self.level!r}")
+        if np.any(np.asarray(self.noise_sd, float) < 0):
+            raise ValueError(f"noise_sd must be >= 0, got {self.noise_sd!r}")
         if self.calibration not in CALIBRATIONS:
             raise ValueError(f"calibration must be one of {', '.join(CALIBRATIONS)}, got "
                              f"{self.calibration!r}")
@@ -210,11 +226,17 @@ class Ensemble(ParamsMixin):
             resid.append(np.abs(np.concatenate(_pick(Y, val)) - preds.mean(axis=0)))
             spread.append(preds.std(axis=0))
         r, s = np.concatenate(resid), np.concatenate(spread)
-        floor = np.median(s, axis=0)
+        floor = _FLOOR_SHARE * np.median(s, axis=0)
         self.spread_floor_ = np.where(floor > 0, floor, 1.0)  # identical members: 1 unit
-        self.scale_ = conformal_quantile(r / (s + self.spread_floor_), self.level)
-        self.calibration_ = {"folds": self.calibration, "n_folds": len(folds), "n_steps": len(r),
-                             "rmse": np.sqrt(np.mean(r**2, axis=0)).tolist()}
+        sd_r = _MAD * np.median(r, axis=0)
+        noise = np.broadcast_to(np.asarray(self.noise_sd, float), sd_r.shape)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            factor = np.sqrt(np.clip(1.0 - noise**2 / sd_r**2, 0.0, 1.0))
+        factor = np.where(noise > 0, factor, 1.0)
+        self.scale_ = conformal_quantile(r / (s + self.spread_floor_), self.level) * factor
+        self.calibration_ = {"folds": self.calibration, "n_folds": len(folds),
+                             "n_steps": len(r), "rmse": np.sqrt(np.mean(r**2, axis=0)).tolist(),
+                             "sd": sd_r.tolist(), "noise_factor": factor.tolist()}
         self.members_ = self._fit_members(X, Y, T, g)
         self.n_inputs_, self.n_outputs_ = X[0].shape[1], Y[0].shape[1]
         return self

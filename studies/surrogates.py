@@ -21,12 +21,13 @@ study configuration file; :data:`KINDS` lists the kinds and their parameters wit
   on the training sequences); the ESN's ``sizes`` (picked by CV as for ``esn``),
   ``spectral_radius``, ``sparsity``, ``ridge`` and ``n_folds``.
 
-An entry may carry ``ensemble=EnsembleSpec(members, bootstrap)`` (in a TOML file
+An entry may carry ``ensemble=EnsembleSpec(members, bootstrap, noise_mm)`` (in a TOML file
 ``ensemble = {members = 8, bootstrap = true}``; every kind but ``lstm``): the model is then an
 :class:`esn.Ensemble` of ``members`` copies over reservoir seeds and bootstrap resamples of the
-training sequences, its prediction the members' mean, with a 90 % interval calibrated on the
-training data only (leave-one-printed-angle-out is too pessimistic with four angles; see
-:mod:`esn.ensemble` and benchmarks/RESULTS.md for the folds used and the coverage measured).
+training sequences, its prediction the members' mean, with a 90 % interval for the noise-free
+tip calibrated on the training data only (5-fold CV by sequence; the camera noise
+``noise_mm`` removed, taken from the data's metadata by :func:`resolve_entry`, which the study
+applies to every entry before training; see :mod:`esn.ensemble` and benchmarks/RESULTS.md).
 
 The calling convention (what the scoring uses):
 
@@ -67,7 +68,7 @@ from esn import (
 )
 
 __all__ = ["KINDS", "EnsembleSpec", "ModelEntry", "Param", "Surrogate", "SurrogateConfig",
-           "load_model_file", "nominal_prior", "save_model_file", "train_entry",
+           "load_model_file", "nominal_prior", "resolve_entry", "save_model_file", "train_entry",
            "train_surrogates"]
 
 logger = logging.getLogger(__name__)
@@ -174,10 +175,16 @@ class EnsembleSpec:
         Number of members, >= 1.
     bootstrap
         Train each member on a resample of the training sequences (within each angle).
+    noise_mm
+        The camera's noise (standard deviation per axis, mm) in the training recordings: the
+        interval is then for the noise-free tip (:mod:`esn.ensemble`); 0 makes it one for a
+        new recording. None: the data's own figure, filled in by :func:`resolve_entry` (the
+        bench's ``bench_params.noise_mm`` in its metadata; 0 for data without one).
     """
 
     members: int = 8
     bootstrap: bool = True
+    noise_mm: float | None = None
 
     def __post_init__(self) -> None:
         if isinstance(self.members, bool) or not isinstance(self.members, int) \
@@ -186,15 +193,31 @@ class EnsembleSpec:
         if not isinstance(self.bootstrap, bool):
             raise ValueError(f"ensemble bootstrap must be true or false, got "
                              f"{self.bootstrap!r}")
+        if self.noise_mm is not None and not (
+                isinstance(self.noise_mm, int | float) and not isinstance(self.noise_mm, bool)
+                and np.isfinite(self.noise_mm) and self.noise_mm >= 0):
+            raise ValueError(f"ensemble noise_mm must be a number >= 0, got {self.noise_mm!r}")
 
     @classmethod
     def of(cls, value: EnsembleSpec | dict | None) -> EnsembleSpec | None:
-        """An EnsembleSpec from itself, a mapping (``{members, bootstrap}``) or None."""
+        """An EnsembleSpec from itself, a mapping (``{members, bootstrap, noise_mm}``) or
+        None."""
         if value is None or isinstance(value, EnsembleSpec):
             return value
-        if not isinstance(value, dict) or set(value) - {"members", "bootstrap"}:
-            raise ValueError(f"ensemble takes members and bootstrap, got {value!r}")
+        fields = {f.name for f in dataclasses.fields(cls)}
+        if not isinstance(value, dict) or set(value) - fields:
+            raise ValueError(f"ensemble takes {', '.join(sorted(fields))}, got {value!r}")
         return cls(**value)
+
+
+def resolve_entry(entry: ModelEntry, data_meta: dict) -> ModelEntry:
+    """``entry`` with its ensemble's ``noise_mm`` taken from the data's metadata when it is
+    None (the bench's ``bench_params.noise_mm``, else 0); other entries unchanged."""
+    spec = entry.ensemble
+    if spec is None or spec.noise_mm is not None:
+        return entry
+    noise = float((data_meta.get("bench_params") or {}).get("noise_mm", 0.0))
+    return dataclasses.replace(entry, ensemble=dataclasses.replace(spec, noise_mm=noise))
 
 
 @dataclass(frozen=True)
@@ -465,14 +488,16 @@ def _hybrid(X: Arrays, Y: Arrays, T: Arrays, e: ModelEntry, seed: int) -> list[S
 
 def _ensembled(s: Surrogate, X: Arrays, Y: Arrays, spec: EnsembleSpec, seed: int) -> Surrogate:
     """``s`` with its model replaced by an ensemble of its kind (its chosen settings), the
-    interval calibrated by k-fold CV by sequence."""
+    interval calibrated by 5-fold CV by sequence (leaving a printed angle out is far too
+    pessimistic with four: holding out 60 deg leaves a 35-120 deg gap, and the held-out x RMSE
+    is ten times that at the unseen angles; see benchmarks/RESULTS.md)."""
     start = time.perf_counter()
     ens = Ensemble(clone(s.model), members=spec.members, bootstrap=spec.bootstrap,
-                   level=INTERVAL_LEVEL, n_folds=5, seed=seed)
+                   level=INTERVAL_LEVEL, n_folds=5, noise_sd=spec.noise_mm or 0.0, seed=seed)
     groups = [float(np.round(np.rad2deg(x[0, 1]), 6)) for x in X]
     ens.fit(X, Y, groups=groups)
-    info = dict(s.info, interval={"level": INTERVAL_LEVEL, "members": spec.members,
-                                  "bootstrap": spec.bootstrap, **ens.calibration_,
+    info = dict(s.info, interval={"level": INTERVAL_LEVEL, **dataclasses.asdict(spec),
+                                  **ens.calibration_,
                                   "scale": ens.scale_.tolist(),
                                   "spread_floor_mm": ens.spread_floor_.tolist()})
     return dataclasses.replace(s, model=ens, info=info,

@@ -13,7 +13,8 @@ any model with ``fit``/``predict(warmup=)``):
   with the training prior's column moments), and the learner maps that to ``y``.
 
 Either way the learner sees only the training sequences; the prior carries the angle trend to
-angles never printed. :func:`choose_mode` keeps the mode with the lower cross-validated RMSE.
+angles never printed. Which mode is better depends on the data: the study's ``hybrid`` kind
+(:mod:`studies.surrogates`) keeps the one with the lower cross-validated RMSE.
 
 >>> import numpy as np
 >>> from esn import ARX
@@ -39,14 +40,13 @@ from typing import Any, Self
 
 import numpy as np
 
-from esn.cv import cross_validate
 from esn.estimator import ParamsMixin, RegressorMixin, check_is_fitted, clone
 from esn.scaled import column_moments
 from esn.sequences import as_sequences, check_pairs
 from esn.warmstart import check_warmup
 from twin.errors import TwinError
 
-__all__ = ["HYBRID_FILE", "MODES", "HybridModel", "choose_mode"]
+__all__ = ["HYBRID_FILE", "MODES", "HybridModel", "prior_tip_mm"]
 
 MODES = ("residual", "input")
 HYBRID_FILE = "hybrid.json"
@@ -189,11 +189,3 @@ class HybridModel(ParamsMixin, RegressorMixin):
         model.n_inputs_, model.n_outputs_ = 2, 3
         return model
 
-
-def choose_mode(learner: Any, prior: Any, X: Sequence[np.ndarray], Y: Sequence[np.ndarray],
-                *, n_folds: int = 4, seed: int = 0) -> tuple[str, dict[str, float]]:
-    """The mode with the lower k-fold CV RMSE (mean over folds and axes, mm) on the training
-    sequences, and every mode's CV RMSE."""
-    scores = {mode: cross_validate(HybridModel(learner, prior=prior, mode=mode), X, Y,
-                                   n_folds=n_folds, seed=seed).mean() for mode in MODES}
-    return min(scores, key=scores.get), scores

@@ -1,0 +1,126 @@
+"""esn.Ensemble: seeds and resamples of its members, the conformal interval's coverage on a
+known system, the known-noise correction, and saving."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from esn import ARX, ESN, Ensemble, PerAxisESN, load_ensemble, save_ensemble
+from esn.ensemble import conformal_quantile, reseeded
+
+NOISE = 0.2
+
+
+def _system(n_seq: int, seed: int, T: int = 60):
+    """y(n) = 0.7 y(n-1) + 0.5 u(n) + noise: sequences, their noise-free and noisy outputs."""
+    rng = np.random.default_rng(seed)
+    X, Y, truth = [], [], []
+    for _ in range(n_seq):
+        u = rng.uniform(0.0, 1.0, (T, 1))
+        y = np.zeros((T, 1))
+        for n in range(T):
+            y[n] = 0.7 * (y[n - 1] if n else 0.0) + 0.5 * u[n]
+        X.append(u)
+        truth.append(y)
+        Y.append(y + rng.normal(0.0, NOISE, y.shape))
+    return X, Y, truth
+
+
+def _inside(lo, hi, Y) -> float:
+    inside = [(a <= y) & (y <= b) for a, b, y in zip(lo, hi, Y, strict=True)]
+    return float(np.mean(np.concatenate(inside)))
+
+
+def test_the_interval_holds_about_90_percent_of_new_measurements():
+    X, Y, _ = _system(20, seed=0)
+    Xn, Yn, _ = _system(40, seed=1)
+    ens = Ensemble(ARX(na=1, nb=1), members=5, seed=3).fit(X, Y)
+    _, lo, hi = ens.predict_interval(Xn)
+    assert 0.85 < _inside(lo, hi, Yn) < 0.95
+    assert ens.calibration_["folds"] == "k-fold" and ens.calibration_["n_steps"] == 20 * 60
+
+
+def test_with_the_known_noise_the_interval_is_for_the_noise_free_output():
+    X, Y, _ = _system(20, seed=0)
+    Xn, _, truth = _system(40, seed=1)
+    plain = Ensemble(ARX(na=1, nb=1), members=5, seed=3).fit(X, Y)
+    clean = Ensemble(ARX(na=1, nb=1), members=5, noise_sd=NOISE, seed=3).fit(X, Y)
+    sd = clean.calibration_["sd"][0]
+    factor = np.sqrt(1.0 - NOISE**2 / sd**2)
+    assert clean.calibration_["noise_factor"][0] == pytest.approx(factor)
+    np.testing.assert_allclose(clean.scale_, plain.scale_ * factor)
+    _, lo, hi = plain.predict_interval(Xn)
+    assert _inside(lo, hi, truth) > 0.97  # a measurement's interval is too wide for truth
+    _, lo, hi = clean.predict_interval(Xn)
+    assert 0.85 < _inside(lo, hi, truth) < 0.95
+
+
+def test_the_mean_is_the_members_mean_and_members_differ_by_seed():
+    rng = np.random.default_rng(0)
+    X = [rng.uniform(0, 1, (40, 2)) for _ in range(6)]
+    Y = [np.cumsum(x, axis=0)[:, :1] * 0.1 for x in X]
+    ens = Ensemble(ESN(n_reservoir=30, seed=5), members=3, bootstrap=False, seed=0).fit(X, Y)
+    seeds = [m.seed for m in ens.members_]
+    assert seeds[0] == 5 and len(set(seeds)) == 3
+    preds = np.stack([np.concatenate(m.predict(X)) for m in ens.members_])
+    np.testing.assert_allclose(np.concatenate(ens.predict(X)), preds.mean(axis=0))
+    single = ESN(n_reservoir=30, seed=5).fit(X, Y)  # member 0 without bootstrap: the model
+    np.testing.assert_array_equal(ens.members_[0].predict(X)[0], single.predict(X)[0])
+
+
+def test_reseeded_reaches_the_axes_of_a_per_axis_model():
+    model = PerAxisESN([ESN(n_reservoir=10, seed=1), ESN(n_reservoir=10, seed=2)])
+    same = reseeded(model, 0)
+    assert [e.seed for e in same.estimators] == [1, 2]
+    other = reseeded(model, 4)
+    assert all(a.seed != b.seed for a, b in zip(other.estimators, model.estimators, strict=True))
+    assert reseeded(model, 4).estimators[0].seed == other.estimators[0].seed  # reproducible
+
+
+def test_same_seed_same_interval_and_bootstrap_draws_within_groups():
+    X, Y, _ = _system(12, seed=0)
+    groups = [i % 3 for i in range(12)]
+    a = Ensemble(ARX(na=1, nb=1), members=4, seed=7).fit(X, Y, groups=groups)
+    b = Ensemble(ARX(na=1, nb=1), members=4, seed=7).fit(X, Y, groups=groups)
+    for u, v in zip(a.predict_interval(X[:2]), b.predict_interval(X[:2]), strict=True):
+        np.testing.assert_array_equal(u[0], v[0])
+    by_group = Ensemble(ARX(na=1, nb=1), members=4, calibration="groups", seed=7)
+    assert by_group.fit(X, Y, groups=groups).calibration_["n_folds"] == 3
+
+
+def test_conformal_quantile_is_the_finite_sample_rank():
+    scores = np.arange(1.0, 11.0)[:, None]  # 10 scores: rank ceil(11 * 0.9) = 10
+    assert conformal_quantile(scores, 0.9)[0] == 10.0
+    assert conformal_quantile(scores, 0.5)[0] == 6.0
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"members": 0}, "members must be an integer >= 1"),
+    ({"level": 1.0}, r"level must be in \(0, 1\)"),
+    ({"calibration": "angles"}, "calibration must be one of k-fold, groups"),
+    ({"noise_sd": -0.1}, "noise_sd must be >= 0"),
+])
+def test_bad_settings_are_refused_with_their_name(kwargs, match):
+    X, Y, _ = _system(6, seed=0)
+    with pytest.raises(ValueError, match=match):
+        Ensemble(ARX(na=1, nb=1), **kwargs).fit(X, Y)
+
+
+def test_group_calibration_needs_two_groups_and_one_label_per_sequence():
+    X, Y, _ = _system(6, seed=0)
+    with pytest.raises(ValueError, match="at least 2 labels"):
+        Ensemble(ARX(na=1, nb=1), calibration="groups").fit(X, Y)
+    with pytest.raises(ValueError, match="one label per sequence"):
+        Ensemble(ARX(na=1, nb=1)).fit(X, Y, groups=[0, 1])
+
+
+def test_saved_and_loaded_ensemble_predicts_the_same(tmp_path):
+    rng = np.random.default_rng(0)
+    X = [rng.uniform(0, 1, (30, 2)) for _ in range(6)]
+    Y = [np.cumsum(x, axis=0) * 0.1 for x in X]
+    ens = Ensemble(ESN(n_reservoir=20, seed=1), members=2, n_folds=3, seed=0).fit(X, Y)
+    back = load_ensemble(save_ensemble(ens, tmp_path / "ens"))
+    for u, v in zip(ens.predict_interval(X), back.predict_interval(X), strict=True):
+        np.testing.assert_array_equal(u[1], v[1])
+    assert back.calibration_ == ens.calibration_
