@@ -9,7 +9,9 @@ import meshio
 import numpy as np
 import trimesh
 
+from geometry.design import SPADesign
 from geometry.plot import plot_design
+from geometry.plot_body import plot_body
 from geometry.spamesh import SPAMesh
 from geometry.store import atomic_write
 
@@ -81,7 +83,8 @@ def write_all(spa: SPAMesh, prefix: str | Path,
     Parameters
     ----------
     spa
-        The meshed design.
+        The meshed design, or a body read from a file (``geometry.cad_import.CADMesh``: its
+        PNG shows the projected facets).
     prefix
         Output prefix.
     stage
@@ -99,5 +102,8 @@ def write_all(spa: SPAMesh, prefix: str | Path,
     write_stl(spa, to["stl"])
     write_volume_mesh(spa, to["vtu"])
     write_volume_mesh(spa, to["msh"])
-    plot_design(spa.design, to["png"])
+    if isinstance(spa.design, SPADesign):
+        plot_design(spa.design, to["png"])
+    else:  # a body read from a file: its facets
+        plot_body(spa, to["png"], title=Path(spa.design.path).name)
     return paths

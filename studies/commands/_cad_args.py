@@ -105,8 +105,8 @@ def cad_body_from_args(args: argparse.Namespace):
         if value != default]
     if args.cad is None:
         if cad_flags:
-            raise UsageError(f"{', '.join(cad_flags)} place a body read with --cad FILE; "
-                             "give --cad, or drop them")
+            raise UsageError(f"{', '.join(cad_flags)}: only with --cad FILE (they place the "
+                             "body it reads); give --cad, or drop them")
         return None
     design_flags = [f"--{k.removeprefix('design_').replace('_', '-')}"
                     for k, v in vars(args).items()

@@ -1,9 +1,11 @@
-"""``spatwin geometry``: mesh one actuator design and write STL/VTU/MSH and a PNG."""
+"""``spatwin geometry``: mesh one actuator design (or a body from ``--cad FILE``) and write
+STL/VTU/MSH and a PNG."""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 
 from geometry import (
     MeshSettings,
@@ -19,9 +21,11 @@ from studies.commands._args import (
     design_from_args,
     theta_deg,
 )
+from studies.commands._cad_args import add_cad_arguments, cad_body_from_args
 
 NAME = "geometry"
-HELP = "Mesh an SPA design (theta in degrees) and write STL (mm), VTU/MSH (m) and a PNG."
+HELP = ("Mesh an SPA design (theta in degrees) or a body from --cad FILE (STEP/STL/MSH) and "
+        "write STL (mm), VTU/MSH (m) and a PNG.")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,6 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--theta", type=theta_deg, default=None,
                         help="chamber angle, deg (35..145; default: the design's, 90)")
     add_design_arguments(parser)
+    add_cad_arguments(parser)
     add_mesh_arguments(parser, order_default=2)
     parser.add_argument("--seed", type=int, default=0, help="gmsh random seed (0)")
     parser.add_argument("--cache-dir", default=None, help="mesh cache folder (default: none)")
@@ -39,22 +44,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Mesh, write the files, print volumes and counts; returns 0."""
-    from studies.atomic import check_writable, output_set
+    from studies.atomic import check_writable
 
     for path in output_paths(args.out).values():
         check_writable(path, flag="--out")
     if args.cache_dir is not None:
         check_writable(args.cache_dir, flag="--cache-dir", folder=True)
-    design = design_from_args(args, theta=args.theta)
     settings = MeshSettings(order=args.order, wall_size_mm=args.wall_size, seed=args.seed)
     if args.mesh_size is not None:
         settings = dataclasses.replace(settings, size_mm=args.mesh_size)
+    body = cad_body_from_args(args)
+    if body is not None:
+        return _run_cad(args, body, settings)
+    design = design_from_args(args, theta=args.theta)
     check_mesh_size(design, settings.size_mm, settings.wall_size_mm, args.max_elements)
     spa = mesh_design(design, settings, cache_dir=args.cache_dir)
-    with output_set() as outs:  # all four files or none
-        paths = write_all(spa, args.out, stage=outs.file)
-    meta = spa.meta
-    how = "from cache" if meta["cache_hit"] else f"meshed in {meta['mesh_time_s']:.1f} s"
+    paths = _write(spa, args.out)
     print(f"design {design.content_hash()[:12]}  theta {design.theta_deg:g} deg")
     print(
         f"body volume   {spa.body_volume_mm3():10.1f} mm^3 (CAD {cad_body_volume_mm3(design):.1f})"
@@ -63,12 +68,45 @@ def run(args: argparse.Namespace) -> int:
         f"cavity volume {spa.cavity_volume_mm3():10.1f} mm^3 "
         f"(CAD {cad_cavity_volume_mm3(design):.1f})"
     )
+    _print_mesh(spa, paths)
+    return 0
+
+
+def _run_cad(args: argparse.Namespace, body, settings: MeshSettings) -> int:
+    """``--cad``: import, tag and mesh the file's body, write and print as for a design."""
+    from geometry.cad_import import import_cad
+
+    spa = import_cad(body, settings, cache_dir=args.cache_dir, max_elements=args.max_elements)
+    paths = _write(spa, args.out)
+    shift = ", ".join(f"{v:g}" for v in spa.meta["frame_shift_mm"])
+    print(f"body {body.path} ({body.kind}, sha256 {body.sha256[:12]}), key "
+          f"{body.content_hash()[:12]}; moved by -({shift}) mm into the clamp-face frame")
+    print(f"body volume   {spa.body_volume_mm3():10.1f} mm^3")
+    print(f"cavity volume {spa.cavity_volume_mm3():10.1f} mm^3")
+    tip = ", ".join(f"{v:.2f}" for v in spa.tip_centroid_m() * 1e3)
+    print(f"tip marker (centroid of the tip face) at ({tip}) mm")
+    _print_mesh(spa, paths)
+    return 0
+
+
+def _write(spa, out) -> dict:
+    from studies.atomic import output_set
+
+    with output_set() as outs:  # all four files or none
+        return write_all(spa, out, stage=outs.file)
+
+
+def _print_mesh(spa, paths: dict) -> None:
+    meta = spa.meta
+    verb = "read" if meta.get("cad_kind") == "msh" else "meshed"
+    how = "from cache" if meta["cache_hit"] else f"{verb} in {meta['mesh_time_s']:.1f} s"
+    quality = (f"min SICN {meta['min_sicn']:.3f}" if math.isfinite(meta["min_sicn"])
+               else "min SICN not computed (mesh read as it is)")
     print(
         f"nodes {meta['n_nodes']}  tets {meta['n_tets']} ({spa.mesh.cells[0].type})  "
-        f"facets {meta['n_facets']}  min SICN {meta['min_sicn']:.3f}  {how}"
+        f"facets {meta['n_facets']}  {quality}  {how}"
     )
     for name in spa.facet_names:
         print(f"  {name:7s} {len(spa.facets(name))} facets")
     for kind, path in paths.items():
         print(f"wrote {kind}: {path}")
-    return 0
