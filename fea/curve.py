@@ -26,6 +26,7 @@ from fea.material import MooneyRivlin
 from fea.settings import SolverSettings
 
 __all__ = [
+    "ANGLE_COLUMNS",
     "CURVE_FORMAT_VERSION",
     "ResponseCurve",
     "curve_from_result",
@@ -38,12 +39,15 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 #: Bumped whenever the solver changes what a cached curve would hold (2: convergence judged
-#: against the whole pressure load).
+#: against the whole pressure load). Not bumped for the optional angle columns: a cached or
+#: shipped curve without them stays valid (and keeps the shipped curves' keys).
 CURVE_FORMAT_VERSION = "2"
 #: Default spacing of a response curve's recorded levels, MPa.
 CURVE_STEP_MPA = 0.05
 _META_KEY = b"spa_twin.response_curve"
 _COLUMNS = ("pressure_mpa", "x_mm", "y_mm", "z_mm", "cavity_volume_mm3")
+#: Optional columns: the tip face's orientation (`fea.tip_orientation`), deg.
+ANGLE_COLUMNS = ("bend_deg", "twist_deg")
 
 
 @dataclass(frozen=True)
@@ -60,6 +64,9 @@ class ResponseCurve:
     cavity_volume_mm3 : ndarray, shape (n,)
     meta : dict
         Design, material, mesh and solver settings, solver statistics, versions.
+    bend_deg, twist_deg : ndarray, shape (n,), or None
+        Bending angle and twist of the tip face (`fea.tip_orientation`); None when not
+        recorded (curves written before they existed).
     """
 
     theta_deg: float
@@ -67,6 +74,8 @@ class ResponseCurve:
     tip_mm: NDArray
     cavity_volume_mm3: NDArray
     meta: dict[str, Any] = field(default_factory=dict, compare=False)
+    bend_deg: NDArray | None = None
+    twist_deg: NDArray | None = None
 
     def __post_init__(self) -> None:
         p = np.asarray(self.pressures_mpa, dtype=float)
@@ -79,6 +88,13 @@ class ResponseCurve:
         object.__setattr__(self, "tip_mm", tip)
         object.__setattr__(self, "cavity_volume_mm3",
                            np.asarray(self.cavity_volume_mm3, dtype=float))
+        for name in ANGLE_COLUMNS:
+            value = getattr(self, name)
+            if value is not None:
+                value = np.asarray(value, dtype=float)
+                if value.shape != p.shape:
+                    raise ValueError(f"{name} must have shape {p.shape}, got {value.shape}")
+                object.__setattr__(self, name, value)
 
     @property
     def p_max_mpa(self) -> float:
@@ -105,20 +121,24 @@ class ResponseCurve:
         p = np.atleast_1d(np.asarray(pressure_mpa, dtype=float))
         return PchipInterpolator(self.pressures_mpa, self.cavity_volume_mm3)(p)
 
+    def _columns(self) -> dict[str, NDArray]:
+        cols = dict(zip(_COLUMNS, [self.pressures_mpa, *self.tip_mm.T, self.cavity_volume_mm3],
+                        strict=True))
+        cols.update({c: getattr(self, c) for c in ANGLE_COLUMNS if getattr(self, c) is not None})
+        return cols
+
     def to_frame(self):
-        """pandas DataFrame with columns pressure_mpa, x_mm, y_mm, z_mm, cavity_volume_mm3."""
+        """pandas DataFrame with columns pressure_mpa, x_mm, y_mm, z_mm, cavity_volume_mm3 (and
+        bend_deg, twist_deg when recorded)."""
         import pandas as pd
 
-        return pd.DataFrame(dict(zip(_COLUMNS, [self.pressures_mpa, *self.tip_mm.T,
-                                                self.cavity_volume_mm3], strict=True)))
+        return pd.DataFrame(self._columns())
 
     def save(self, path: str | Path) -> Path:
         """Write Parquet (columns as `to_frame`, metadata as JSON), atomically."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        table = pa.table({c: np.asarray(v, dtype=float) for c, v in
-                          zip(_COLUMNS, [self.pressures_mpa, *self.tip_mm.T,
-                                         self.cavity_volume_mm3], strict=True)})
+        table = pa.table({c: np.asarray(v, dtype=float) for c, v in self._columns().items()})
         meta = {"theta_deg": self.theta_deg, "meta": self.meta}
         table = table.replace_schema_metadata({_META_KEY: json.dumps(meta, default=str)})
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
@@ -128,16 +148,18 @@ class ResponseCurve:
 
     @classmethod
     def load(cls, path: str | Path) -> ResponseCurve:
-        """Read a curve written by `save`."""
+        """Read a curve written by `save` (files without the angle columns too)."""
         table = pq.read_table(path)
         raw = (table.schema.metadata or {}).get(_META_KEY)
         if raw is None:
             raise ValueError(f"{path}: not a response curve (no {_META_KEY.decode()} metadata)")
         meta = json.loads(raw)
-        cols = {c: table.column(c).to_numpy() for c in _COLUMNS}
+        cols = {c: table.column(c).to_numpy() for c in (*_COLUMNS, *ANGLE_COLUMNS)
+                if c in table.column_names}
         tip = np.stack([cols["x_mm"], cols["y_mm"], cols["z_mm"]], axis=1)
         return cls(float(meta["theta_deg"]), cols["pressure_mpa"], tip,
-                   cols["cavity_volume_mm3"], meta["meta"])
+                   cols["cavity_volume_mm3"], meta["meta"], cols.get("bend_deg"),
+                   cols.get("twist_deg"))
 
 
 def _versions() -> dict[str, str]:
@@ -182,7 +204,8 @@ def curve_from_result(design, result, material: MooneyRivlin, mesh, solver: Solv
         "versions": _versions(),
     }
     pressures = np.concatenate([[0.0], result.pressures_pa / 1e6])
-    return ResponseCurve(float(design.theta_deg), pressures, tip, vol, meta)
+    angles = result.tip_angles_deg(rest=True)
+    return ResponseCurve(float(design.theta_deg), pressures, tip, vol, meta, *angles.T)
 
 
 def response_curve(design, material: MooneyRivlin | None = None, p_max_mpa: float = 0.6,

@@ -72,6 +72,8 @@ class SolveResult:
         Wall times (s) and counts: problem build, residuals, tangents, factorisations, solves.
     material : MooneyRivlin or None
         The material solved with (stresses in the VTU series need it).
+    rest_displacement_m : ndarray, shape (n_points, 3) or None
+        Displacement of the rest state the levels start from (zero without a body force).
     reactions_n : dict of str to ndarray (k, 3)
         Reaction forces (N) on the requested facet groups (NaN for a component another group
         constrains on shared nodes).
@@ -95,6 +97,7 @@ class SolveResult:
     timings: dict[str, float] = field(default_factory=dict)
     pressure_resultant_n: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
     material: MooneyRivlin | None = field(default=None, repr=False)
+    rest_displacement_m: NDArray | None = field(default=None, repr=False)
 
     @property
     def converged(self) -> bool:
@@ -144,15 +147,19 @@ class SolveResult:
         return np.array([np.linalg.det(deformation_gradients(self.mesh, u)).min()
                          for u in self.displacement_m])
 
-    def tip_angles_deg(self, group: str = "tip") -> NDArray:
+    def tip_angles_deg(self, group: str = "tip", rest: bool = False) -> NDArray:
         """Bending angle and twist (k, 2) deg of the facet group ``group`` at each converged
-        level (`fea.tip_orientation`)."""
+        level (`fea.tip_orientation`); ``rest=True`` prepends the rest state's row."""
         from fea.meshdata import mesh_data
         from fea.tip_orientation import tip_angles_deg
 
         data = mesh_data(self.mesh)
-        return tip_angles_deg(data.points_m, data.facet_group(group),
-                              self.displacement_m[:, data.input_vertex])
+        u = self.displacement_m
+        if rest:
+            u0 = (np.zeros_like(self.mesh.points[:, :3]) if self.rest_displacement_m is None
+                  else self.rest_displacement_m)
+            u = np.concatenate([u0[None], u])
+        return tip_angles_deg(data.points_m, data.facet_group(group), u[:, data.input_vertex])
 
     def as_arrays(self) -> dict[str, NDArray]:
         """Per-level arrays (converged levels): pressure, tip, cavity volume, iterations."""

@@ -129,4 +129,5 @@ def solve(mesh: object, material: MooneyRivlin, pressures_pa: Sequence[float] | 
             forces[g][i] = model.reaction_force(full, g)
     return SolveResult(p, statuses, disp, tips, vols, ref_tip, ref_vol, model.n_free,
                        time.perf_counter() - t0, _as_meshio(mesh), forces, dict(model.timings),
-                       resultants, material=material)
+                       resultants, material=material,
+                       rest_displacement_m=to_input @ model.nodal_displacement(rest))
