@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["best_fit_rotation", "tip_angles_deg"]
+__all__ = ["best_fit_rotation", "tip_angles_deg", "tip_rotations"]
 
 _EX, _EY = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
 
@@ -73,8 +73,8 @@ def _angles_deg(rot: NDArray) -> tuple[float, float]:
     return float(bend), float(twist)
 
 
-def tip_angles_deg(points_m: NDArray, tip_tris: NDArray, displacement_m: NDArray) -> NDArray:
-    """Bending angle and twist (deg) of the tip face per level (module doc).
+def tip_rotations(points_m: NDArray, tip_tris: NDArray, displacement_m: NDArray) -> NDArray:
+    """Best-fit rotations (k, 3, 3) of the tip face per level (module doc).
 
     Parameters
     ----------
@@ -83,14 +83,15 @@ def tip_angles_deg(points_m: NDArray, tip_tris: NDArray, displacement_m: NDArray
     tip_tris : ndarray, shape (n_f, 3) or (n_f, 6)
         The tip face's triangles (the first three columns, the vertices, are used).
     displacement_m : ndarray, shape (k, n_points, 3)
-
-    Returns
-    -------
-    ndarray, shape (k, 2)
-        ``bend_deg``, ``twist_deg`` per level.
     """
     nodes, weights = _vertex_weights(points_m, np.asarray(tip_tris)[:, :3])
     ref = points_m[nodes]
-    out = [_angles_deg(best_fit_rotation(ref, ref + u[nodes], weights))
-           for u in np.asarray(displacement_m)]
-    return np.array(out, dtype=float).reshape(-1, 2)
+    return np.array([best_fit_rotation(ref, ref + u[nodes], weights)
+                     for u in np.asarray(displacement_m)]).reshape(-1, 3, 3)
+
+
+def tip_angles_deg(points_m: NDArray, tip_tris: NDArray, displacement_m: NDArray) -> NDArray:
+    """Bending angle and twist (deg) of the tip face per level, shape (k, 2): ``bend_deg``,
+    ``twist_deg`` (module doc; arguments as `tip_rotations`)."""
+    rots = tip_rotations(points_m, tip_tris, displacement_m)
+    return np.array([_angles_deg(r) for r in rots], dtype=float).reshape(-1, 2)

@@ -1,0 +1,124 @@
+"""Large bending: the ``large-bending`` design preset with the NinjaFlex 85A fit, 0 -> 0.6 MPa.
+
+One case per (theta, mesh size), each in its own process (one at a time: the machine is
+shared). Records the wall time of the curve (`fea.curve.response_curve`, no cache), DOFs,
+Newton iterations, the tip travel at p_max, the tip angles (``bend_deg``, ``twist_deg`` and
+the whole rotation angle of the tip face), the smallest ``J`` over every element's quadrature
+points at every level, and the wall-stress limit of `fea.pressure_limit`. With two or more
+sizes at one angle it prints the relative change of the tip travel between the two finest
+(and a Richardson estimate with three). Results are appended as JSON lines to ``--out``::
+
+    .venv/bin/python benchmarks/bench_large_bending.py --thetas 90,35,145 --sizes 6 \\
+        --out /tmp/large_bending.jsonl
+    .venv/bin/python benchmarks/bench_large_bending.py --thetas 90 --sizes 6,4.5 \\
+        --out /tmp/large_bending.jsonl
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+PRESET = "large-bending"
+
+
+def run_case(case: dict) -> dict:
+    """Solve one curve in this process and return its measurements."""
+    from fea import SolverSettings, presets, solve
+    from fea.curve import curve_from_result, curve_pressures_mpa
+    from fea.pressure_limit import max_pressure_mpa
+    from geometry import MeshSettings, design_preset, mesh_design
+
+    design = design_preset(PRESET, theta_deg=case["theta_deg"])
+    material = getattr(presets, presets.DESIGN_MATERIALS[PRESET])
+    mesh = MeshSettings(size_mm=case["size_mm"])
+    solver = SolverSettings()
+    pressures = curve_pressures_mpa(case["p_max_mpa"], 0.05)
+    t0 = time.perf_counter()
+    spa = mesh_design(design, mesh)
+    res = solve(spa, material, pressures[1:] * 1e6, settings=solver)
+    wall = time.perf_counter() - t0
+    out = {**case, "converged": res.converged, "summary": res.summary(), "n_dofs": res.n_dofs,
+           "wall_time_s": wall, "solve_s": res.wall_time_s,
+           "newton_iterations": res.newton_iterations,
+           "p_limit_mpa": max_pressure_mpa(design, material)}
+    if not res.converged:
+        return out
+    curve = curve_from_result(design, res, material, mesh, solver, spa.meta)
+    rotation = [float(np.degrees(np.arccos(np.clip((np.trace(r) - 1) / 2, -1, 1))))
+                for r in _tip_rotations(res)]
+    out.update({
+        "travel_mm": (curve.tip_mm[-1] - curve.tip_mm[0]).tolist(),
+        "travel_norm_mm": float(np.linalg.norm(curve.tip_mm[-1] - curve.tip_mm[0])),
+        "bend_deg": curve.bend_deg.tolist(), "twist_deg": curve.twist_deg.tolist(),
+        "rotation_deg_at_pmax": rotation[-1],
+        "min_J": float(res.min_jacobian().min()),
+    })
+    return out
+
+
+def _tip_rotations(res) -> np.ndarray:
+    from fea.meshdata import mesh_data
+    from fea.tip_orientation import tip_rotations
+
+    data = mesh_data(res.mesh)
+    return tip_rotations(data.points_m, data.facet_group("tip"),
+                         res.displacement_m[:, data.input_vertex])
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--thetas", default="90,35,145")
+    ap.add_argument("--sizes", default="6")
+    ap.add_argument("--p-max", type=float, default=0.6)
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--case", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.case:
+        print(json.dumps(run_case(json.loads(args.case))))
+        return 0
+    rows = []
+    for theta in (float(t) for t in args.thetas.split(",")):
+        for size in (float(s) for s in args.sizes.split(",")):
+            case = {"theta_deg": theta, "size_mm": size, "p_max_mpa": args.p_max,
+                    "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+                    "load_before": Path("/proc/loadavg").read_text().split()[:3]}
+            proc = subprocess.run([sys.executable, __file__, "--out", str(args.out), "--case",
+                                   json.dumps(case)], capture_output=True, text=True)
+            row = (json.loads(proc.stdout.strip().splitlines()[-1]) if proc.returncode == 0
+                   else {**case, "error": proc.stderr[-2000:]})
+            row["load_after"] = Path("/proc/loadavg").read_text().split()[:3]
+            rows.append(row)
+            with args.out.open("a") as fh:
+                fh.write(json.dumps(row) + "\n")
+            print(f"theta {theta:g} size {size:g}: {row.get('summary', row.get('error'))}; "
+                  f"travel {row.get('travel_mm')}, bend {row.get('bend_deg', [None])[-1]}, "
+                  f"twist {row.get('twist_deg', [None])[-1]}, min J {row.get('min_J')}",
+                  flush=True)
+    by_theta: dict[float, list[dict]] = {}
+    for r in rows:
+        if "travel_norm_mm" in r:
+            by_theta.setdefault(r["theta_deg"], []).append(r)
+    for theta, rs in by_theta.items():
+        rs.sort(key=lambda r: r["size_mm"])
+        if len(rs) >= 2:
+            a, b = (np.asarray(r["travel_mm"]) for r in rs[:2])
+            print(f"theta {theta:g}: tip travel change {rs[1]['size_mm']:g} -> "
+                  f"{rs[0]['size_mm']:g} mm: {np.linalg.norm(a - b) / np.linalg.norm(a):.2%}")
+        if len(rs) >= 3:
+            from fea.verification import richardson
+
+            est = richardson([r["size_mm"] for r in rs[:3]],
+                             [r["travel_norm_mm"] for r in rs[:3]])
+            print(f"theta {theta:g}: Richardson {est}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
