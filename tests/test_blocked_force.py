@@ -144,3 +144,41 @@ def test_force_is_interpolated_never_extrapolated(tmp_path):
         tmp_path / "tip.parquet")
     with pytest.raises(ValueError, match="not a blocked-force curve"):
         BlockedForce.load(path)
+
+
+@pytest.mark.parametrize("flag, value", [("--hold", "xw"), ("--hold", "zz"),
+                                         ("--gravity", "0,0,0")])
+def test_spatwin_fea_refuses_a_bad_hold_or_direction(tmp_path, capsys, flag, value):
+    from studies import cli
+
+    code = cli.main(["fea", "--out", str(tmp_path), "--blocked", flag, value])
+    err = capsys.readouterr().err
+    assert code == 2 and f"argument {flag}" in err
+
+
+@pytest.mark.slow
+def test_spatwin_fea_blocked_writes_the_curve_set_with_gravity(tmp_path, capsys):
+    """End to end: a material file with a density, the tip on a plate, the self weight."""
+    import json
+
+    from fea.material_file import material_record
+    from studies import cli
+
+    mat = tmp_path / "tpu.json"
+    mat.write_text(json.dumps(material_record(PROTOTYPE_TPU, density_kg_m3=1210.0)))
+    out = tmp_path / "out"
+    code = cli.main(["fea", "--out", str(out), "--blocked", "--hold", "z", "--gravity",
+                     "--material", str(mat), "--pmax", "0.2", "--steps", "2", "--order", "1",
+                     "--mesh-size", "10", "--wall-size", "10", "--mesh-cache",
+                     str(tmp_path / "m")])
+    assert code == 0, capsys.readouterr().err
+    curve = BlockedForce.load(out / "blocked_force.parquet")
+    assert curve.meta["hold"] == "z" and curve.meta["material_source"]["density_kg_m3"] == 1210.0
+    assert curve.weight_n[2] < 0 and curve.weight_n[:2].tolist() == [0.0, 0.0]
+    # at rest the plate carries part of the weight: pushed down; more so under pressure
+    assert curve.force_n[2, 2] < curve.force_n[0, 2] < 0
+    np.testing.assert_array_less(curve.equilibrium_error_n, 1e-7 * curve.magnitude_n[-1])
+    frame = curve.to_frame()
+    assert (out / "blocked_force.png").stat().st_size > 0
+    assert list(frame.columns) == list(
+        __import__("pandas").read_csv(out / "blocked_force.csv").columns)

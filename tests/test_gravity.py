@@ -58,3 +58,14 @@ def test_clamp_carries_the_weight_along_any_direction():
 def test_bad_density_or_direction_is_refused(density, direction, match):
     with pytest.raises(GravityError, match=match):
         body_force_n_m3(density, direction)
+
+
+def test_spatwin_fea_gravity_needs_the_material_density(tmp_path, capsys):
+    from studies import cli
+
+    code = cli.main(["fea", "--out", str(tmp_path / "out"), "--gravity", "--order", "1",
+                     "--mesh-size", "10", "--mesh-cache", str(tmp_path / "m")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1
+    assert "--gravity needs the material's density" in err and "density_kg_m3" in err
+    assert not (tmp_path / "out" / "tip_curve.parquet").exists()

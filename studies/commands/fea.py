@@ -1,9 +1,16 @@
-"""``spatwin fea``: one SPA pressure ramp — tip curve (Parquet + CSV), VTU series, PNG."""
+"""``spatwin fea``: one SPA pressure ramp — tip curve (Parquet + CSV), VTU series, PNG.
+
+``--blocked`` holds the tip face (``--hold``: all of it, or only some components) and writes
+the blocked tip force against pressure instead (``blocked_force.parquet|csv|png``: fx, fy, fz
+and the magnitude in N, the clamp reaction, the cavity pressure's resultant and the
+equilibrium error). ``--gravity`` adds the self weight (density from the material file).
+"""
 
 from __future__ import annotations
 
 import argparse
 import logging
+import math
 from pathlib import Path
 
 from studies.commands._args import (
@@ -37,6 +44,51 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--linear-solver", choices=("pardiso", "superlu"), default="pardiso")
     parser.add_argument("--mesh-cache", type=Path, default=Path(".cache/meshes"))
     parser.add_argument("--no-vtu", action="store_true", help="skip the VTU series")
+    parser.add_argument("--blocked", action="store_true",
+                        help="hold the tip face and write the blocked tip force against "
+                             "pressure (blocked_force.parquet|csv|png; no VTU series)")
+    parser.add_argument("--hold", type=_hold, default="xyz",
+                        help="with --blocked: the tip-face displacement components held at "
+                             "zero (default xyz: all; z: a frictionless plate normal to z)")
+    parser.add_argument("--gravity", nargs="?", type=_direction, const=(0.0, 0.0, -1.0),
+                        default=None, metavar="X,Y,Z",
+                        help="add the self weight along X,Y,Z (default -z); the density is "
+                             "the material file's density_kg_m3")
+
+
+def _hold(text: str) -> str:
+    """Distinct letters of "xyz"."""
+    if not text or set(text) - set("xyz") or len(set(text)) != len(text):
+        raise argparse.ArgumentTypeError(
+            f"expected distinct letters of xyz (e.g. xyz or z), got {text!r}")
+    return text
+
+
+def _direction(text: str) -> tuple[float, float, float]:
+    """Three finite numbers X,Y,Z, not all zero."""
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not all(map(math.isfinite, values)) or not any(values):
+        raise argparse.ArgumentTypeError(
+            f"expected a direction X,Y,Z (three finite numbers, not all zero), got {text!r}")
+    return values
+
+
+def _body_force(args: argparse.Namespace, material_info: dict):
+    """The self weight per unit volume (N/m^3) of ``--gravity``, or None."""
+    from fea.gravity import body_force_n_m3
+    from studies.errors import UsageError
+
+    if args.gravity is None:
+        return None
+    density = material_info["density_kg_m3"]
+    if density is None:
+        raise UsageError(f"--gravity needs the material's density: --material "
+                         f"{material_info['spec']} has none; give a material file with "
+                         '"density_kg_m3" (TPU: about 1210)')
+    return body_force_n_m3(density, args.gravity)
 
 
 def _plot(curve, path: Path) -> None:
@@ -79,6 +131,7 @@ def run(args: argparse.Namespace) -> int:
     check_writable(args.out, flag="--out", folder=True)
     check_writable(args.mesh_cache, flag="--mesh-cache", folder=True)
     material, material_info = load_material(args.material)
+    body_force = _body_force(args, material_info)
     design = design_from_args(args, theta=args.theta)
     check_pressure(args.pmax, design, material, flag="--pmax")
     mesh = MeshSettings()
@@ -94,7 +147,13 @@ def run(args: argparse.Namespace) -> int:
     print(f"design {design.content_hash()[:12]}, theta = {design.theta_deg:g} deg, material "
           f"{material_info['name']} ({material.content_hash()[:12]}): {spa.meta['n_tets']} "
           f"tetrahedra; solving {len(pressures) - 1} levels to {args.pmax:g} MPa")
-    result = solve(spa, material, pressures[1:] * 1e6, settings=solver)
+    if args.blocked:
+        return _run_blocked(args, spa, material, material_info, solver, pressures, body_force)
+    try:
+        result = solve(spa, material, pressures[1:] * 1e6, settings=solver,
+                       body_force_n_m3=body_force)
+    except RuntimeError as exc:  # the body cannot carry its own weight
+        raise SolverFailure(str(exc)) from None
     print(result.summary())
     # all outputs as one set; a failed solve keeps the last good run's files and puts the
     # converged levels (to see where it failed) in vtu-failed/
@@ -105,8 +164,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"VTU series: {vtu / 'level.pvd'}")
         if result.converged:
             curve = curve_from_result(design, result, material, mesh, solver, spa.meta)
-            curve.meta["material_source"] = {k: material_info[k] for k in
-                                             ("spec", "name", "source", "density_kg_m3")}
+            curve.meta["material_source"] = _material_source(material_info)
+            curve.meta["body_force_n_m3"] = _listed(body_force)
             curve.save(outs.file(args.out / "tip_curve.parquet"))
             curve.to_frame().to_csv(outs.file(args.out / "tip_curve.csv"), index=False,
                                     float_format="%.6f")
@@ -118,4 +177,58 @@ def run(args: argparse.Namespace) -> int:
     print(f"tip travel at {args.pmax:g} MPa: {travel:.2f} mm "
           f"(x {curve.tip_mm[-1, 0]:.2f}, y {curve.tip_mm[-1, 1]:.2f}, "
           f"z {curve.tip_mm[-1, 2]:.2f} mm); wrote {args.out}/tip_curve.(parquet|csv|png)")
+    return 0
+
+
+def _material_source(material_info: dict) -> dict:
+    return {k: material_info[k] for k in ("spec", "name", "source", "density_kg_m3")}
+
+
+def _listed(body_force) -> list[float] | None:
+    return None if body_force is None else [float(v) for v in body_force]
+
+
+def _plot_blocked(blocked, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for i, axis in enumerate("xyz"):
+        ax.plot(blocked.pressures_mpa, blocked.force_n[:, i], "o-", label=f"F{axis}")
+    ax.plot(blocked.pressures_mpa, blocked.magnitude_n, "k--", label="|F|")
+    ax.set(xlabel="pressure (MPa)", ylabel="blocked tip force (N)",
+           title=f"blocked force, theta = {blocked.theta_deg:g} deg, tip held in "
+                 f"{blocked.meta['hold']}")
+    ax.grid(True)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _run_blocked(args, spa, material, material_info, solver, pressures, body_force) -> int:
+    """``--blocked``: the tip face held, the blocked force written as a curve set."""
+    from fea.blocked import blocked_force
+    from studies.atomic import output_set
+    from studies.errors import SolverFailure
+
+    try:
+        blocked = blocked_force(spa, material, pressures[1:] * 1e6, solver, hold=args.hold,
+                                body_force_n_m3=body_force)
+    except RuntimeError as exc:  # one line, exit 1
+        raise SolverFailure(str(exc)) from None
+    blocked.meta["material_source"] = _material_source(material_info)
+    stem = args.out / "blocked_force"
+    with output_set() as outs:
+        blocked.save(outs.file(stem.with_suffix(".parquet")))
+        blocked.to_frame().to_csv(outs.file(stem.with_suffix(".csv")), index=False,
+                                  float_format="%.6g")
+        _plot_blocked(blocked, outs.file(stem.with_suffix(".png")))
+    f = blocked.force_n[-1]
+    print(f"blocked tip force at {blocked.p_max_mpa:g} MPa (tip held in {args.hold}): "
+          f"{blocked.magnitude_n[-1]:.4g} N (x {f[0]:.4g}, y {f[1]:.4g}, z {f[2]:.4g} N); "
+          f"equilibrium error {blocked.equilibrium_error_n.max():.2g} N; "
+          f"{blocked.meta['stats']['wall_time_s']:.1f} s; wrote {stem}.(parquet|csv|png)")
     return 0
