@@ -102,11 +102,13 @@ def clean_windows(model, spread, table, theta, index, seeds) -> np.ndarray:
     return np.array(out)
 
 
-def stiffening_runs(model, spread, table, thetas, positions, seeds) -> pd.DataFrame:
-    """One row per stiffening run: its context, delay, snr_camera and z20 (unpooled)."""
+def stiffening_runs(model, spread, table, thetas, positions, seeds
+                    ) -> tuple[pd.DataFrame, np.ndarray]:
+    """One row per stiffening run (context, delay, snr_camera, the 20-step gains), and the
+    clean windows' gain estimates of all angles, each in its angle's sd about its median."""
     _, interp = shipped_bench()
     noise = BenchParams().noise_mm
-    rows = []
+    rows, clean_z = [], []
     for i, theta in enumerate(thetas):
         g_clean = clean_windows(model, spread, table, theta, i, seeds)
         centre, sd = float(np.median(g_clean)), float(np.std(g_clean))
@@ -137,9 +139,10 @@ def stiffening_runs(model, spread, table, thetas, positions, seeds) -> pd.DataFr
                 "snr_camera": float(np.sqrt(np.nansum(dtip[window] ** 2)) / noise),
                 "g_fault": _gain(e, d, window) - centre,
                 "g_clean": _gain(r_clean - ones_p @ line, d, window) - centre,
-                "clean_z": (g_clean - centre) / sd,
+                "clean_sd": sd,
             })
-    return pd.DataFrame(rows)
+        clean_z.append((g_clean - centre) / sd)
+    return pd.DataFrame(rows), np.concatenate(clean_z)
 
 
 def exact_model(thetas, positions) -> tuple[list[float], int]:
@@ -185,9 +188,9 @@ def main() -> None:
     positions = [int(p) for p in args.positions.split(",")]
     with threadpool_limits(1):
         model, spread, table, _ = setup()
-        df = stiffening_runs(model, spread, table, thetas, positions, args.seeds)
+        df, clean_z = stiffening_runs(model, spread, table, thetas, positions, args.seeds)
         exact, exact_false = exact_model(thetas, positions)
-    q999 = float(np.quantile(np.abs(np.concatenate(df["clean_z"].to_numpy())), 0.999))
+    q999 = float(np.quantile(np.abs(clean_z), 0.999))
     df["z20"] = -df["g_fault"] / df["clean_sd"]
     df["detectable"] = df["z20"] > q999
     fast = df["delay"] <= MAX_DELAY
