@@ -41,6 +41,7 @@ __all__ = [
     "design_fields",
     "design_from_dict",
     "design_to_dict",
+    "load_design",
     "read_design",
     "write_design",
 ]
@@ -171,6 +172,29 @@ def read_design(path: str | Path) -> SPADesign:
     except UnicodeDecodeError as exc:
         raise DesignError(f"{path}: not a UTF-8 text file ({exc})") from None
     return design_from_dict(data, source=str(path))
+
+
+def load_design(spec: str | Path) -> SPADesign:
+    """The design of a ``--design`` value: a design file, else a preset name of
+    :mod:`geometry.presets` (``default``, ``large-bending``, ...).
+
+    Raises
+    ------
+    DesignError
+        Neither an existing file nor a preset (the message lists the presets), or a file
+        :func:`read_design` refuses.
+    OSError
+        A ``.json`` path that cannot be read (e.g. missing).
+    """
+    from geometry.presets import DESIGN_PRESETS, design_preset
+
+    text = str(spec)
+    if Path(text).is_file() or (text not in DESIGN_PRESETS and text.endswith(".json")):
+        return read_design(text)
+    if text in DESIGN_PRESETS:
+        return design_preset(text)
+    raise DesignError(f"design {text!r}: neither a design file nor a preset of "
+                      f"geometry.presets ({', '.join(DESIGN_PRESETS)})")
 
 
 def write_design(design: SPADesign, path: str | Path) -> Path:

@@ -54,7 +54,7 @@ import numpy as np
 import pandas as pd
 
 from fea import SolverSettings
-from geometry import MeshSettings
+from geometry import MeshSettings, SPADesign
 from studies.model_cache import DEFAULT_MODEL_CACHE
 from studies.protocols import PROTOCOLS, folds
 from studies.scoring import AXES, POSITION, score_reference, score_source, sequences_of
@@ -120,7 +120,11 @@ class GeneralisationConfig:
     split_column
         Column of the experiment holding ``train``/``test`` per sequence.
     material
-        Name of a material preset of :mod:`fea.presets` (None: ``fea.TPU_95A``, the default).
+        The FEA material: a preset name of :mod:`fea.presets` or a material file
+        (`fea.material_file.load_material`); None: ``fea.TPU_95A``, the default.
+    design
+        The actuator of the FEA scoring (:class:`geometry.SPADesign`; each scored angle
+        replaces its theta); None: the default design.
     dask
         Dask scheduler address for the FEA sweep (None: local processes).
     models
@@ -153,6 +157,7 @@ class GeneralisationConfig:
     progress: bool = True
     split_column: str = "split"
     material: str | None = None
+    design: SPADesign | None = None
     dask: str | None = None
     models: tuple[ModelEntry, ...] | None = None
     seeds: tuple[int, ...] | None = None
@@ -356,7 +361,7 @@ def _run(cfg: GeneralisationConfig, out: Path, stage: Path) -> GeneralisationRes
         meta={"config": cfg.to_dict(), "recordings": {k: exp_meta.get(k) for k in
               ("path", "source", "synthetic", "bench_profile", "seed", "n_sequences",
                "n_steps")},
-              "fea": {k: fea.meta.get(k) for k in ("mesh", "solver", "material",
+              "fea": {k: fea.meta.get(k) for k in ("design", "mesh", "solver", "material",
                                                    "thetas_done_deg", "failures")},
               "folds": [f.name for f in fold_list], "model_cache": counts},
     )

@@ -22,8 +22,12 @@ FEA settings and how to run (``studies/configs/`` ships ``paper.toml``, ``quick.
     kind = "esn"                       # one of studies.surrogates.KINDS
     params = { sizes = [100, 300], n_folds = 3 }
     ensemble = { members = 8, bootstrap = true }   # optional: a mean and a 90 % interval
+    [design]                           # or, before the first table: design = "my-spa.json"
+    base = "my-spa.json"               # a design file or a preset of geometry.presets
+    length_mm = 160.0                  # any field of geometry.SPADesign but theta_deg
     [fea]
-    mesh_size_mm = 4.0                 # also wall_size_mm, order, material, cache_dir
+    mesh_size_mm = 4.0                 # also wall_size_mm, order, cache_dir
+    material = "TPU_95A"               # a preset of fea.presets, or "fits.json:NAME"
     solver = { rtol = 1e-5 }           # any field of fea.SolverSettings
     [run]
     seeds = [42]
@@ -32,6 +36,7 @@ FEA settings and how to run (``studies/configs/`` ships ``paper.toml``, ``quick.
 
 Every section, key and value is checked: a wrong one is a :class:`studies.errors.ConfigError`
 that names the file, the key and what is allowed (the CLI prints it in one line, exit 2).
+Files named in it (data, design, material) are read relative to the working folder.
 
 >>> cfg = load_config(config_path("quick"))
 >>> cfg.protocol, cfg.mode, [e.name for e in cfg.model_entries]
@@ -61,6 +66,7 @@ _SECTIONS = {
     "angles": {"score", "trajectories"},
     "protocol": {"kind", "n"},
     "models": None,  # an array of tables, checked entry by entry
+    "design": None,  # a design spec (string) or a table, checked by _design
     "fea": {"mesh_size_mm", "wall_size_mm", "order", "material", "cache_dir", "solver"},
     "run": {"seeds", "workers", "dask", "model_cache", "progress"},
 }
@@ -188,14 +194,49 @@ def _fea(w: _Where, fea: dict) -> dict:
         out["solver"] = dataclasses.replace(solver, **given)
     except ValueError as exc:
         raise ConfigError(f"{w.source}: [fea.solver] {exc}") from None
-    material = w.value(fea, "material", "fea", str, "a preset name of fea.presets", None)
+    material = w.value(fea, "material", "fea", str, "a preset name of fea.presets or a "
+                       "material file", None)
     if material is not None:
-        from fea import presets
-
-        if material not in presets.__all__:
-            raise w.error("[fea] material", "one of " + ", ".join(presets.__all__), material)
+        _check_material(w, material)
     out["material"] = material
     return out
+
+
+def _check_material(w: _Where, spec: str) -> None:
+    """Refuse a ``[fea] material`` that `fea.material_file.load_material` cannot read."""
+    from fea import presets
+    from fea.errors import MaterialError
+    from fea.material_file import load_material
+
+    try:
+        load_material(spec)
+    except MaterialError as exc:
+        if Path(spec).is_file() or Path(spec.rpartition(":")[0]).is_file():
+            raise ConfigError(f"{w.source}: [fea] material: {exc}") from None
+        raise w.error("[fea] material", "one of " + ", ".join(presets.__all__) + " or a "
+                      "material file (JSON of `spatwin fit-material`, FILE.json:NAME)",
+                      spec) from None
+
+
+def _design(w: _Where, raw: Any) -> Any:
+    """The ``design`` of a configuration: a spec string (a design file or a preset) or a
+    ``[design]`` table (``base`` spec and any SPADesign field but theta_deg); None if absent."""
+    from geometry import SPADesign
+    from geometry.design_file import load_design
+    from geometry.errors import DesignError
+
+    if raw is None:
+        return None
+    table = {"base": raw} if isinstance(raw, str) else w.table(raw, "[design]")
+    fields = {f.name for f in dataclasses.fields(SPADesign)} - {"theta_deg"}
+    w.known(table, {"base"} | fields, "design")
+    base = w.value(table, "base", "design", str, "a design file or a preset of "
+                   "geometry.presets", None)
+    try:
+        design = SPADesign() if base is None else load_design(base)
+        return dataclasses.replace(design, **{k: v for k, v in table.items() if k != "base"})
+    except (DesignError, OSError) as exc:
+        raise ConfigError(f"{w.source}: [design] {exc}") from None
 
 
 def parse_config(data: dict, source: str = "<config>", **overrides) -> Any:
@@ -208,7 +249,8 @@ def parse_config(data: dict, source: str = "<config>", **overrides) -> Any:
 
     w = _Where(source)
     w.known(data, set(_SECTIONS), "[top level]")
-    sec = {k: w.table(data.get(k, {}), f"[{k}]") for k in _SECTIONS if k != "models"}
+    sec = {k: w.table(data.get(k, {}), f"[{k}]") for k in _SECTIONS
+           if k not in ("models", "design")}
     for k, table in sec.items():
         w.known(table, _SECTIONS[k], k)
     kw: dict[str, Any] = {"config_file": source}
@@ -245,6 +287,7 @@ def parse_config(data: dict, source: str = "<config>", **overrides) -> Any:
         kw["models"] = tuple(_model(w, i, m) for i, m in enumerate(models))
     fea = _fea(w, sec["fea"])
     kw |= {k: v for k, v in fea.items() if v is not None}
+    kw["design"] = _design(w, data.get("design"))
     run = sec["run"]
     if "seeds" in run:
         kw["seeds"] = _ints(w, run["seeds"], "[run] seeds", 0)

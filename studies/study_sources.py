@@ -80,26 +80,26 @@ def fea_scoring_data(cfg, test: pd.DataFrame, exp_meta: dict,
     material = material_preset(cfg.material)
     nominal = bench_curves_path(exp_meta, exp_meta["path"]) if exp_meta.get("path") else None
     if nominal is not None:
-        seeded = seed_cache(read_curves_table(nominal), material=material, mesh=cfg.mesh,
+        seeded = seed_cache(read_curves_table(nominal), design=cfg.design,
+                            material=material, mesh=cfg.mesh,
                             solver=cfg.solver, cache_dir=cfg.cache_dir)
         logger.info("FEA curves of %d angle(s) taken from %s (same settings hash)", len(seeded),
                     nominal)
     with executor_for(cfg.workers, cfg.dask) as executor:
         return fea_dataset(cfg.thetas_deg if thetas is None else thetas, seqs,
-                           material=material, mesh=cfg.mesh,
+                           design=cfg.design, material=material, mesh=cfg.mesh,
                            solver=cfg.solver, cache_dir=cfg.cache_dir, executor=executor,
                            progress=cfg.progress)
 
 
 def material_preset(name: str | None):
-    """The material preset ``name`` of :mod:`fea.presets` (None: None, the sweep's default)."""
+    """The material of ``name``: a preset of :mod:`fea.presets` or a material file
+    (`fea.material_file.load_material`); None: None, the sweep's default."""
     if name is None:
         return None
-    from fea import presets
+    from fea.material_file import load_material
 
-    if name not in presets.__all__:
-        raise ValueError(f"material must be one of {', '.join(presets.__all__)}, got {name!r}")
-    return getattr(presets, name)
+    return load_material(name)[0]
 
 
 def bench_truth_data(exp_meta: dict, test: pd.DataFrame, thetas: tuple[float, ...]

@@ -134,8 +134,157 @@ def test_design_takes_a_preset_name_too(tmp_path):
 
     got = design_from_args(_parse(["--design", "large-bending", "--n-chambers", "16"]), theta=60)
     assert got == design_preset("large-bending", theta_deg=60.0, n_chambers=16)
-    with pytest.raises(DesignError, match=r"--design 'large_bend': neither a design file nor "
+    with pytest.raises(DesignError, match=r"design 'large_bend': neither a design file nor "
                                           r"a preset of geometry.presets \(default, "):
         design_from_args(_parse(["--design", "large_bend"]))
     with pytest.raises(FileNotFoundError):
         design_from_args(_parse(["--design", tmp_path / "missing.json"]))
+
+
+# ---------------------------------------------------------------- study configurations
+GOOD_STUDY = {"angles": {"score": "35:145:55"},
+              "models": [{"name": "ESN", "kind": "esn", "params": {"sizes": [50]}}]}
+
+
+def test_a_study_configuration_carries_a_design(tmp_path):
+    from geometry.presets import design_preset
+    from studies.study_config import parse_config
+
+    path = write_design(SPADesign(length_mm=160.0, n_chambers=15), tmp_path / "d.json")
+    assert parse_config(GOOD_STUDY, "s.toml").design is None
+    cfg = parse_config({**GOOD_STUDY, "design": str(path)}, "s.toml")
+    assert cfg.design == read_design(path)
+    cfg = parse_config({**GOOD_STUDY, "design": {"base": "large-bending", "n_chambers": 16}},
+                       "s.toml")
+    assert cfg.design == design_preset("large-bending", n_chambers=16)
+    assert cfg.to_dict()["design"]["n_chambers"] == 16  # into the manifest and config hash
+    cfg = parse_config({**GOOD_STUDY, "design": {"length_mm": 150}}, "s.toml")
+    assert cfg.design == SPADesign(length_mm=150.0)
+
+
+@pytest.mark.parametrize(("design", "match"), [
+    ({"theta_deg": 60}, r"s.toml: \[design\] has no key 'theta_deg'; allowed: base, "),
+    ({"length_mm": "long"}, r"s.toml: \[design\] length_mm must be a number, got 'long'"),
+    ({"chamber_height_mm": 17}, r"s.toml: \[design\] chamber_height_mm must be in \(0, 16\]"),
+    ({"base": "huge"}, r"s.toml: \[design\] design 'huge': neither a design file nor a preset"),
+    (3, r"s.toml: \[design\] must be a table, got 3"),
+])
+def test_a_wrong_study_design_names_the_key(design, match):
+    from studies.errors import ConfigError
+    from studies.study_config import parse_config
+
+    with pytest.raises(ConfigError, match=match):
+        parse_config({**GOOD_STUDY, "design": design}, "s.toml")
+
+
+def test_study_command_flags_override_the_configuration_design(tmp_path):
+    from studies.cli import build_parser
+    from studies.commands.study import _config
+
+    toml = tmp_path / "s.toml"
+    toml.write_text('design = "large-bending"\n[angles]\nscore = "35:145:55"\n')
+    args = build_parser().parse_args(["study", "run", str(toml), "--out", str(tmp_path / "o"),
+                                      "--n-chambers", "16", "--material", "TPU_85A_NINJAFLEX"])
+    cfg = _config(args)
+    assert cfg.design.n_chambers == 16 and cfg.design.wall_thickness_mm == 0.6
+    assert cfg.material == "TPU_85A_NINJAFLEX"
+    args = build_parser().parse_args(["study", "run", str(toml), "--out", str(tmp_path / "o")])
+    assert _config(args).design.n_chambers == 17
+
+
+# ---------------------------------------------------------------- the design reaches the FEA
+@pytest.fixture()
+def recorded(monkeypatch):
+    """fea.response_curve replaced by the closed-form arc, recording (design, material)."""
+    from _data_curves import ArcCurve, arc_curve
+
+    import fea
+    import fea.curve
+
+    calls = []
+
+    def record(design, material=None, p_max_mpa=0.6, mesh=None, solver=None, cache_dir=None):
+        calls.append((design, material))
+        return arc_curve(design, material=material, p_max_mpa=p_max_mpa, mesh=mesh,
+                         solver=solver)
+
+    monkeypatch.setattr(fea, "response_curve", record)
+    monkeypatch.setattr(fea.curve, "response_curve", record)
+    monkeypatch.setattr(fea.ResponseCurve, "load", ArcCurve.load)
+    return calls
+
+
+def _material_file(tmp_path):
+    from fea.material_file import material_record
+    from fea.presets import TPU_85A_NINJAFLEX
+
+    path = tmp_path / "fits.json"
+    path.write_text(json.dumps({"soft": material_record(TPU_85A_NINJAFLEX)}))
+    return path, TPU_85A_NINJAFLEX
+
+
+def test_fea_dataset_keys_its_cache_and_metadata_by_design_and_material(tmp_path, recorded):
+    from studies.schema import read_dataset
+
+    mat_path, soft = _material_file(tmp_path)
+    common = ["fea-dataset", "--thetas", "60,90", "--cache-dir", str(tmp_path / "c"),
+              "--no-progress"]
+    assert cli.main([*common, "--out", str(tmp_path / "a.parquet")]) == 0
+    assert cli.main([*common, "--out", str(tmp_path / "b.parquet"), "--length-mm", "150",
+                     "--material", f"{mat_path}:soft"]) == 0
+    (d60, m60), (d90, _), (e60, n60), (e90, _) = recorded
+    assert (d60, d90) == (SPADesign(theta_deg=60.0), SPADesign())
+    assert (e60, e90) == (SPADesign(theta_deg=60.0, length_mm=150.0),
+                          SPADesign(theta_deg=90.0, length_mm=150.0))
+    assert n60 == soft and m60 != soft
+    assert len(list((tmp_path / "c").glob("curve-*.parquet"))) == 4  # four keys
+    _, meta = read_dataset(tmp_path / "b.parquet")
+    assert meta["design"]["length_mm"] == 150.0
+    assert meta["material"]["c10_pa"] == soft.c10_pa
+    assert meta["material_hash"] == soft.content_hash()
+
+
+def test_bench_and_twin_table_solve_the_given_design(tmp_path, recorded):
+    from studies.schema import read_dataset
+
+    mat_path, soft = _material_file(tmp_path)
+    out = tmp_path / "bench.parquet"
+    assert cli.main(["bench", "--out", str(out), "--cache-dir", str(tmp_path / "c"),
+                     "--curve-thetas", "35:145:55", "--design", "large-bending",
+                     "--material", str(mat_path), "--no-progress"]) == 0
+    assert {d.wall_thickness_mm for d, _ in recorded} == {0.6}
+    assert {m for _, m in recorded} == {soft}
+    _, meta = read_dataset(out)
+    assert meta["fea"]["design"]["wall_thickness_mm"] == 0.6
+    assert meta["regenerate"].endswith(f"--material {mat_path} --design large-bending")
+    recorded.clear()
+    assert cli.main(["twin", "--make-table", "--table", str(tmp_path / "t.npz"),
+                     "--thetas", "60,90", "--cache-dir", str(tmp_path / "c"),
+                     "--n-chambers", "12", "--material", str(mat_path), "--no-progress"]) == 0
+    assert [(d.theta_deg, d.n_chambers, m) for d, m in recorded] == [(60.0, 12, soft),
+                                                                     (90.0, 12, soft)]
+
+
+def test_geometry_and_fea_mesh_the_given_design(tmp_path, monkeypatch, capsys):
+    import geometry
+
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def fake_mesh(design, settings, cache_dir=None):
+        seen.append(design)
+        raise Stop
+
+    monkeypatch.setattr(geometry, "mesh_design", fake_mesh)
+    monkeypatch.setattr("studies.commands.geometry.mesh_design", fake_mesh)
+    path = write_design(SPADesign(theta_deg=60.0, length_mm=160.0), tmp_path / "d.json")
+    # the meshing is stopped (an internal error, exit 1) once the design has reached it
+    assert cli.main(["geometry", "--design", str(path), "--out", str(tmp_path / "g")]) == 1
+    assert cli.main(["fea", "--design", str(path), "--theta", "120", "--chamber-gap-mm",
+                     "2.5", "--out", str(tmp_path / "f"), "--mesh-cache", str(tmp_path / "m")]
+                    ) == 1
+    assert "Stop" in capsys.readouterr().err
+    assert seen == [SPADesign(theta_deg=60.0, length_mm=160.0),
+                    SPADesign(theta_deg=120.0, length_mm=160.0, chamber_gap_mm=2.5)]

@@ -17,10 +17,9 @@ import argparse
 import dataclasses
 import math
 import re
-from pathlib import Path
 
 from geometry.design import THETA_RANGE_DEG, SPADesign
-from geometry.design_file import design_fields, read_design
+from geometry.design_file import design_fields, load_design
 from geometry.errors import DesignError
 
 __all__ = [
@@ -156,19 +155,8 @@ def add_design_arguments(parser: argparse.ArgumentParser) -> None:
                                 f"{f.default:g})")
 
 
-def _named_design(spec: str) -> SPADesign:
-    """The design of ``--design``: a design file, else a preset of :mod:`geometry.presets`."""
-    from geometry.presets import DESIGN_PRESETS, design_preset
-
-    if Path(spec).is_file() or spec not in DESIGN_PRESETS and spec.endswith(".json"):
-        return read_design(spec)
-    if spec in DESIGN_PRESETS:
-        return design_preset(spec)
-    raise DesignError(f"--design {spec!r}: neither a design file nor a preset of "
-                      f"geometry.presets ({', '.join(DESIGN_PRESETS)})")
-
-
-def design_from_args(args: argparse.Namespace, *, theta: float | None = None) -> SPADesign:
+def design_from_args(args: argparse.Namespace, *, theta: float | None = None,
+                     base: SPADesign | None = None) -> SPADesign:
     """The design of ``--design`` (or the default) with the field flags applied.
 
     Parameters
@@ -179,6 +167,9 @@ def design_from_args(args: argparse.Namespace, *, theta: float | None = None) ->
     theta : float, optional
         Chamber angle, deg, replacing the design's (a sweep's angle, or ``--theta``); None
         keeps the file's (90 without a file).
+    base : SPADesign, optional
+        The design without ``--design`` (e.g. a study configuration's); default
+        ``SPADesign()``.
 
     Raises
     ------
@@ -188,7 +179,10 @@ def design_from_args(args: argparse.Namespace, *, theta: float | None = None) ->
     OSError
         The design file cannot be read.
     """
-    base = SPADesign() if args.design is None else _named_design(args.design)
+    if args.design is not None:
+        base = load_design(args.design)
+    elif base is None:
+        base = SPADesign()
     changes = {f.name: getattr(args, f"design_{f.name}") for f in design_fields()
                if getattr(args, f"design_{f.name}", None) is not None}
     if theta is not None:
@@ -205,10 +199,14 @@ def design_from_args(args: argparse.Namespace, *, theta: float | None = None) ->
         raise DesignError(f"design from {origin}: {exc}") from None
 
 
-def add_material_argument(parser: argparse.ArgumentParser) -> None:
+def add_material_argument(parser: argparse.ArgumentParser, *,
+                          default: str | None = "TPU_95A") -> None:
     """``--material``: a preset of :mod:`fea.presets` or a material file (see
-    `fea.material_file.load_material`, which reads it)."""
-    parser.add_argument("--material", default="TPU_95A", metavar="NAME|FILE[:NAME]",
-                        help="material: a preset of fea.presets (TPU_95A, the default; "
-                             "TPU_85A_NINJAFLEX, ...) or a material file (JSON of `spatwin "
-                             "fit-material --json`; FILE.json:NAME picks one of its fits)")
+    `fea.material_file.load_material`, which reads it); ``default`` None: the command's own
+    (e.g. a study configuration's)."""
+    parser.add_argument("--material", default=default, metavar="NAME|FILE[:NAME]",
+                        help="material: a preset of fea.presets (TPU_95A, TPU_85A_NINJAFLEX, "
+                             "...) or a material file (JSON of `spatwin fit-material --json` "
+                             "or `spatwin calibrate`; FILE.json:NAME picks one of its "
+                             "records); default "
+                             + ("the configuration's" if default is None else default))

@@ -6,7 +6,13 @@ import argparse
 import dataclasses
 from pathlib import Path
 
-from studies.commands._args import add_mesh_arguments, theta_deg
+from studies.commands._args import (
+    add_design_arguments,
+    add_material_argument,
+    add_mesh_arguments,
+    design_from_args,
+    theta_deg,
+)
 
 NAME = "compare"
 HELP = "score a saved model against the FEA at one angle (numbers and a PNG)"
@@ -24,6 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cache-dir", type=Path, default=None, help="FEA curve cache")
     parser.add_argument("--out", type=Path, default=None,
                         help="PNG path (default out/compare-THETA.png)")
+    add_material_argument(parser)
+    add_design_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -43,8 +51,13 @@ def run(args: argparse.Namespace) -> int:
     base = GeneralisationConfig(thetas_deg=(args.theta,))
     overrides = {k: str(v) for k, v in (("experiment_path", args.experiment),
                                         ("cache_dir", args.cache_dir)) if v is not None}
-    mesh, solver = fea_settings(args, base.mesh, base.solver)
-    cfg = dataclasses.replace(base, **overrides, mesh=mesh, solver=solver)
+    from fea.material_file import load_material
+
+    load_material(args.material)  # refused here, before any work
+    design = design_from_args(args, theta=args.theta)  # feasible at this angle
+    mesh, solver = fea_settings(args, base.mesh, base.solver, design=design)
+    cfg = dataclasses.replace(base, **overrides, mesh=mesh, solver=solver, design=design,
+                              material=args.material)
     scores = compare_at_theta(load_model(args.model), args.model.stem, cfg, out)
     print(f"{args.model.stem} vs FEA at theta = {args.theta:g} deg (test pressure sequences):")
     print(scores[["axis", "rmse_mm", "nrmse", "max_abs_mm"]].round(3).to_string(index=False))

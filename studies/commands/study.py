@@ -15,7 +15,13 @@ import argparse
 import dataclasses
 from pathlib import Path
 
-from studies.commands._args import add_mesh_arguments, positive_int
+from studies.commands._args import (
+    add_design_arguments,
+    add_material_argument,
+    add_mesh_arguments,
+    design_from_args,
+    positive_int,
+)
 from studies.study_sources import BENCH_PROFILES
 
 NAME = "study"
@@ -65,6 +71,8 @@ def _add_common(p: argparse.ArgumentParser) -> None:
                         "variation, Mullins softening, rate-dependent settling, camera bias); "
                         "default: the configuration's")
     p.add_argument("--no-progress", action="store_true")
+    add_material_argument(p, default=None)
+    add_design_arguments(p)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -93,11 +101,16 @@ def _config(args: argparse.Namespace):
     if args.model_cache is not None:
         check_writable(args.model_cache, flag="--model-cache", folder=True)
         overrides["model_cache_dir"] = str(args.model_cache)
+    if args.material is not None:
+        from fea.material_file import load_material
+
+        load_material(args.material)  # refused here, before any work
+        overrides["material"] = args.material
     if args.study_command == "run":
         if not args.config.is_file():
             raise FileNotFoundError(f"{args.config}: no such study configuration; the shipped "
                                     f"ones are in {config_path('paper').parent}")
-        return load_config(args.config, **overrides)
+        return _with_design(args, load_config(args.config, **overrides))
     from studies.commands.fea_dataset import fea_settings
 
     if args.cache_dir is not None:
@@ -105,9 +118,19 @@ def _config(args: argparse.Namespace):
         overrides["cache_dir"] = str(args.cache_dir)
     if args.experiment is not None:
         overrides["experiment_path"] = str(args.experiment)
-    base = load_config(config_path("quick" if args.quick else "paper"), **overrides)
-    mesh, solver = fea_settings(args, base.mesh, base.solver)
+    base = _with_design(args, load_config(config_path("quick" if args.quick else "paper"),
+                                          **overrides))
+    mesh, solver = fea_settings(args, base.mesh, base.solver, design=base.design)
     return dataclasses.replace(base, mesh=mesh, solver=solver)
+
+
+def _with_design(args: argparse.Namespace, cfg):
+    """``cfg`` with ``--design`` and the design field flags applied over its design."""
+    given = args.design is not None or any(
+        k.startswith("design_") and v is not None for k, v in vars(args).items())
+    if not given:
+        return cfg
+    return dataclasses.replace(cfg, design=design_from_args(args, base=cfg.design))
 
 
 def _print_scores(result) -> None:
