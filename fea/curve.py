@@ -127,6 +127,16 @@ class ResponseCurve:
         cols.update({c: getattr(self, c) for c in ANGLE_COLUMNS if getattr(self, c) is not None})
         return cols
 
+    def angles_at(self, pressure_mpa: ArrayLike) -> NDArray | None:
+        """``bend_deg``, ``twist_deg`` (k, 2) at pressures (k,) MPa (PCHIP); None if the curve
+        does not record them."""
+        if self.bend_deg is None or self.twist_deg is None:
+            return None
+        self.tip_at(pressure_mpa)  # same range check
+        p = np.atleast_1d(np.asarray(pressure_mpa, dtype=float))
+        angles = np.stack([self.bend_deg, self.twist_deg], axis=1)
+        return PchipInterpolator(self.pressures_mpa, angles, axis=0)(p)
+
     def to_frame(self):
         """pandas DataFrame with columns pressure_mpa, x_mm, y_mm, z_mm, cavity_volume_mm3 (and
         bend_deg, twist_deg when recorded)."""

@@ -12,7 +12,9 @@ Columns (units in the names; see ``COLUMNS``)::
     x_mm, y_mm, z_mm float tip position, mm
 
 Optional columns with a fixed meaning (``OPTIONAL_COLUMNS``): ``split`` ("train"/"test"),
-the bench's ground truth ``x_true_mm``, ``y_true_mm``, ``z_true_mm`` and ``outlier`` (bool).
+the bench's ground truth ``x_true_mm``, ``y_true_mm``, ``z_true_mm`` and ``outlier`` (bool), and
+the FEA tip orientation ``bend_deg``, ``twist_deg`` (degrees; `fea.tip_orientation`, defined in
+docs/INTERFACES.md).
 Other extra columns pass through unchecked.
 
 Files: ``.parquet`` keeps the metadata dict as JSON in the Parquet schema metadata under the
@@ -109,6 +111,8 @@ OPTIONAL_COLUMNS: dict[str, Column] = {
         Column("z_true_mm", "float", "mm", "bench ground-truth tip z"),
         Column("outlier", "bool", "", "bench: the recorded row is a tracking outlier"),
         Column("hold_s", "float", "s", "pressure sequences: hold time of the step", 0.0, None),
+        Column("bend_deg", "float", "deg", "FEA: bending angle of the tip face", -180.0, 180.0),
+        Column("twist_deg", "float", "deg", "FEA: twist of the tip face", -180.0, 180.0),
     )
 }
 

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from fea.curve import ANGLE_COLUMNS
 from studies.atomic import check_writable
 from studies.curve_sweep import (
     DEFAULT_CACHE_DIR,
@@ -128,7 +129,10 @@ def _sequences_hash(sequences: pd.DataFrame) -> str:
 
 
 def _evaluate(curve, theta: float, design_id: str, sequences: pd.DataFrame) -> pd.DataFrame:
-    xyz = np.asarray(curve.tip_at(sequences["pressure_mpa"].to_numpy(dtype=float)), dtype=float)
+    p = sequences["pressure_mpa"].to_numpy(dtype=float)
+    xyz = np.asarray(curve.tip_at(p), dtype=float)
+    angles = getattr(curve, "angles_at", lambda _: None)(p)
+    extra = {} if angles is None else {"bend_deg": angles[:, 0], "twist_deg": angles[:, 1]}
     return pd.DataFrame({
         "source": "fea",
         "design_id": design_id,
@@ -137,7 +141,7 @@ def _evaluate(curve, theta: float, design_id: str, sequences: pd.DataFrame) -> p
         "step": sequences["step"].to_numpy(dtype="int64"),
         "time_s": sequences["time_s"].to_numpy(dtype=float),
         "pressure_mpa": sequences["pressure_mpa"].to_numpy(dtype=float),
-        "x_mm": xyz[:, 0], "y_mm": xyz[:, 1], "z_mm": xyz[:, 2],
+        "x_mm": xyz[:, 0], "y_mm": xyz[:, 1], "z_mm": xyz[:, 2], **extra,
     })
 
 
@@ -214,6 +218,10 @@ def fea_dataset(
         sweep.info[t].update(design_id=design_id,
                              curve_meta=getattr(sweep.curves[t], "meta", {}))
     data = pd.concat(frames, ignore_index=True) if frames else empty_table()
+    partial = [c for c in ANGLE_COLUMNS if c in data and data[c].isna().any()]
+    if partial:  # curves cached or shipped before the angles were recorded: all or none
+        logger.info("not every curve records the tip angles; %s left out", partial)
+        data = data.drop(columns=list(ANGLE_COLUMNS))
     meta = _jsonable({
         "source": "fea",
         "thetas_requested_deg": sorted(sweep.designs),

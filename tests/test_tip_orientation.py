@@ -106,3 +106,32 @@ def test_fea_mirror_designs_bend_alike_and_twist_opposite():
     assert abs(a[-1, 1]) > 1e-3  # the slant twists it
     np.testing.assert_allclose(b[:, 0], a[:, 0], atol=1e-6 * abs(a[-1, 0]))
     np.testing.assert_allclose(b[:, 1], -a[:, 1], atol=1e-6 * abs(a[-1, 0]))
+
+
+def _angle_curve(design, *, material, p_max_mpa, mesh, solver) -> ResponseCurve:
+    """Closed-form stand-in for `fea.response_curve` that records angles except at 50 deg."""
+    p = np.linspace(0.0, p_max_mpa, 7)
+    theta = design.theta_deg
+    angles = (100.0 * p, (90.0 - theta) * p / 10.0) if theta != 50.0 else (None, None)
+    return ResponseCurve(theta, p, np.outer(p, [1.0, 90.0 - theta, -20.0]), 1.0 + p, {}, *angles)
+
+
+@pytest.mark.parametrize("thetas", [[60.0, 120.0], [50.0, 60.0]], ids=["all", "one-without"])
+def test_fea_dataset_carries_the_angles_when_every_curve_has_them(tmp_path, thetas):
+    from studies.schema import read_dataset
+    from studies.sequences import generate_sequences
+    from studies.sweep import fea_dataset
+
+    seqs = generate_sequences(n_sequences=2, n_steps=20, seed=1)
+    res = fea_dataset(thetas, seqs, compute_curve=_angle_curve, load_curve=ResponseCurve.load,
+                      cache_dir=tmp_path / "cache", out=tmp_path / "d.parquet", progress=False)
+    data = read_dataset(tmp_path / "d.parquet")[0]
+    if 50.0 in thetas:
+        assert "bend_deg" not in data.columns and "twist_deg" not in data.columns
+        return
+    p = data["pressure_mpa"].to_numpy()
+    np.testing.assert_allclose(data["bend_deg"], 100.0 * p, atol=1e-9)
+    a, b = (data[data["theta_deg"] == t] for t in thetas)
+    np.testing.assert_allclose(a["bend_deg"].to_numpy(), b["bend_deg"].to_numpy())
+    np.testing.assert_allclose(a["twist_deg"].to_numpy(), -b["twist_deg"].to_numpy())
+    assert res.data.shape == data.shape
