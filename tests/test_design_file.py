@@ -288,3 +288,29 @@ def test_geometry_and_fea_mesh_the_given_design(tmp_path, monkeypatch, capsys):
     assert "Stop" in capsys.readouterr().err
     assert seen == [SPADesign(theta_deg=60.0, length_mm=160.0),
                     SPADesign(theta_deg=120.0, length_mm=160.0, chamber_gap_mm=2.5)]
+
+
+def test_inverse_confirms_with_the_actuator_of_the_curves_or_the_flags(monkeypatch, capsys,
+                                                                      tmp_path):
+    import numpy as np
+
+    import twin.inverse
+    from fea.presets import TPU_85A_NINJAFLEX, TPU_95A
+
+    seen = []
+
+    def fake_confirm(theta_deg, pressure_mpa, *, design=None, material=None, **_):
+        seen.append((design, material))
+        return np.zeros(3)
+
+    monkeypatch.setattr(twin.inverse, "confirm_tip_mm", fake_confirm)
+    argv = ["inverse", "--theta", "60", "--target", "130,0,-20", "--confirm", "--json"]
+    assert cli.main(argv) == 0
+    assert cli.main([*argv, "--material", "TPU_85A_NINJAFLEX", "--length-mm", "150"]) == 0
+    assert cli.main(["design-search", "--target", "130,0,-20", "--json", "--out",
+                     str(tmp_path / "ws.png"), "--n-chambers", "12"]) == 0
+    answer = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    (d0, m0), (d1, m1), (d2, m2) = seen
+    assert d0 == SPADesign(theta_deg=60.0) and m0 == TPU_95A  # the shipped curves' own
+    assert d1 == SPADesign(theta_deg=60.0, length_mm=150.0) and m1 == TPU_85A_NINJAFLEX
+    assert d2 == SPADesign(theta_deg=answer["theta_deg"], n_chambers=12) and m2 == TPU_95A

@@ -313,17 +313,23 @@ def design_search(
     return _result(theta, p, tip, target, tolerance_mm, at_limit)
 
 
-def confirm_tip_mm(theta_deg: float, pressure_mpa: float, *, mesh: Any = None,
-                   solver: Any = None, cache_dir: str | None = None) -> NDArray:
-    """A fresh FEA tip (3,) mm of ``SPADesign(theta_deg)`` ramped from rest to ``pressure_mpa``.
+def confirm_tip_mm(theta_deg: float, pressure_mpa: float, *, design: Any = None,
+                   material: Any = None, mesh: Any = None, solver: Any = None,
+                   cache_dir: str | None = None) -> NDArray:
+    """A fresh FEA tip (3,) mm of ``design`` at ``theta_deg`` ramped from rest to
+    ``pressure_mpa``.
 
-    One quasi-static solve up to the pressure (the default mesh and solver settings and the
-    TPU 95A material unless given; ~25-40 s on the default mesh).
+    One quasi-static solve up to the pressure (the default design, mesh and solver settings
+    and the TPU 95A material unless given; ~25-40 s on the default mesh). ``design``: a
+    :class:`geometry.SPADesign` whose angle is replaced by ``theta_deg``.
     """
+    import dataclasses
+
     from fea import TPU_95A, SolverSettings
     from geometry import MeshSettings, SPADesign
     from twin.live import fea_tip_mm
 
-    return fea_tip_mm(float(pressure_mpa), design=SPADesign(theta_deg=float(theta_deg)),
-                      material=TPU_95A, mesh_settings=mesh or MeshSettings(),
+    design = dataclasses.replace(design or SPADesign(), theta_deg=float(theta_deg))
+    return fea_tip_mm(float(pressure_mpa), design=design, material=material or TPU_95A,
+                      mesh_settings=mesh or MeshSettings(),
                       solver_settings=solver or SolverSettings(), cache_dir=cache_dir)

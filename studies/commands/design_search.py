@@ -92,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
     answer = design_search(table, target, pressure_range_mpa=prange, theta_range_deg=trange,
                            tolerance_mm=tol).to_dict()
     if not args.no_confirm:
-        confirm_into(answer)
+        confirm_into(answer, args)
     answer["workspace_png"] = str(plot_workspace(table, answer, args.out, prange))
     print(json.dumps(answer) if args.json else
           report(answer, "design search") + f"\nworkspace: {answer['workspace_png']}")

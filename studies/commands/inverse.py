@@ -15,7 +15,13 @@ import json
 import math
 from pathlib import Path
 
-from studies.commands._args import positive_float, theta_deg
+from studies.commands._args import (
+    add_design_arguments,
+    add_material_argument,
+    design_from_args,
+    positive_float,
+    theta_deg,
+)
 
 NAME = "inverse"
 HELP = "pressure whose settled tip is nearest a target X,Y,Z (FEA curves or a forward model)"
@@ -46,16 +52,42 @@ def parse_range(text: str, flag: str = "--pressure-range") -> tuple[float, float
     return lo, hi
 
 
-def load_table(curves: Path | None):
-    """The response table of a curves file (default: the shipped bench curves)."""
+def _read_curves(curves: Path | None) -> dict:
+    """The curves of a curves file (default: the shipped bench curves), by angle."""
     from studies.shipped import read_curves_table
-    from twin import ResponseTableSimulator
 
     path = curves or Path(__file__).resolve().parents[1] / "data" / "bench_curves.parquet"
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such curves table (make one with "
                                 "`spatwin fea-dataset` or use the shipped one)")
-    return ResponseTableSimulator.from_curves(list(read_curves_table(path).values()))
+    return read_curves_table(path)
+
+
+def load_table(curves: Path | None):
+    """The response table of a curves file (default: the shipped bench curves)."""
+    from twin import ResponseTableSimulator
+
+    return ResponseTableSimulator.from_curves(list(_read_curves(curves).values()))
+
+
+def confirm_actuator(args: argparse.Namespace, theta: float):
+    """``(design, material)`` of the confirming FEA solve at ``theta``: ``--design``, the
+    field flags and ``--material`` over the actuator the FEA curves were solved for (their
+    metadata), or over the default actuator (a ``--model`` answer, or curves without it)."""
+    from fea import TPU_95A, MooneyRivlin
+    from fea.material_file import load_material
+    from geometry import SPADesign
+
+    recorded = ({} if getattr(args, "model", None) is not None else
+                next(iter(_read_curves(args.curves).values())).meta)
+    base = SPADesign(**recorded["design"]) if "design" in recorded else None
+    design = design_from_args(args, theta=theta, base=base)
+    if args.material is not None:
+        material = load_material(args.material)[0]
+    else:
+        material = (MooneyRivlin.from_dict(recorded["material"]) if "material" in recorded
+                    else TPU_95A)
+    return design, material
 
 
 def add_common(parser: argparse.ArgumentParser) -> None:
@@ -69,6 +101,8 @@ def add_common(parser: argparse.ArgumentParser) -> None:
                         help="FEA curves table (.parquet; default the shipped default-mesh "
                              "curves)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    add_material_argument(parser, default=None)
+    add_design_arguments(parser)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -100,11 +134,14 @@ def report(answer: dict, what: str) -> str:
     return "\n".join(lines)
 
 
-def confirm_into(answer: dict) -> dict:
-    """Add ``confirmed_tip_mm`` and ``confirmed_distance_mm`` from one fresh FEA solve."""
+def confirm_into(answer: dict, args: argparse.Namespace) -> dict:
+    """Add ``confirmed_tip_mm`` and ``confirmed_distance_mm`` from one fresh FEA solve of
+    the actuator of `confirm_actuator`."""
     from twin.inverse import confirm_tip_mm
 
-    tip = confirm_tip_mm(answer["theta_deg"], answer["pressure_mpa"])
+    design, material = confirm_actuator(args, answer["theta_deg"])
+    tip = confirm_tip_mm(answer["theta_deg"], answer["pressure_mpa"], design=design,
+                         material=material)
     answer["confirmed_tip_mm"] = [float(v) for v in tip]
     answer["confirmed_distance_mm"] = float(math.dist(tip, answer["target_mm"]))
     return answer
@@ -131,6 +168,6 @@ def run(args: argparse.Namespace) -> int:
                                 pressure_range_mpa=prange, tolerance_mm=tol).to_dict()
         what = "through the FEA curves"
     if args.confirm:
-        confirm_into(answer)
+        confirm_into(answer, args)
     print(json.dumps(answer) if args.json else report(answer, what))
     return 0
