@@ -282,10 +282,13 @@ def software_versions() -> dict[str, str]:
     return found
 
 
-def _full_meta(meta: dict[str, Any] | None) -> dict[str, Any]:
+def _full_meta(meta: dict[str, Any] | None, columns) -> dict[str, Any]:
     full = dict(meta or {})
     full.setdefault("schema_version", SCHEMA_VERSION)
-    full.setdefault("units", {c.name: c.unit for c in _ALL.values() if c.unit})
+    # the units of the table's columns only: a new optional column must not change the
+    # metadata of files without it (the shipped bench regenerates bit for bit)
+    full.setdefault("units", {c.name: c.unit for c in _ALL.values()
+                              if c.unit and c.name in columns})
     full.setdefault("software", software_versions())
     return full
 
@@ -352,7 +355,7 @@ def write_dataset(
     fmt = _format(path)
     validate(df, source=str(path), required=required)
     table_df = conform(df)
-    text = _dumps(_full_meta(meta))
+    text = _dumps(_full_meta(meta, set(table_df.columns)))
     with output_set() if outputs is None else contextlib.nullcontext(outputs) as outs:
         tmp = outs.file(path)
         if fmt == "parquet":

@@ -145,6 +145,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--out is required (or --stream URL to play a run to a live twin)")
     from fea.material_file import load_material
     from fea.pressure_limit import check_pressure
+    from geometry import SPADesign
     from studies.atomic import check_writable, output_set
     from studies.bench import BenchParams, bench_dataset
     from studies.commands.fea_dataset import executor_for, fea_settings
@@ -198,9 +199,11 @@ def run(args: argparse.Namespace) -> int:
                              design_ids=design_ids, profile=args.bench_profile)
     meta["sequences"] = {"n_sequences": args.n_sequences, "n_steps": args.n_steps,
                          "seed": args.sequence_seed}
-    meta["fea"] = {"design": dataclasses.asdict(design), "material": material.to_dict(),
-                   "mesh": dataclasses.asdict(mesh), "solver": dataclasses.asdict(solver),
+    meta["fea"] = {"mesh": dataclasses.asdict(mesh), "solver": dataclasses.asdict(solver),
                    "curves": {f"{t:g}": getattr(c, "meta", {}) for t, c in sweep.curves.items()}}
+    if args.material != "TPU_95A" or design != SPADesign():  # the default's stays bit for bit
+        meta["fea"] = {"design": dataclasses.asdict(design), "material": material.to_dict(),
+                       **meta["fea"]}
     meta["regenerate"] = _command(args)
     meta["curves_file"] = curves_out.name
     with output_set() as outs:  # dataset, its curves and the plot together, or none
