@@ -95,10 +95,10 @@ def split_boundary(x_range_mm: np.ndarray, links: np.ndarray, *, clamp_x_mm: flo
     cavity = keep & ~outer
     if not cavity.any():
         raise CADGroupError(
-            f"{source}: no cavity found: every inner surface joins the outside other than "
-            "through the clamp face (parts behind the clamp face, such as a peg or a nozzle, "
-            "are outside); the cavity must be closed, or open only through a hole in the "
-            "clamp face (the inlet); give the clamp face with --clamp-plane x=VALUE, or a .msh "
+            f"{source}: no cavity found: no inner surface is left apart from the outside "
+            "once the clamp face is taken out; the cavity must be closed, or open only through "
+            "a hole in the clamp face (the inlet; parts behind the clamp face, such as a peg, "
+            "count as outside); give the clamp face with --clamp-plane x=VALUE, or a .msh "
             "with a physical group named 'cavity'")
     groups["cavity"] = np.flatnonzero(cavity)
     groups["outer"] = np.flatnonzero(outer & ~np.isin(np.arange(n), groups["tip"]))

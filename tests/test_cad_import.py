@@ -1,9 +1,10 @@
 """Actuator bodies from CAD files (geometry.cad_import): STEP, STL and MSH round trips, tagging,
 the frame, the cache, and the physics of a body the test builds itself.
 
-The STEP files are written by gmsh from OpenCASCADE solids: the parametric design
-(`geometry.cad.build_solid`) and a cylinder with an off-axis cavity, whose thin wall (+z)
-stretches more than its thick wall (-z), so it bends toward -z.
+The STEP files are written by gmsh from OpenCASCADE solids (tests/_cad_bodies.py): the
+parametric design (`geometry.cad.build_solid`), turned or with a peg; a cylinder with a closed
+cavity; a bellows of hollow discs on a strain-limiting strip, which must bend toward the strip.
+The slow cases solve with the default discretisation (P2, mixed u-p).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import meshio
 import numpy as np
 import pytest
 import trimesh
+from _cad_bodies import CYL, bellows, cylinder, write_step
 
 from fea import SolverSettings, solve
 from fea.presets import TPU_95A
@@ -26,55 +28,6 @@ from geometry.cad_import import CADBody, CADImportError, CADTransform, import_ca
 from geometry.export import write_stl, write_volume_mesh
 
 COARSE = MeshSettings(size_mm=6.0, order=1, wall_size_mm=6.0)
-FAST = SolverSettings(order=1, mixed=False)  # P1 locks: direction and symmetry only
-#: A closed cylindrical cavity in a cylinder along x (mm): length, radii, end walls.
-CYL = {"length": 80.0, "radius": 10.0, "cavity": 6.0, "end": 3.0}
-#: A bellows (mm): ``n`` hollow discs on a core along x, joined by a channel from the inlet at
-#: x = 0, on a strain-limiting strip below (z < 0). Chamber walls ``wall`` thick.
-BELLOWS = {"n": 5, "disc": 6.0, "gap": 3.0, "radius": 10.0, "core": 6.0, "wall": 1.5,
-           "channel": 2.0, "strip": (16.0, -13.0, -9.0)}
-
-
-def write_step(path, build) -> None:
-    """Run ``build()`` (OCC calls) in a fresh gmsh model and write it as STEP to ``path``."""
-    gmsh.initialize(readConfigFiles=False, interruptible=False)
-    try:
-        gmsh.option.setNumber("General.Terminal", 0)
-        gmsh.model.add("test")
-        build()
-        gmsh.model.occ.synchronize()
-        gmsh.write(str(path))
-    finally:
-        gmsh.finalize()
-
-
-def cylinder() -> None:
-    """A solid cylinder along x with a closed, centred cylindrical cavity."""
-    occ = gmsh.model.occ
-    c = CYL
-    body = occ.addCylinder(0, 0, 0, c["length"], 0, 0, c["radius"])
-    cavity = occ.addCylinder(c["end"], 0, 0, c["length"] - 2 * c["end"], 0, 0, c["cavity"])
-    occ.cut([(3, body)], [(3, cavity)])
-
-
-def bellows() -> None:
-    """The :data:`BELLOWS` body: symmetric in y, stiff on the -z side (the strip)."""
-    occ = gmsh.model.occ
-    b = BELLOWS
-    pitch = b["disc"] + b["gap"]
-    length = b["n"] * b["disc"] + (b["n"] - 1) * b["gap"]
-    width, z0, z1 = b["strip"]
-    parts = [(3, occ.addCylinder(i * pitch, 0, 0, b["disc"], 0, 0, b["radius"]))
-             for i in range(b["n"])]
-    parts += [(3, occ.addCylinder(0, 0, 0, length, 0, 0, b["core"])),
-              (3, occ.addBox(0, -width / 2, z0, length, width, z1 - z0))]
-    body, _ = occ.fuse(parts[:1], parts[1:])
-    w = b["wall"]
-    holes = [(3, occ.addCylinder(i * pitch + w, 0, 0, b["disc"] - 2 * w, 0, 0,
-                                 b["radius"] - w)) for i in range(b["n"])]
-    holes.append((3, occ.addCylinder(0, 0, 0, length - b["disc"] / 2, 0, 0, b["channel"])))
-    cavity, _ = occ.fuse(holes[:1], holes[1:])
-    occ.cut(body, cavity)
 
 
 @pytest.fixture(scope="module")
@@ -237,17 +190,34 @@ def test_unknown_and_unreadable_files(tmp_path):
         CADBody.from_file(tmp_path / "missing.step")
 
 
-# ---- physics of a body the test builds ---------------------------------------------------------
+# ---- physics (slow: the default P2 mixed discretisation on 6 mm meshes) ----------------------
 
 
-def _tip_travel_mm(path, pressures_mpa, settings, mesh):
-    spa = import_cad(CADBody.from_file(path), mesh)
-    result = solve(spa, TPU_95A, np.asarray(pressures_mpa) * 1e6, settings=settings)
+@pytest.mark.slow
+def test_bellows_bends_toward_its_strip_and_more_with_pressure(files):
+    spa = import_cad(CADBody.from_file(files["bellows"]), MeshSettings(size_mm=6.0))
+    result = solve(spa, TPU_95A, np.array([0.1, 0.2, 0.3, 0.4]) * 1e6, settings=SolverSettings())
     assert result.converged, result.summary()
-    return (result.tip_m - result.reference_tip_m) * 1e3
+    travel = (result.tip_m - result.reference_tip_m) * 1e3
+    assert np.all(travel[:, 2] < 0.0) and np.all(travel[:, 0] > 0.0)  # down to the strip
+    assert np.all(np.diff(np.linalg.norm(travel, axis=1)) > 0.0)  # grows with the pressure
+    assert np.all(np.abs(travel[:, 1]) < 0.02 * np.abs(travel[:, 2]))  # symmetric in y
 
 
-def test_bellows_bends_toward_its_strip(files):
-    travel = _tip_travel_mm(files["bellows"], [0.2], FAST, COARSE)
-    assert travel[-1, 2] < 0.0 and travel[-1, 0] > 0.0  # down toward the strip, and longer
-    assert abs(travel[-1, 1]) < 0.05 * abs(travel[-1, 2])  # mirror-symmetric in y
+@pytest.mark.slow
+def test_spatwin_fea_on_the_step_gives_the_parametric_curve(files, tmp_path, capsys):
+    from fea import ResponseCurve
+    from studies import cli
+
+    common = ["--mesh-size", "6", "--pmax", "0.6", "--no-vtu", "--mesh-cache",
+              str(tmp_path / "meshes")]
+    assert cli.main(["fea", "--out", str(tmp_path / "param"), *common]) == 0
+    assert cli.main(["fea", "--cad", str(files["spa"]), "--out", str(tmp_path / "cad"),
+                     *common]) == 0
+    param = ResponseCurve.load(tmp_path / "param" / "tip_curve.parquet")
+    cad = ResponseCurve.load(tmp_path / "cad" / "tip_curve.parquet")
+    np.testing.assert_array_equal(cad.pressures_mpa, param.pressures_mpa)
+    travel = np.linalg.norm(param.tip_mm[-1] - param.tip_mm[0])
+    assert travel > 20.0
+    assert np.linalg.norm(cad.tip_mm - param.tip_mm, axis=1).max() < 0.005 * travel
+    assert cad.meta["design"]["sha256"] == CADBody.from_file(files["spa"]).sha256

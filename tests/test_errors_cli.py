@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _cad_bodies import box, sphere, write_step
 
 from esn import ESN, WindowedLinear, save_model
 from studies import cli
@@ -96,6 +97,13 @@ def files(tmp_path_factory):
     f["fit_extra_field"].write_text("\n".join(rows) + "\n")
     f["fit_bom"] = d / "fit_bom.csv"
     f["fit_bom"].write_bytes(b"\xef\xbb\xbf" + SAINSMART.read_bytes())
+    for name, build in (("box", box), ("sphere", sphere)):  # no cavity; no flat end face
+        f[f"cad_{name}"] = d / f"{name}.step"
+        write_step(f[f"cad_{name}"], build)
+    f["cad_obj"] = d / "body.obj"
+    f["cad_obj"].write_text("v 0 0 0\n")
+    f["cad_bad"] = d / "bad.step"
+    f["cad_bad"].write_text("ISO-10303-21;\nnot a STEP body\n")
     f["out"] = d / "out"
     return f
 
@@ -124,6 +132,10 @@ def lstm_files(files, tmp_path_factory):
 def _twin(f, model="esn", table="table", replay=BENCH, *extra):
     return ["twin", "--theta", "60", "--model", str(f[model]), "--replay", str(replay),
             "--table", str(f[table]), "--out", str(f["out"] / "twin"), "--no-progress", *extra]
+
+
+def _cad(f, name):
+    return ["geometry", "--cad", str(f[name]), "--out", str(f["out"] / "cad")]
 
 
 def _run(capsys, argv):
@@ -198,6 +210,16 @@ CASES = {
     "model given as the table": (lambda f: _twin(f, table="esn"), ["esn.npz", "saved model"]),
     "no such model": (lambda f: ["compare", "--theta", "60", "--model", f["out"] / "none.npz"],
                       ["none.npz"]),
+    # your own CAD (issue 16): refused before any meshing
+    "CAD body without a cavity": (lambda f: _cad(f, "cad_box"),
+                                  ["box.step", "no cavity found", "--clamp-plane", "'cavity'"]),
+    "CAD body without a clamp face": (lambda f: _cad(f, "cad_sphere"),
+                                      ["sphere.step", "no clamp face", "--clamp-plane x=VALUE"]),
+    "CAD file of an unknown kind": (lambda f: _cad(f, "cad_obj"),
+                                    ["body.obj", "'.obj'", ".step", ".stl", ".msh"]),
+    "unreadable CAD file": (lambda f: _cad(f, "cad_bad"), ["bad.step", "not a readable STEP"]),
+    "missing CAD file": (lambda f: ["geometry", "--cad", f["out"] / "none.step"],
+                         ["none.step"]),
 }
 
 
