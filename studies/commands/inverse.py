@@ -4,8 +4,13 @@ Through the FEA response curves (default: the shipped default-mesh curves of 23 
 interpolated in angle and pressure) or through a fitted forward model (``--model``). The
 answer is the pressure, the tip there, the distance left and whether the target is reachable
 (within ``--tolerance``, default 0.5 mm) or only approached; ``--confirm`` checks the tip with
-one fresh FEA solve up to that pressure (~30 s). A target for a blocked tip force
-(``--force``) needs a blocked-force FEA, which does not exist yet (issue 16).
+one fresh FEA solve up to that pressure (~30 s).
+
+``--force N`` (or ``FX,FY,FZ``) asks instead for the pressure at which the held tip pushes
+with that force (magnitude, or vector), through the blocked-force FEA curve (`fea.blocked`,
+`twin.force_inverse`): a curve file of ``spatwin fea --blocked`` (``--blocked-curve``), or the
+default design's at ``--theta``, solved once (~1-2 min) and cached by content hash in
+``--cache``. ``--confirm`` re-solves the blocked force at the answer.
 """
 
 from __future__ import annotations
@@ -90,9 +95,9 @@ def confirm_actuator(args: argparse.Namespace, theta: float):
     return design, material
 
 
-def add_common(parser: argparse.ArgumentParser) -> None:
+def add_common(parser: argparse.ArgumentParser, *, target_required: bool = True) -> None:
     """Flags shared by ``inverse`` and ``design-search``."""
-    parser.add_argument("--target", required=True, help="target tip X,Y,Z, mm")
+    parser.add_argument("--target", required=target_required, help="target tip X,Y,Z, mm")
     parser.add_argument("--pressure-range", default="0.1:0.6",
                         help="pressures allowed LO:HI, MPa (within 0:0.6; default the valve)")
     parser.add_argument("--tolerance", type=positive_float, default=None,
@@ -107,7 +112,19 @@ def add_common(parser: argparse.ArgumentParser) -> None:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--theta", type=theta_deg, required=True, help="actuator angle, deg")
-    add_common(parser)
+    add_common(parser, target_required=False)
+    parser.add_argument("--force", default=None, metavar="N|FX,FY,FZ",
+                        help="instead of --target: a blocked tip force, N (a magnitude, or "
+                             "the vector FX,FY,FZ), answered through the blocked-force FEA; "
+                             "--tolerance is then in N (default 0.05)")
+    parser.add_argument("--blocked-curve", type=Path, default=None, metavar="FILE",
+                        help="with --force: blocked_force.parquet of `spatwin fea --blocked` "
+                             "(default: the default design's at --theta, solved and cached)")
+    parser.add_argument("--hold", default="xyz", choices=("xyz", "z"),
+                        help="with --force and no --blocked-curve: the tip components held "
+                             "(xyz: all, z: a plate normal to z)")
+    parser.add_argument("--cache", type=Path, default=Path(".cache") / "fea-curves",
+                        help="with --force: cache of the blocked-force curves")
     parser.add_argument("--model", type=Path, default=None,
                         help="forward model (.npz, inputs [pressure_mpa, theta_rad]) instead "
                              "of the FEA curves")
@@ -147,12 +164,95 @@ def confirm_into(answer: dict, args: argparse.Namespace) -> dict:
     return answer
 
 
+def parse_force(text: str, flag: str = "--force") -> list[float]:
+    """``"N"`` or ``"FX,FY,FZ"`` (N) as floats; InverseInputError names the flag otherwise."""
+    from twin.force_inverse import check_force
+    from twin.inverse import InverseInputError
+
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise InverseInputError(f"{flag} must be N or FX,FY,FZ in newtons, got {text!r}") from None
+    return check_force(values, flag).tolist()
+
+
+def blocked_curve_for(args: argparse.Namespace, theta: float):
+    """The blocked-force curve of ``--blocked-curve`` (its angle must be ``theta``) or of the
+    default design at ``theta`` (solved once, cached in ``--cache``)."""
+    import sys
+
+    from fea.blocked import BlockedForce, blocked_curve
+    from geometry import SPADesign
+    from twin.inverse import VALVE_RANGE_MPA, InverseInputError
+
+    if args.blocked_curve is not None:
+        if not args.blocked_curve.is_file():
+            raise FileNotFoundError(f"{args.blocked_curve}: no such blocked-force curve "
+                                    "(`spatwin fea --blocked --out DIR` writes one)")
+        curve = BlockedForce.load(args.blocked_curve)
+        if abs(curve.theta_deg - theta) > 1e-9:
+            raise InverseInputError(f"--blocked-curve {args.blocked_curve} is for theta "
+                                    f"{curve.theta_deg:g} deg, not --theta {theta:g}")
+        return curve
+    print(f"blocked-force curve at theta {theta:g} deg (tip held in {args.hold}): from the "
+          f"cache {args.cache}, or one FEA solve (~1-2 min)", file=sys.stderr)
+    return blocked_curve(SPADesign(theta_deg=theta), p_max_mpa=VALVE_RANGE_MPA[1],
+                         cache_dir=args.cache, hold=args.hold)
+
+
+def force_report(answer: dict) -> str:
+    """Human-readable lines of a force-inverse answer."""
+    f = ", ".join(f"{v:.4g}" for v in answer["force_n"])
+    state = ("reached" if answer["reachable"]
+             else f"approached only (nearest; > {answer['tolerance_n']:g} N off)")
+    lines = [f"through the blocked-force FEA curve: theta {answer['theta_deg']:g} deg, tip held "
+             f"in {answer['hold']}, pressure {answer['pressure_mpa']:.4f} MPa",
+             f"blocked force ({f}) N, |F| {answer['force_magnitude_n']:.4g} N, "
+             f"{answer['error_n']:.3g} N from the target: {state}"]
+    if answer["at_limit"]:
+        lines.append("the answer is at the end of the allowed range: the target lies beyond it")
+    if "confirmed_force_n" in answer:
+        cf = ", ".join(f"{v:.4g}" for v in answer["confirmed_force_n"])
+        lines.append(f"FEA confirmation: blocked force ({cf}) N")
+    return "\n".join(lines)
+
+
+def run_force(args: argparse.Namespace, theta: float, prange: tuple[float, float]) -> int:
+    """``--force``: the pressure for a target blocked tip force."""
+    from twin.force_inverse import FORCE_TOL_N, confirm_force_n, force_inverse
+    from twin.inverse import InverseInputError
+
+    for flag, value in (("--target", args.target), ("--model", args.model)):
+        if value is not None:
+            raise InverseInputError(f"--force and {flag} do not go together: --force asks for "
+                                    "a blocked tip force, --target/--model for a tip position")
+    target = parse_force(args.force)
+    tol = FORCE_TOL_N if args.tolerance is None else args.tolerance
+    curve = blocked_curve_for(args, theta)
+    answer = force_inverse(curve, target, pressure_range_mpa=prange, tolerance_n=tol).to_dict()
+    if args.confirm:
+        answer["confirmed_force_n"] = [float(v) for v in
+                                       confirm_force_n(curve, answer["pressure_mpa"])]
+    print(json.dumps(answer) if args.json else force_report(answer))
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
-    from twin.inverse import REACH_TOL_MM, check_theta, model_inverse, static_inverse
+    from twin.inverse import (
+        REACH_TOL_MM,
+        InverseInputError,
+        check_theta,
+        model_inverse,
+        static_inverse,
+    )
 
     theta = check_theta(args.theta)
-    target = parse_triple(args.target)
     prange = parse_range(args.pressure_range)
+    if args.force is not None:
+        return run_force(args, theta, prange)
+    if args.target is None:
+        raise InverseInputError("give --target X,Y,Z (mm) or --force N (newtons)")
+    target = parse_triple(args.target)
     tol = REACH_TOL_MM if args.tolerance is None else args.tolerance
     if args.model is not None:
         from esn import load_model
