@@ -32,6 +32,7 @@ __all__ = [
     "curve_from_result",
     "curve_key",
     "curve_pressures_mpa",
+    "pchip_in_range",
     "response_curve",
     "simulate",
 ]
@@ -48,6 +49,23 @@ _META_KEY = b"spa_twin.response_curve"
 _COLUMNS = ("pressure_mpa", "x_mm", "y_mm", "z_mm", "cavity_volume_mm3")
 #: Optional columns: the tip face's orientation (`fea.tip_orientation`), deg.
 ANGLE_COLUMNS = ("bend_deg", "twist_deg")
+
+
+def pchip_in_range(pressures_mpa: NDArray, values: NDArray, pressure_mpa: ArrayLike) -> NDArray:
+    """Monotone (PCHIP) interpolation of ``values`` (n, ...) given at ``pressures_mpa`` (n,),
+    increasing from 0, at ``pressure_mpa`` (k,) -> (k, ...).
+
+    Raises
+    ------
+    ValueError
+        If a pressure is outside ``[0, pressures_mpa[-1]]`` (no extrapolation).
+    """
+    top = float(pressures_mpa[-1])
+    p = np.atleast_1d(np.asarray(pressure_mpa, dtype=float))
+    if not np.all(np.isfinite(p)) or p.min() < 0.0 or p.max() > top * (1 + 1e-12):
+        raise ValueError(f"pressure_mpa must be in [0, {top}] MPa, got range "
+                         f"[{np.nanmin(p)!r}, {np.nanmax(p)!r}]")
+    return PchipInterpolator(pressures_mpa, values, axis=0)(p)
 
 
 @dataclass(frozen=True)
@@ -109,17 +127,11 @@ class ResponseCurve:
         ValueError
             If a pressure is outside ``[0, p_max_mpa]`` (no extrapolation).
         """
-        p = np.atleast_1d(np.asarray(pressure_mpa, dtype=float))
-        if not np.all(np.isfinite(p)) or p.min() < 0.0 or p.max() > self.p_max_mpa * (1 + 1e-12):
-            raise ValueError(f"pressure_mpa must be in [0, {self.p_max_mpa}] MPa, got range "
-                             f"[{np.nanmin(p)!r}, {np.nanmax(p)!r}]")
-        return PchipInterpolator(self.pressures_mpa, self.tip_mm, axis=0)(p)
+        return pchip_in_range(self.pressures_mpa, self.tip_mm, pressure_mpa)
 
     def cavity_volume_at(self, pressure_mpa: ArrayLike) -> NDArray:
         """Cavity volume (k,) mm^3 at pressures (k,) MPa (PCHIP)."""
-        self.tip_at(pressure_mpa)  # same range check
-        p = np.atleast_1d(np.asarray(pressure_mpa, dtype=float))
-        return PchipInterpolator(self.pressures_mpa, self.cavity_volume_mm3)(p)
+        return pchip_in_range(self.pressures_mpa, self.cavity_volume_mm3, pressure_mpa)
 
     def _columns(self) -> dict[str, NDArray]:
         cols = dict(zip(_COLUMNS, [self.pressures_mpa, *self.tip_mm.T, self.cavity_volume_mm3],
@@ -132,10 +144,8 @@ class ResponseCurve:
         does not record them."""
         if self.bend_deg is None or self.twist_deg is None:
             return None
-        self.tip_at(pressure_mpa)  # same range check
-        p = np.atleast_1d(np.asarray(pressure_mpa, dtype=float))
         angles = np.stack([self.bend_deg, self.twist_deg], axis=1)
-        return PchipInterpolator(self.pressures_mpa, angles, axis=0)(p)
+        return pchip_in_range(self.pressures_mpa, angles, pressure_mpa)
 
     def to_frame(self):
         """pandas DataFrame with columns pressure_mpa, x_mm, y_mm, z_mm, cavity_volume_mm3 (and
