@@ -28,6 +28,7 @@ from twin.alarms import AlarmEvent
 from twin.core import Twin, TwinStep
 from twin.detect import DetectorSettings, ResidualDetector, cusum_arl0
 from twin.drift import DriftingActuator
+from twin.force_inverse import ForceInverseResult, force_inverse
 from twin.inverse import InverseResult, design_search, model_inverse, static_inverse
 from twin.live import LiveFEASimulator, fea_tip_mm
 from twin.replay import LOG_COLUMNS, replay
@@ -42,6 +43,7 @@ __all__ = [
     "AlarmEvent",
     "DetectorSettings",
     "DriftingActuator",
+    "ForceInverseResult",
     "InverseESN",
     "InverseResult",
     "LiveFEASimulator",
@@ -59,6 +61,7 @@ __all__ = [
     "cv_residuals",
     "design_search",
     "fea_tip_mm",
+    "force_inverse",
     "model_inverse",
     "receding_horizon",
     "replay",
