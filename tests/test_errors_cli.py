@@ -104,6 +104,15 @@ def files(tmp_path_factory):
     f["cad_obj"].write_text("v 0 0 0\n")
     f["cad_bad"] = d / "bad.step"
     f["cad_bad"].write_text("ISO-10303-21;\nnot a STEP body\n")
+    f["design_typo"] = d / "typo.json"
+    f["design_typo"].write_text('{"schema": "spatwin-design", "lenght_mm": 160}')
+    f["material_unstable"] = d / "unstable.json"
+    f["material_unstable"].write_text(json.dumps(
+        {"c10_mpa": 1.0, "c01_mpa": 0.3, "c20_mpa": -0.5, "c11_mpa": 0.0, "c02_mpa": 0.0,
+         "bulk_modulus_mpa": 260.0}))
+    f["fit_bad_mode"] = d / "fit_mode.csv"
+    f["fit_bad_mode"].write_text("stretch,true_stress_mpa,mode\n1.2,1.0,uniaxial\n"
+                                 "1.4,2.0,biaxial\n")
     f["out"] = d / "out"
     return f
 
@@ -220,6 +229,27 @@ CASES = {
     "unreadable CAD file": (lambda f: _cad(f, "cad_bad"), ["bad.step", "not a readable STEP"]),
     "missing CAD file": (lambda f: ["geometry", "--cad", f["out"] / "none.step"],
                          ["none.step"]),
+    # your own design and material (issue 16): refused before any meshing or solving
+    "design file with an unknown key": (
+        lambda f: ["geometry", "--design", f["design_typo"]],
+        ["typo.json", "'lenght_mm'", "did you mean 'length_mm'", "valid keys"]),
+    "infeasible design field": (lambda f: ["geometry", "--chamber-height-mm", "17"],
+                                ["--chamber-height-mm", "chamber_height_mm", "(0, 16]"]),
+    "negative design field": (lambda f: ["fea", "--length-mm", "-5", "--out", f["out"]],
+                              ["--length-mm", "'-5'"]),
+    "unknown design preset": (lambda f: ["fea-dataset", "--design", "huge", "--out",
+                                         f["out"] / "d.parquet"], ["'huge'", "large-bending"]),
+    "unknown material": (lambda f: ["fea", "--material", "TPU_96A", "--out", f["out"]],
+                         ["'TPU_96A'", "fea.presets", "TPU_95A", "material file"]),
+    "Drucker-unstable material file": (
+        lambda f: ["fea-dataset", "--material", f["material_unstable"], "--out",
+                   f["out"] / "d.parquet"], ["unstable.json", "Drucker-unstable", "stable"]),
+    "material file of several fits without a name": (
+        lambda f: ["twin", "--make-table", "--material", SAINSMART.parents[1] / "tpu_fits.json"],
+        ["tpu_fits.json", "several materials", "sainsmart-tpu-95a"]),
+    "fit CSV with an unknown mode": (lambda f: ["fit-material", f["fit_bad_mode"]],
+                                     ["fit_mode.csv", "row 3", "'mode'", "'biaxial'",
+                                      "equibiaxial"]),
 }
 
 
