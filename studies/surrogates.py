@@ -15,10 +15,10 @@ study configuration file; :data:`KINDS` lists the kinds and their parameters wit
   training sequences;
 - ``hybrid``: the FEA prior plus a learned ESN (:class:`twin.hybrid.HybridModel`). ``prior``:
   ``"nominal"`` (the nominal FEA curves shipped with the bench, the curves the bench was made
-  from) or ``"calibrated"`` (the material calibrated on the training recordings,
-  :mod:`studies.calibration`); ``mode``: ``"residual"`` (the ESN learns recording - prior),
-  ``"input"`` (the prior is an extra ESN input) or ``"auto"`` (the one with the lower CV RMSE
-  on the training sequences); the ESN's ``sizes`` (picked by CV as for ``esn``),
+  from) or ``"calibrated"`` (those curves for the stiffness scale calibrated on the training
+  recordings, :func:`calibrated_prior`); ``mode``: ``"residual"`` (the ESN learns recording -
+  prior), ``"input"`` (the prior is an extra ESN input) or ``"auto"`` (the one with the lower
+  CV RMSE on the training sequences); the ESN's ``sizes`` (picked by CV as for ``esn``),
   ``spectral_radius``, ``sparsity``, ``ridge`` and ``n_folds``.
 
 An entry may carry ``ensemble=EnsembleSpec(members, bootstrap, noise_mm)`` (in a TOML file
@@ -68,8 +68,8 @@ from esn import (
 )
 
 __all__ = ["KINDS", "EnsembleSpec", "ModelEntry", "Param", "Surrogate", "SurrogateConfig",
-           "load_model_file", "nominal_prior", "resolve_entry", "save_model_file", "train_entry",
-           "train_surrogates"]
+           "calibrated_prior", "load_model_file", "nominal_prior", "resolve_entry",
+           "save_model_file", "train_entry", "train_surrogates"]
 
 logger = logging.getLogger(__name__)
 
@@ -456,16 +456,36 @@ def nominal_prior():
     return bench_curves(read_dataset(path)[1], path)
 
 
-def _prior(e: ModelEntry, X: Arrays, Y: Arrays, T: Arrays):
-    if e.get("prior") == "nominal":
-        return nominal_prior()
-    try:
-        from studies.calibration import calibrated_prior
-    except ImportError:
-        raise ValueError(f"{e.name}: prior 'calibrated' needs the material calibration "
-                         "(studies.calibration), which is not in this tree yet; use prior "
-                         "'nominal'") from None
-    return calibrated_prior(X, Y, T)
+def calibrated_prior(X: Arrays, Y: Arrays, T: Arrays):
+    """The nominal curves with the material's stiffness scale calibrated on the training
+    recordings (:func:`studies.calibration.calibrate`, ``params=("scale",)``: no FEA solve,
+    a tip offset per printed angle fitted beside it and left out of the curves).
+
+    Inputs (T_i, 2) ``[pressure_mpa, theta_rad]``, tips (T_i, 3) mm and step times (T_i,) s
+    of the training sequences; a step's hold is the time to the next one (a sequence's last
+    step, whose hold is unknown, is not used). Returns the prior and the
+    :class:`studies.calibration.Calibration`. The curves are :class:`fea.ResponseCurve` s on
+    the nominal pressure nodes times the scale: the calibrated curve is the nominal one read at
+    ``p / scale``, and PCHIP is unchanged by a scaling of its abscissa, so this is the same
+    curve (to round-off) in a form a saved hybrid keeps.
+    """
+    import pandas as pd
+
+    from fea import TPU_95A, ResponseCurve
+    from fea.surface import AngleInterpolatedCurves
+    from studies.calibration import calibrate
+
+    rec = pd.concat([pd.DataFrame({
+        "sequence_id": i, "step": np.arange(len(x)),
+        "theta_deg": np.round(np.rad2deg(x[:, 1]), 6), "pressure_mpa": x[:, 0],
+        "hold_s": np.append(np.diff(t), np.nan),
+        "x_mm": y[:, 0], "y_mm": y[:, 1], "z_mm": y[:, 2]})
+        for i, (x, y, t) in enumerate(zip(X, Y, T, strict=True))], ignore_index=True)
+    nominal = nominal_prior().curves
+    cal = calibrate(rec, nominal, TPU_95A, ("scale",))
+    curves = {t: ResponseCurve(t, c.pressures_mpa * cal.scale, c.tip_mm, c.cavity_volume_mm3)
+              for t, c in nominal.items()}
+    return AngleInterpolatedCurves(curves), cal
 
 
 def _hybrid(X: Arrays, Y: Arrays, T: Arrays, e: ModelEntry, seed: int) -> list[Surrogate]:
@@ -474,7 +494,13 @@ def _hybrid(X: Arrays, Y: Arrays, T: Arrays, e: ModelEntry, seed: int) -> list[S
     from twin.hybrid import MODES, HybridModel
 
     start = time.perf_counter()
-    prior = _prior(e, X, Y, T)
+    info = {"prior": e.get("prior")}
+    if e.get("prior") == "nominal":
+        prior = nominal_prior()
+    else:
+        prior, cal = calibrated_prior(X, Y, T)
+        info["calibration"] = {"scale": cal.scale, "residual_mm": cal.residual_mm,
+                               "nominal_residual_mm": cal.nominal_residual_mm}
     modes = MODES if e.get("mode") == "auto" else (e.get("mode"),)
     candidates = {(mode, n): HybridModel(_fixed_esn_template(e, n, seed), prior=prior,
                                          mode=mode)
@@ -482,7 +508,7 @@ def _hybrid(X: Arrays, Y: Arrays, T: Arrays, e: ModelEntry, seed: int) -> list[S
     best, scores = _best_by_cv(X, Y, e, seed, candidates)
     model = candidates[best].fit(X, Y)
     return [Surrogate(e.name, model, train_time_s=time.perf_counter() - start,
-                      info={"prior": e.get("prior"), "mode": best[0], "n_reservoir": best[1],
+                      info={**info, "mode": best[0], "n_reservoir": best[1],
                             "cv_rmse_mm": {f"{m} N={n}": v for (m, n), v in scores.items()}})]
 
 

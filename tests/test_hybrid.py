@@ -175,3 +175,20 @@ def test_the_study_trains_the_source_studys_table1_esn():
     sizes = [e.n_reservoir for e in s.model.estimators_]
     assert sizes == [2065, 100, 100] and all(e.seed == 123 for e in s.model.estimators_)
     assert np.all(np.isfinite(np.concatenate(s.predict(X, T, Y))))
+
+
+def test_the_calibrated_prior_is_the_scaled_nominal_curve_in_a_savable_form():
+    from studies.calibration import ScaledCurve
+    from studies.schema import read_dataset
+    from studies.scoring import sequences_of
+    from studies.shipped import bench_dataset_path
+    from studies.surrogates import calibrated_prior, nominal_prior
+
+    df, _ = read_dataset(bench_dataset_path())
+    X, Y, T, _ = sequences_of(df[df["split"] == "train"])
+    prior, cal = calibrated_prior(X, Y, T)
+    assert 1.0 < cal.scale < 1.3  # the bench's print is 1.15 x stiffer (and more progressive)
+    p = np.linspace(0.0, 0.6, 13)
+    for theta, curve in nominal_prior().curves.items():
+        np.testing.assert_allclose(prior.tip_at(theta, p), ScaledCurve(curve, cal.scale).tip_at(p),
+                                   rtol=0, atol=1e-12)

@@ -1,0 +1,111 @@
+"""The hybrid (FEA prior + ESN) against the pure ESNs at the 19 unseen angles, per profile.
+
+The shipped virtual bench (SYNTHETIC recordings, 4 printed angles, 36 train / 16 test
+sequences), profiles ``hard`` (the acceptance) and ``default``. Every model is trained on the
+train split (:func:`studies.surrogates.train_entry`, as the study does), predicts the 16 test
+pressure sequences at the 19 angles never printed (35..145 every 5, not 35, 60, 120, 145) from
+rest, and is scored against the bench's noise-free truth there, pooled (RMSE per axis, mm).
+
+Pure ESNs: the fixed-parameter ESN (size by 3-fold CV from ``--sizes``), the per-axis ESN tuned
+by optuna (``--trials`` x ``--rounds`` on 3 folds) and the source study's Table 1 ESN. Hybrids:
+prior nominal and calibrated (stiffness scale fitted to the training recordings, no FEA
+solve), each in mode residual, input and auto (the mode with the lower CV RMSE on the training
+sequences, the one the study keeps); learner the fixed-parameter ESN, size from 100 / 300 by
+the same CV. The ratio is the hybrid's RMSE over the best pure ESN's on that axis (the
+acceptance asks <= 0.70 on every axis on the hard profile).
+
+    .venv/bin/python benchmarks/bench_hybrid.py --profiles hard default
+
+Prints a Markdown section for benchmarks/RESULTS.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import logging
+import sys
+import time
+
+import numpy as np
+
+from studies.generalisation import THETAS_DEG, GeneralisationConfig
+from studies.scoring import sequences_of
+from studies.study_sources import bench_truth_data, load_experiment
+from studies.surrogates import ModelEntry, train_entry
+
+PRINTED = (35.0, 60.0, 120.0, 145.0)
+UNSEEN = tuple(t for t in THETAS_DEG if t not in PRINTED)
+
+
+def entries(args) -> tuple[list[ModelEntry], list[ModelEntry]]:
+    pure = [
+        ModelEntry("ESN-fixed", "esn", (("sizes", tuple(args.sizes)), ("n_folds", 3))),
+        ModelEntry("ESN-tuned", "esn-tuned", (("trials", args.trials), ("rounds", args.rounds),
+                                              ("n_folds", 3))),
+        ModelEntry("ESN-table1", "esn-table1"),
+    ]
+    hybrids = [ModelEntry(f"Hybrid-{prior}-{mode}", "hybrid",
+                          (("prior", prior), ("mode", mode), ("n_folds", 3)))
+               for prior in ("nominal", "calibrated") for mode in ("residual", "input", "auto")]
+    return pure, hybrids
+
+
+def run_profile(profile: str, args) -> tuple[dict, dict, dict]:
+    """RMSE (3,) mm per model, training time s per model and the auto hybrids' info."""
+    cfg = GeneralisationConfig(bench_profile=profile, progress=False)
+    exp, meta = load_experiment(cfg)
+    train, test = exp[exp["split"] == "train"], exp[exp["split"] == "test"]
+    X, Y, T, _ = sequences_of(train)
+    Xt, Yt, Tt, _ = sequences_of(bench_truth_data(meta, test, UNSEEN))
+    rmse, times, info = {}, {}, {}
+    pure, hybrids = entries(args)
+    for e in pure + hybrids:
+        t0 = time.perf_counter()
+        (s,) = train_entry(e, X, Y, T, seed=args.seed)
+        times[e.name] = time.perf_counter() - t0
+        P = s.predict(Xt, Tt, Yt)
+        rmse[e.name] = np.sqrt(np.mean((np.concatenate(P) - np.concatenate(Yt)) ** 2, axis=0))
+        info[e.name] = s.info
+        logging.info("%s %s: RMSE %s mm (%.0f s)", profile, e.name, rmse[e.name].round(3),
+                     times[e.name])
+    return rmse, times, info
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--profiles", nargs="+", default=["hard", "default"])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[100, 300, 1000])
+    ap.add_argument("--trials", type=int, default=8)
+    ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--seed", type=int, default=42)
+    args = ap.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s",
+                        stream=sys.stderr)
+    start = datetime.datetime.now(datetime.UTC)
+    print("## Hybrid (FEA prior + ESN) vs pure ESNs at the 19 unseen angles (issue 17)\n")
+    print(f"{start:%Y-%m-%d %H:%M} UTC, `{' '.join(['python'] + sys.argv)}`. RMSE against "
+          "bench truth pooled over the 19 unseen angles x 16 test sequences (mm); ratio = "
+          "hybrid / best pure ESN on that axis.\n")
+    pure_names = [e.name for e in entries(args)[0]]
+    for profile in args.profiles:
+        rmse, times, info = run_profile(profile, args)
+        best = np.min([rmse[n] for n in pure_names], axis=0)
+        print(f"### profile `{profile}`\n")
+        print("| model | RMSE x / y / z (mm) | ratio x / y / z | train (s) | chosen |")
+        print("|---|---|---|---|---|")
+        for name, r in rmse.items():
+            ratio = " / ".join(f"{v:.2f}" for v in r / best) if name not in pure_names \
+                else "-"
+            chosen = info[name].get("mode", "") + (
+                f", N={info[name]['n_reservoir']}" if "n_reservoir" in info[name] else "")
+            if "calibration" in info[name]:
+                chosen += f", scale {info[name]['calibration']['scale']:.3f}"
+            print(f"| {name} | " + " / ".join(f"{v:.3f}" for v in r)
+                  + f" | {ratio} | {times[name]:.0f} | {chosen} |")
+        print(f"\nBest pure ESN per axis: {' / '.join(f'{v:.3f}' for v in best)} mm.\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
