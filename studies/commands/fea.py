@@ -4,6 +4,9 @@
 the blocked tip force against pressure instead (``blocked_force.parquet|csv|png``: fx, fy, fz
 and the magnitude in N, the clamp reaction, the cavity pressure's resultant and the
 equilibrium error). ``--gravity`` adds the self weight (density from the material file).
+``--cad FILE`` solves a body read from a STEP/STL/MSH file instead of the parametric design
+(`geometry.cad_import`; its mesh cache key is the file's content hash, the transform, the planes
+and the mesh settings).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from studies.commands._args import (
     positive_int,
     theta_deg,
 )
+from studies.commands._cad_args import add_cad_arguments, cad_body_from_args
 
 NAME = "fea"
 HELP = "solve one actuator 0 -> p_max: tip curve (Parquet/CSV), ParaView VTU series, plot"
@@ -40,6 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     add_material_argument(parser)
     add_design_arguments(parser)
+    add_cad_arguments(parser)
     add_mesh_arguments(parser, order_default=2)
     parser.add_argument("--linear-solver", choices=("pardiso", "superlu"), default="pardiso")
     parser.add_argument("--mesh-cache", type=Path, default=Path(".cache/meshes"))
@@ -103,7 +108,8 @@ def _plot(curve, path: Path) -> None:
         rest = curve.tip_mm[0, i]
         ax1.plot(curve.pressures_mpa, travel[:, i], "o-", label=f"{axis} - {rest:.1f} mm")
     ax1.set(xlabel="pressure (MPa)", ylabel="tip displacement from rest (mm)",
-            title=f"tip, theta = {curve.theta_deg:g} deg")
+            title=f"tip, theta = {curve.theta_deg:g} deg" if math.isfinite(curve.theta_deg)
+            else "tip of the imported body")
     ax1.grid(True)
     ax1.legend()
     ax2.plot(curve.pressures_mpa, curve.cavity_volume_mm3 / 1e3, "o-", color="k")
@@ -132,19 +138,27 @@ def run(args: argparse.Namespace) -> int:
     check_writable(args.mesh_cache, flag="--mesh-cache", folder=True)
     material, material_info = load_material(args.material)
     body_force = _body_force(args, material_info)
-    design = design_from_args(args, theta=args.theta)
-    check_pressure(args.pmax, design, material, flag="--pmax")
+    body = cad_body_from_args(args)
     mesh = MeshSettings()
     if args.mesh_size is not None:
         mesh = dataclasses.replace(mesh, size_mm=args.mesh_size)
     if args.wall_size is not None:
         mesh = dataclasses.replace(mesh, wall_size_mm=args.wall_size)
-    check_mesh_size(design, mesh.size_mm, mesh.wall_size_mm, args.max_elements)
     solver = SolverSettings(order=args.order, mixed=args.order == 2,
                             linear_solver=args.linear_solver)
     pressures = curve_pressures_mpa(args.pmax, args.pmax / args.steps)
-    spa = mesh_design(design, mesh, cache_dir=args.mesh_cache)
-    print(f"design {design.content_hash()[:12]}, theta = {design.theta_deg:g} deg, material "
+    if body is None:
+        design = design_from_args(args, theta=args.theta)
+        check_pressure(args.pmax, design, material, flag="--pmax")
+        check_mesh_size(design, mesh.size_mm, mesh.wall_size_mm, args.max_elements)
+        spa = mesh_design(design, mesh, cache_dir=args.mesh_cache)
+    else:  # no parametric walls to bound --pmax by: the solver reports where it stops
+        from geometry.cad_import import import_cad
+
+        spa = import_cad(body, mesh, cache_dir=args.mesh_cache, max_elements=args.max_elements)
+        design = spa.design
+    what = f"theta = {design.theta_deg:g} deg" if body is None else f"body {body.path}"
+    print(f"design {design.content_hash()[:12]}, {what}, material "
           f"{material_info['name']} ({material.content_hash()[:12]}): {spa.meta['n_tets']} "
           f"tetrahedra; solving {len(pressures) - 1} levels to {args.pmax:g} MPa")
     if args.blocked:
@@ -171,8 +185,7 @@ def run(args: argparse.Namespace) -> int:
                                     float_format="%.6f")
             _plot(curve, outs.file(args.out / "tip_curve.png"))
     if not result.converged:  # exit 1 in one line; the converged levels are in vtu-failed/
-        raise SolverFailure(f"theta = {design.theta_deg:g} deg did not reach {args.pmax:g} MPa: "
-                            f"{result.failure}")
+        raise SolverFailure(f"{what} did not reach {args.pmax:g} MPa: {result.failure}")
     travel = np.linalg.norm(curve.tip_mm[-1] - curve.tip_mm[0])
     print(f"tip travel at {args.pmax:g} MPa: {travel:.2f} mm "
           f"(x {curve.tip_mm[-1, 0]:.2f}, y {curve.tip_mm[-1, 1]:.2f}, "
