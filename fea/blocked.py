@@ -39,9 +39,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import PchipInterpolator
 
-from fea.curve import CURVE_STEP_MPA, curve_key, curve_pressures_mpa
+from fea.curve import CURVE_STEP_MPA, curve_key, curve_pressures_mpa, pchip_in_range
 from fea.material import MooneyRivlin
 from fea.meshdata import mesh_data
 from fea.settings import SolverSettings
@@ -126,11 +125,7 @@ class BlockedForce:
         ValueError
             If a pressure is outside ``[0, p_max_mpa]`` (no extrapolation).
         """
-        p = np.atleast_1d(np.asarray(pressure_mpa, dtype=float))
-        if not np.all(np.isfinite(p)) or p.min() < 0.0 or p.max() > self.p_max_mpa * (1 + 1e-12):
-            raise ValueError(f"pressure_mpa must be in [0, {self.p_max_mpa}] MPa, got range "
-                             f"[{np.nanmin(p)!r}, {np.nanmax(p)!r}]")
-        return PchipInterpolator(self.pressures_mpa, self.force_n, axis=0)(p)
+        return pchip_in_range(self.pressures_mpa, self.force_n, pressure_mpa)
 
     def _columns(self) -> dict[str, NDArray]:
         values = [self.pressures_mpa, *self.force_n.T, self.magnitude_n,
