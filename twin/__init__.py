@@ -20,7 +20,8 @@ with ``adapt=True`` the model's readout follows the measurements (recursive leas
 :class:`LiveFEASimulator` runs sfepy in a background process instead and answers late, with
 its lag reported. :func:`replay` streams a recorded run through a twin into a log table;
 :mod:`twin.stream` takes live samples over UDP and :mod:`twin.dashboard` shows them in a
-browser.
+browser. :class:`HybridModel` (:mod:`twin.hybrid`) is a surrogate made of the FEA response as a
+prior and a learned model of what it lacks (residual, or the prior as an extra input).
 """
 
 from twin.adapt import ReadoutAdapter
@@ -29,6 +30,7 @@ from twin.core import Twin, TwinStep
 from twin.detect import DetectorSettings, ResidualDetector, cusum_arl0
 from twin.drift import DriftingActuator
 from twin.force_inverse import ForceInverseResult, force_inverse
+from twin.hybrid import HybridModel
 from twin.inverse import InverseResult, design_search, model_inverse, static_inverse
 from twin.live import LiveFEASimulator, fea_tip_mm
 from twin.replay import LOG_COLUMNS, replay
@@ -43,6 +45,7 @@ __all__ = [
     "AlarmEvent",
     "DetectorSettings",
     "DriftingActuator",
+    "HybridModel",
     "ForceInverseResult",
     "InverseESN",
     "InverseResult",
