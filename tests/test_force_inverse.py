@@ -11,11 +11,11 @@ import pytest
 
 import fea.blocked
 import fea.gravity
-import twin.force_inverse
+import twin.inverse_force
 from fea.blocked import BlockedForce, blocked_curve
 from fea.presets import PROTOTYPE_TPU
 from studies.cli import main
-from twin.force_inverse import force_inverse
+from twin.inverse_force import force_inverse
 from twin.inverse import InverseInputError
 
 PRESSURES = np.linspace(0.0, 0.6, 13)
@@ -29,7 +29,7 @@ def _curve(theta=90.0, p_max=0.6) -> BlockedForce:
     return BlockedForce(theta, p, force, force, np.zeros_like(force), meta={"hold": "xyz"})
 
 
-@pytest.mark.parametrize("module", [twin.force_inverse, fea.blocked, fea.gravity])
+@pytest.mark.parametrize("module", [twin.inverse_force, fea.blocked, fea.gravity])
 def test_docstring_examples(module):
     result = doctest.testmod(module)
     assert result.attempted > 0 and result.failed == 0
@@ -71,7 +71,7 @@ def test_a_curve_short_of_the_range_is_refused_with_the_fix():
 
 def test_cli_force_json_from_a_curve_file(tmp_path, capsys, monkeypatch):
     path = _curve().save(tmp_path / "blocked_force.parquet")
-    monkeypatch.setattr(twin.force_inverse, "confirm_force_n",
+    monkeypatch.setattr(twin.inverse_force, "confirm_force_n",
                         lambda curve, p: curve.force_at([p])[0] * 1.001)
     code = main(["inverse", "--theta", "90", "--force", "28.125", "--blocked-curve", str(path),
                  "--confirm", "--json"])
@@ -109,5 +109,5 @@ def test_fea_confirms_a_force_inverse(tmp_path):
     target = 0.5 * curve.magnitude_n[-1]
     answer = force_inverse(curve, target)
     assert answer.reachable and 0.2 < answer.pressure_mpa < 0.4
-    fresh = twin.force_inverse.confirm_force_n(curve, answer.pressure_mpa)
+    fresh = twin.inverse_force.confirm_force_n(curve, answer.pressure_mpa)
     assert np.linalg.norm(fresh) == pytest.approx(target, rel=2e-3)

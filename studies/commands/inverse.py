@@ -8,7 +8,7 @@ one fresh FEA solve up to that pressure (~30 s).
 
 ``--force N`` (or ``FX,FY,FZ``) asks instead for the pressure at which the held tip pushes
 with that force (magnitude, or vector), through the blocked-force FEA curve (`fea.blocked`,
-`twin.force_inverse`): a curve file of ``spatwin fea --blocked`` (``--blocked-curve``), or the
+`twin.inverse_force`): a curve file of ``spatwin fea --blocked`` (``--blocked-curve``), or the
 default design's at ``--theta``, solved once (~1-2 min) and cached by content hash in
 ``--cache``. ``--confirm`` re-solves the blocked force at the answer.
 """
@@ -166,7 +166,7 @@ def confirm_into(answer: dict, args: argparse.Namespace) -> dict:
 
 def parse_force(text: str, flag: str = "--force") -> list[float]:
     """``"N"`` or ``"FX,FY,FZ"`` (N) as floats; InverseInputError names the flag otherwise."""
-    from twin.force_inverse import check_force
+    from twin.inverse_force import check_force
     from twin.inverse import InverseInputError
 
     try:
@@ -219,7 +219,7 @@ def force_report(answer: dict) -> str:
 
 def run_force(args: argparse.Namespace, theta: float, prange: tuple[float, float]) -> int:
     """``--force``: the pressure for a target blocked tip force."""
-    from twin.force_inverse import FORCE_TOL_N, confirm_force_n, force_inverse
+    from twin.inverse_force import FORCE_TOL_N, confirm_force_n, force_inverse
     from twin.inverse import InverseInputError
 
     for flag, value in (("--target", args.target), ("--model", args.model)):
