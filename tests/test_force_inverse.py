@@ -15,8 +15,8 @@ import twin.inverse_force
 from fea.blocked import BlockedForce, blocked_curve
 from fea.presets import PROTOTYPE_TPU
 from studies.cli import main
-from twin.inverse_force import force_inverse
 from twin.inverse import InverseInputError
+from twin.inverse_force import force_inverse
 
 PRESSURES = np.linspace(0.0, 0.6, 13)
 DIRECTION = np.array([0.6, 0.0, -0.8])  # a unit vector

@@ -29,9 +29,9 @@ from twin.alarms import AlarmEvent
 from twin.core import Twin, TwinStep
 from twin.detect import DetectorSettings, ResidualDetector, cusum_arl0
 from twin.drift import DriftingActuator
-from twin.inverse_force import ForceInverseResult, force_inverse
 from twin.hybrid import HybridModel
 from twin.inverse import InverseResult, design_search, model_inverse, static_inverse
+from twin.inverse_force import ForceInverseResult, force_inverse
 from twin.live import LiveFEASimulator, fea_tip_mm
 from twin.replay import LOG_COLUMNS, replay
 from twin.rls import RecursiveLeastSquares

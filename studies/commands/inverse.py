@@ -166,8 +166,8 @@ def confirm_into(answer: dict, args: argparse.Namespace) -> dict:
 
 def parse_force(text: str, flag: str = "--force") -> list[float]:
     """``"N"`` or ``"FX,FY,FZ"`` (N) as floats; InverseInputError names the flag otherwise."""
-    from twin.inverse_force import check_force
     from twin.inverse import InverseInputError
+    from twin.inverse_force import check_force
 
     try:
         values = [float(v) for v in text.split(",")]
@@ -219,8 +219,8 @@ def force_report(answer: dict) -> str:
 
 def run_force(args: argparse.Namespace, theta: float, prange: tuple[float, float]) -> int:
     """``--force``: the pressure for a target blocked tip force."""
-    from twin.inverse_force import FORCE_TOL_N, confirm_force_n, force_inverse
     from twin.inverse import InverseInputError
+    from twin.inverse_force import FORCE_TOL_N, confirm_force_n, force_inverse
 
     for flag, value in (("--target", args.target), ("--model", args.model)):
         if value is not None:
