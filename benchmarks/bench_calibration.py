@@ -18,7 +18,8 @@ noise-free truth there (each unseen angle its own print on the hard profile), po
 the same over the gap the static floor leaves, ``(nominal - model) / (nominal - floor)``.
 
     .venv/bin/python benchmarks/bench_calibration.py               # scale only, seconds
-    .venv/bin/python benchmarks/bench_calibration.py --nonlinear --profiles hard   # FEA solves
+    .venv/bin/python benchmarks/bench_calibration.py --nonlinear --profiles hard \
+        --thetas 50,75,90,105,130     # FEA solves: 3 ratios x 4 printed angles + 5
 
 Prints a Markdown report (a section of benchmarks/RESULTS.md).
 """
@@ -44,15 +45,19 @@ from studies.shipped import bench_curves, bench_dataset_path
 AXES = ("x", "y", "z", "3d")
 
 
-def unseen_truth(df: pd.DataFrame, meta: dict, interp) -> list[tuple[float, pd.DataFrame,
-                                                                     np.ndarray]]:
-    """``(theta, test sequence, truth (n, 3) mm)`` at every unseen angle of the curves."""
+def unseen_angles(interp, only: list[float] | None = None) -> list[float]:
+    """The curves' angles that were not printed (or the ones of ``only``)."""
+    return [float(t) for t in interp.thetas
+            if t not in PRINTED_THETAS_DEG and (only is None or t in only)]
+
+
+def unseen_truth(df: pd.DataFrame, meta: dict, interp, thetas: list[float]
+                 ) -> list[tuple[float, pd.DataFrame, np.ndarray]]:
+    """``(theta, test sequence, truth (n, 3) mm)`` at every angle of ``thetas``."""
     params, effects, seed = bench_settings(meta)
     test = df[df["split"] == "test"].sort_values(["sequence_id", "step"])
     out = []
-    for theta in interp.thetas:
-        if theta in PRINTED_THETAS_DEG:
-            continue
+    for theta in thetas:
         for _, g in test.groupby("sequence_id", sort=True):
             out.append((float(theta), g, bench_truth(interp, theta, g["pressure_mpa"],
                                                      g["hold_s"], params, profile=effects,
@@ -75,12 +80,15 @@ def static_floor(cases) -> dict[str, float]:
     return position_rmse((table[["x", "y", "z"]] - mean).to_numpy())
 
 
-def run_profile(profile: str, nonlinear: bool, workers: int) -> tuple[list[dict], list[str]]:
+def run_profile(profile: str, nonlinear: bool, workers: int, only: list[float] | None
+                ) -> tuple[list[dict], list[str]]:
     path = bench_dataset_path(profile)
     df, meta = read_dataset(path)
     interp = bench_curves(meta, path)
     train = df[df["split"] == "train"]
-    cases = unseen_truth(df, meta, interp)
+    thetas = unseen_angles(interp, only)
+    cases = unseen_truth(df, meta, interp, thetas)
+    final = sorted(set(PRINTED_THETAS_DEG) | set(thetas))
     rows = [{"model": "nominal FEA", **score(interp, cases), "solves": 0, "time_s": 0.0}]
     notes = []
     param_sets = [("scale",)] + ([("scale", "nonlinear")] if nonlinear else [])
@@ -91,7 +99,8 @@ def run_profile(profile: str, nonlinear: bool, workers: int) -> tuple[list[dict]
             executor = ProcessPoolExecutor(workers)
         t0 = time.perf_counter()
         try:
-            cal = calibrate(train, interp, TPU_95A, params, executor=executor)
+            cal = calibrate(train, interp, TPU_95A, params, executor=executor,
+                            final_thetas=final)
         finally:
             if executor is not None:
                 executor.shutdown()
@@ -111,6 +120,7 @@ def run_profile(profile: str, nonlinear: bool, workers: int) -> tuple[list[dict]
                  "time_s": None})
     for r in rows:
         r["profile"] = profile
+        r["n_angles"] = len(thetas)
     return rows, notes
 
 
@@ -121,8 +131,8 @@ def report(rows: list[dict], notes: list[str], args: argparse.Namespace) -> str:
         part = [r for r in rows if r["profile"] == profile]
         nominal = part[0]
         floor = part[-1]
-        lines += [f"**{profile} profile** (RMSE mm at the 19 unseen angles, 16 test sequences "
-                  "each, against bench truth)", "",
+        lines += [f"**{profile} profile** (RMSE mm at {part[0]['n_angles']} unseen angles, 16 "
+                  "test sequences each, against bench truth)", "",
                   "| model | x | y | z | 3D | closes x / y / z / 3D | of closable 3D | "
                   "FEA solves | time s |", "|---|---|---|---|---|---|---|---|---|"]
         for r in part:
@@ -143,11 +153,15 @@ def main() -> None:
     parser.add_argument("--nonlinear", action="store_true",
                         help="also the 2-parameter calibration (FEA solves, cached)")
     parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--thetas", default=None,
+                        help="score at these unseen angles only, deg (comma list; default all "
+                             "19): the 2-parameter curves are solved at them")
     args = parser.parse_args()
+    only = None if args.thetas is None else [float(t) for t in args.thetas.split(",")]
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     rows, notes = [], []
     for profile in args.profiles.split(","):
-        r, n = run_profile(profile, args.nonlinear, args.workers)
+        r, n = run_profile(profile, args.nonlinear, args.workers, only)
         rows += r
         notes += n
     print(report(rows, notes, args))

@@ -228,3 +228,48 @@ def test_cli_calibrate_refuses_data_without_positions(tmp_path, capsys):
     df.drop(columns=["z_mm"]).to_csv(bad, index=False)
     assert main(["calibrate", "--data", str(bad), "--out", str(tmp_path / "m.json")]) == 2
     assert "spatwin calibrate: error:" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_nonlinear_ratio_is_fitted_by_cached_solves_and_beats_the_scale_alone(tmp_path):
+    """Recordings of a material with softer second-order constants (r = 0.7, s = 1.2), coarse
+    P1 mesh at two "printed" angles: the 2-parameter fit lowers the residual the scale alone
+    leaves, stays Drucker-stable, counts its solves, and a rerun solves nothing."""
+    import dataclasses
+
+    from fea import SolverSettings
+    from geometry import MeshSettings
+    from studies.curve_sweep import sweep_curves
+
+    mesh = MeshSettings(size_mm=10.0, wall_size_mm=10.0, order=1)
+    solver = dataclasses.replace(SolverSettings(), order=1, mixed=False)
+    kw = dict(mesh=mesh, solver=solver, cache_dir=tmp_path / "cache", progress=False)
+    printed = (60.0, 120.0)
+    base = sweep_curves(printed, material=TPU_95A, **kw).curves
+    truth = sweep_curves(printed, material=calibrated_material(TPU_95A, 1.0, 0.7), **kw).curves
+    p = np.tile(np.arange(0.1, 0.61, 0.05), 2)
+    rec = pd.concat([pd.DataFrame(dict(theta_deg=t, pressure_mpa=p, **dict(zip(
+        ("x_mm", "y_mm", "z_mm"), ScaledCurve(truth[t], 1.2).tip_at(p).T, strict=True))))
+        for t in printed], ignore_index=True)
+    scale_only = calibrate(rec, base, TPU_95A, fit_offsets=False)
+    two = calibrate(rec, base, TPU_95A, ("scale", "nonlinear"), fit_offsets=False,
+                    final_thetas=(60.0, 90.0, 120.0), cache_dir=tmp_path / "cache")
+    assert two.params == ("scale", "nonlinear") and 0.5 <= two.ratio < 1.0
+    assert two.residual_mm["3d"] < 0.5 * scale_only.residual_mm["3d"]
+    assert two.scale == pytest.approx(1.2, rel=0.05)
+    assert len(two.history) in (3, 4)  # bracket ends, nominal, maybe the vertex
+    new_ratios = len(two.history) - 1
+    assert two.n_solves == 2 * new_ratios + 1  # + the calibrated material at 90 deg
+    assert two.curves.thetas.tolist() == [60.0, 90.0, 120.0]
+    again = calibrate(rec, base, TPU_95A, ("scale", "nonlinear"), fit_offsets=False,
+                      final_thetas=(60.0, 90.0, 120.0), cache_dir=tmp_path / "cache")
+    assert again.n_solves == 0 and again.ratio == two.ratio
+
+
+def test_the_module_walkthrough_runs_as_written():
+    import doctest
+
+    import studies.calibration
+
+    result = doctest.testmod(studies.calibration, raise_on_error=False)
+    assert result.attempted > 0 and result.failed == 0
