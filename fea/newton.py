@@ -308,9 +308,9 @@ def march(model: TLModel, levels: list[Load], settings: SolverSettings,
                 # |R| is judged against the whole pressure load (against an increment's
                 # out-of-balance force, a cut-back would tighten the tolerance with the step);
                 # displacement-driven increments, against their out-of-balance force
-                predicted = None
-                if trial_load.prescribed_m != current.prescribed_m:
-                    predicted = _tangent_predictor(model, jac, x, current, trial_load)
+                driven = trial_load.prescribed_m != current.prescribed_m
+                predicted = (_tangent_predictor(model, jac, x, current, trial_load) if driven
+                             else None)
                 _set(model, trial_load)
                 if predicted is not None:
                     guess, ref = predicted
@@ -318,7 +318,7 @@ def march(model: TLModel, levels: list[Load], settings: SolverSettings,
                     guess = x
                     if settings.extrapolate and len(history) >= 2:
                         guess = _extrapolate(history, s_new)
-                    ref = model.pressure_load_norm(x)
+                    ref = None if driven else model.pressure_load_norm(x)
                     if ref is None:
                         ref = _try(model, x)[1]
                 ref = max(ref, 1e-300)
