@@ -159,8 +159,12 @@ class CADBody:
         if path.suffix.lower() not in CAD_SUFFIXES:
             raise CADImportError(f"{path}: unknown CAD file kind {path.suffix!r}; give a "
                                  f"{', '.join(CAD_SUFFIXES)} file")
+        transform = transform or CADTransform()
+        if path.suffix.lower() in (".step", ".stp") and transform.units != "mm":
+            raise CADImportError(f"{path}: a STEP file declares its own unit (it is read in "
+                                 f"mm); units {transform.units!r} apply to STL and MSH only")
         digest = hashlib.sha256(path.read_bytes()).hexdigest()
-        return cls(str(path), digest, transform or CADTransform(), clamp_x_mm, tip_x_mm)
+        return cls(str(path), digest, transform, clamp_x_mm, tip_x_mm)
 
     @property
     def kind(self) -> str:

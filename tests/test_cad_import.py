@@ -179,7 +179,9 @@ def test_msh_without_names_is_tagged_from_its_geometry(parametric, tmp_path):
     assert spa.cavity_volume_mm3() == pytest.approx(parametric.cavity_volume_mm3(), rel=1e-9)
 
 
-def test_unknown_and_unreadable_files(tmp_path):
+def test_unknown_and_unreadable_files(files, tmp_path):
+    with pytest.raises(CADImportError, match=r"spa.step: a STEP file declares its own unit"):
+        CADBody.from_file(files["spa"], CADTransform(units="m"))
     (tmp_path / "a.obj").write_text("v 0 0 0\n")
     with pytest.raises(CADImportError, match=r"a.obj: unknown CAD file kind '.obj'"):
         CADBody.from_file(tmp_path / "a.obj")
