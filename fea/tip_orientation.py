@@ -70,7 +70,7 @@ def _angles_deg(rot: NDArray) -> tuple[float, float]:
         swing = np.eye(3)
     a, b = swing @ _EY, rot @ _EY
     twist = np.degrees(np.arctan2(n @ np.cross(a, b), a @ b))
-    return float(bend), float(twist)
+    return float(bend) + 0.0, float(twist) + 0.0  # no -0.0
 
 
 def tip_rotations(points_m: NDArray, tip_tris: NDArray, displacement_m: NDArray) -> NDArray:
