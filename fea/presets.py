@@ -10,30 +10,45 @@ The full record (data, model values, errors, extrapolation check) is ``fea/tpu_f
 the plot is ``docs/tpu_fit.png``. Reproduce with::
 
     spatwin fit-material fea/data/sainsmart-tpu-95a.csv fea/data/overture-tpu-95a.csv \\
-        fea/data/ninjatek-ninjaflex-85a.csv --json fea/tpu_fits.json --plot docs/tpu_fit.png
+        fea/data/ninjatek-ninjaflex-85a.csv --json fea/tpu_fits.json --plot docs/tpu_fit.png \\
+        --source "SoRoForge (MacCurdy Lab), TPU Data/allData_n20, doi 10.1089/3dp.2023.0010"
+
+``fea/tpu_fits.json`` is a material file: ``--material fea/tpu_fits.json:sainsmart-tpu-95a``
+gives the unrounded fit (the presets below are its constants to 6 digits).
 
 Caveats: only 3 data points lie in 1 < λ <= 2 (the first at λ ≈ 1.3), so the five constants
 are fixed as much by the regularisation and stability constraints as by the data; the fits pass
 through those points (rmse < 1e-4 MPa), and the first unfitted point above λ = 2 is matched
 within 2-3.5 %. The initial shear modulus is an extrapolation below λ = 1.3, not a measurement.
 The fits have c10 < 0 (softening data); they are strongly elliptic for principal stretches in
-[0.5, 2.5] (checked in tests/test_material.py) but not for all stretches beyond that.
-Uniaxial data say nothing about biaxial behaviour (the source study notes the same).
+[0.5, 2.5] (checked in tests/test_material.py) but not for all stretches beyond that. Their
+Drucker range (d²W/dλ² > 0 on the uniaxial, equibiaxial and planar paths; ``tpu_fits.json``,
+``drucker_stable_stretch_range``) is at least the searched λ in [0.2, 5] for both 95A fits and
+[0.42, 3.59] for NinjaFlex 85A. The data are uniaxial only, so the fits say nothing measured
+about biaxial behaviour (the source study notes the same); ``spatwin fit-material`` fits
+equibiaxial and planar curves beside uniaxial ones when a lab has them (a ``mode`` column).
 
-What the choice means for the actuator (default `SPADesign` theta = 90 deg, 1.2 mm walls,
-``MeshSettings(size_mm=4.0, order=2)``, mixed u-p, 77,938 DOFs, `fea.curve.response_curve`
-with 0.1 MPa levels; measured 2026-12-12, all converged): tip displacement |u| at 0.6 MPa
+What the choice means for the actuator (the default `SPADesign`: 140 mm, 1.0 mm walls, 13
+chambers; theta = 90 deg, default ``MeshSettings()`` (4 mm P2 tets), mixed u-p, 53,825 DOFs;
+``spatwin fea --theta 90 --pmax 0.6 --steps 6 --material NAME``, 0.1 MPa levels; measured
+2026-12-16 on the shared 2-core machine under load (load average ~13), all converged): tip
+displacement at 0.6 MPa
 
-=================  ========  ==================  ===========================
-preset             mu0 MPa   |u| at 0.6 MPa, mm  (u_x, u_z) mm
-=================  ========  ==================  ===========================
-PROTOTYPE_TPU      4.00      25.3                (4.7, -24.8)
-TPU_95A_SAINSMART  8.10       9.6                (2.9, -9.1)
-TPU_95A_OVERTURE   13.46      5.1                (1.8, -4.8)
-=================  ========  ==================  ===========================
+=================  ========  ==================  ===============  ===========================
+preset             mu0 MPa   |u| at 0.6 MPa, mm  (u_x, u_z) mm    solve s (Newton iterations)
+=================  ========  ==================  ===============  ===========================
+PROTOTYPE_TPU      4.00      70.3                (-10.1, -69.5)   218 (35)
+TPU_85A_NINJAFLEX  6.15      36.3                (1.6, -36.2)     132 (23)
+TPU_95A_SAINSMART  8.10      25.4                (2.6, -25.3)     142 (20)
+TPU_95A_OVERTURE   13.46     13.2                (2.3, -12.9)     126 (18)
+=================  ========  ==================  ===============  ===========================
 
-So an honest 95A fit moves the tip ~10 mm, not the tens of mm of the printed actuators; the
-4 mm mesh is coarse (the prototype measured ~1.8 % below the converged value at 3 mm).
+The solve times are ~6x the quiet machine's (142 s against 23.1 s for TPU_95A,
+``benchmarks/RESULTS.md``, "FEA solver"); the TPU_95A travel equals the one recorded there
+(25.43 mm). The 4 mm mesh is within 1.4 % of the Richardson-extrapolated travel for TPU_95A
+(same section, wall-size series). So the default 95A fit moves the tip ~25 mm, the range of
+the source study's plots; the prototype's guessed constants, 2x softer, fold it far past
+that.
 """
 
 from __future__ import annotations
