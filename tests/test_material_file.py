@@ -106,3 +106,57 @@ def test_the_shipped_fits_file_is_a_material_file():
     assert info["metadata"]["rmse_mpa"] < 1e-4
     with pytest.raises(MaterialError, match="one of sainsmart-tpu-95a, overture-tpu-95a"):
         load_material(str(path))
+
+
+def _round_trip_files(tmp_path):
+    from geometry import SPADesign
+    from geometry.design_file import write_design
+
+    design = SPADesign(theta_deg=60.0, length_mm=150.0, n_chambers=14)
+    design_path = write_design(design, tmp_path / "spa.json")
+    material_path = tmp_path / "fits.json"
+    material_path.write_text(json.dumps({"mine": material_record(presets.TPU_85A_NINJAFLEX),
+                                         "other": material_record(presets.TPU_95A)}))
+    return design, design_path, f"{material_path}:mine"
+
+
+def test_design_and_material_files_give_the_parametric_curve_key(tmp_path):
+    """Through the files, the curve cache key is the parametric path's: the same curve."""
+    from fea import SolverSettings
+    from fea.curve import curve_key, curve_pressures_mpa
+    from geometry import MeshSettings
+    from geometry.design_file import read_design
+
+    design, design_path, spec = _round_trip_files(tmp_path)
+    levels = curve_pressures_mpa(0.6, 0.05)
+    via_files = curve_key(read_design(design_path), load_material(spec)[0], MeshSettings(),
+                          SolverSettings(), levels)
+    direct = curve_key(design, presets.TPU_85A_NINJAFLEX, MeshSettings(), SolverSettings(),
+                       levels)
+    assert via_files == direct
+
+
+@pytest.mark.slow
+def test_fea_through_design_and_material_files_is_the_parametric_curve(tmp_path, capsys):
+    """``spatwin fea --design FILE --material FILE:NAME`` against `fea.response_curve` of the
+    same design and preset, coarse mesh, no cache between them: within 0.5 % (they are the
+    same computation, so equal to round-off)."""
+    import dataclasses
+
+    from fea import ResponseCurve, SolverSettings, response_curve
+    from geometry import MeshSettings
+    from studies import cli
+
+    design, design_path, spec = _round_trip_files(tmp_path)
+    out = tmp_path / "fea"
+    assert cli.main(["fea", "--design", str(design_path), "--material", spec, "--pmax", "0.3",
+                     "--steps", "3", "--mesh-size", "8", "--no-vtu",
+                     "--out", str(out), "--mesh-cache", str(tmp_path / "m1")]) == 0
+    got = ResponseCurve.load(out / "tip_curve.parquet")
+    mesh = dataclasses.replace(MeshSettings(), size_mm=8.0)
+    want = response_curve(design, presets.TPU_85A_NINJAFLEX, 0.3, mesh, SolverSettings(),
+                          step_mpa=0.1)
+    travel_got = got.tip_mm[-1] - got.tip_mm[0]
+    travel_want = want.tip_mm[-1] - want.tip_mm[0]
+    assert np.linalg.norm(travel_got - travel_want) < 5e-3 * np.linalg.norm(travel_want)
+    assert got.meta["material_source"]["name"] == "mine"
