@@ -90,11 +90,20 @@ def test_joint_fit_recovers_known_constants_from_all_three_modes():
 
 @pytest.mark.parametrize("mode", FIT_MODES)
 def test_each_mode_alone_is_fitted_with_its_own_formula(mode):
-    """Data of one mode, fitted as that mode, are reproduced; read as uniaxial, they are not."""
+    """Noise-free data of one mode, fitted as that mode: uniaxial and equibiaxial data each
+    pin all five constants; on the planar path I1 = I2, so only c10 + c01 and
+    c20 + c11 + c02 are seen, and those are recovered. Read as uniaxial, the other modes'
+    data give another (stiffer) material."""
     lam, sig, modes = _synthetic((mode,), n=15)
     res = fit_mooney_rivlin(lam, sig, modes=modes, regularization=0.0)
     c = res.material.constants_pa * 1e-6
     np.testing.assert_allclose(true_stress_mpa(c, lam, mode), sig, rtol=1e-5)
+    if mode == "planar":
+        np.testing.assert_allclose([c[0] + c[1], c[2:].sum()],
+                                   [TRUTH_MPA[0] + TRUTH_MPA[1], TRUTH_MPA[2:].sum()],
+                                   rtol=1e-5)
+    else:
+        np.testing.assert_allclose(c, TRUTH_MPA, rtol=1e-4, atol=1e-7)
     if mode != "uniaxial":
         wrong = fit_mooney_rivlin(lam, sig, regularization=0.0)
         assert wrong.material.shear_modulus_pa > 1.3 * res.material.shear_modulus_pa
