@@ -22,7 +22,9 @@ module does the same with our pipeline and goes further:
    ``bench-truth`` (the bench actuator's noise-free truth — a ground truth no real lab has);
    pooled over the fold's held-out angles and per angle. Beside the models, reference rows
    that are not learned: ``bench truth (reference gap)`` scored on ``fea`` (how far the bench
-   is from the nominal FEA, which every model's ``fea`` score contains).
+   is from the nominal FEA, which every model's ``fea`` score contains) and ``calibrated
+   FEA`` scored on ``bench-truth`` (the FEA with the stiffness calibrated on the fold's
+   training recordings, :func:`studies.study_sources.calibrated_fea_data`).
 5. **Report** (:mod:`studies.report`, :mod:`studies.report_protocols`): the Table 3 analogue
    with the source study's numbers beside ours, error histograms (Fig. 9 analogue), RMSE
    against theta with the printed angles marked, trajectories for a few angles, the held-out
@@ -61,6 +63,7 @@ from studies.scoring import AXES, POSITION, score_reference, score_source, seque
 from studies.study_sources import (
     BENCH_PROFILES,
     bench_truth_data,
+    calibrated_fea_data,
     fea_scoring_data,
     load_experiment,
     recordings_source,
@@ -331,7 +334,7 @@ def _run(cfg: GeneralisationConfig, out: Path, stage: Path) -> GeneralisationRes
         train, test = exp[exp["split"] == "train"], exp[exp["split"] == "test"]
         fold_list = folds(cfg.protocol, sorted(exp["theta_deg"].unique()), cfg.thetas_deg,
                           n=cfg.n_printed)
-        jobs = _jobs(cfg, fold_list, train)
+        jobs = _jobs(cfg, fold_list, train, exp_meta)
     with phase("train_s"):
         trained, counts = train_jobs(jobs, cfg.model_cache_dir, workers=cfg.workers)
     with phase("fea_s"):
@@ -344,10 +347,17 @@ def _run(cfg: GeneralisationConfig, out: Path, stage: Path) -> GeneralisationRes
         sources = {recorded: test, "fea": fea.data}
         truth = bench_truth_data(exp_meta, test,
                                  tuple(sorted(fea.data["theta_deg"].unique())))
-        references: dict[str, list[tuple[str, pd.DataFrame]]] = {}
+        references: dict[str, dict[str, list[tuple[str, pd.DataFrame]]]] = {
+            f.name: {} for f in fold_list}
+        calibration: dict[str, dict] = {}
         if truth is not None:
             sources["bench-truth"] = truth
-            references["fea"] = [(REFERENCE_GAP, truth)]
+            thetas = tuple(sorted(truth["theta_deg"].unique()))
+            for f in fold_list:  # each fold calibrates on its own training recordings
+                table, calibration[f.name] = calibrated_fea_data(
+                    cfg, train[train["theta_deg"].isin(f.train_thetas_deg)], test, thetas)
+                references[f.name] = {"fea": [(REFERENCE_GAP, truth)],
+                                      "bench-truth": [(CALIBRATED_FEA, table)]}
         pooled, by_theta, errors, preds = _score(cfg, fold_list, trained, sources,
                                                  references, per_theta_recordings=(
                                                      cfg.protocol != "printed-split"))
@@ -363,7 +373,8 @@ def _run(cfg: GeneralisationConfig, out: Path, stage: Path) -> GeneralisationRes
                "n_steps")},
               "fea": {k: fea.meta.get(k) for k in ("design", "mesh", "solver", "material",
                                                    "thetas_done_deg", "failures")},
-              "folds": [f.name for f in fold_list], "model_cache": counts},
+              "folds": [f.name for f in fold_list], "model_cache": counts,
+              "calibration": calibration},
     )
     if cfg.protocol == "printed-split":  # the models the twin uses; other folds stay cached
         for m in first:
@@ -380,14 +391,14 @@ def _run(cfg: GeneralisationConfig, out: Path, stage: Path) -> GeneralisationRes
 
 def _score(cfg: GeneralisationConfig, fold_list, trained: list[list[Surrogate]],
            sources: dict[str, pd.DataFrame],
-           references: dict[str, list[tuple[str, pd.DataFrame]]],
+           references: dict[str, dict[str, list[tuple[str, pd.DataFrame]]]],
            per_theta_recordings: bool) -> tuple[list, list, list, list]:
     """Every fold x seed's models, and the reference rows, on every source.
 
-    ``references`` maps a source to the ``(row name, table)`` pairs scored on it beside the
-    models (:func:`studies.scoring.score_reference`). Returns the pooled score rows, the rows
-    per angle (the recordings' only if ``per_theta_recordings``), the per-step error frames
-    and the prediction frames of the first fold and seed.
+    ``references[fold][source]`` lists the ``(row name, table)`` pairs scored on a source
+    beside the fold's models (:func:`studies.scoring.score_reference`). Returns the pooled
+    score rows, the rows per angle (the recordings' only if ``per_theta_recordings``), the
+    per-step error frames and the prediction frames of the first fold and seed.
     """
     pooled, by_theta, errors, preds = [], [], [], []
     for i, (job_fold, seed, models) in enumerate(_by_fold_and_seed(fold_list, cfg, trained)):
@@ -398,7 +409,7 @@ def _score(cfg: GeneralisationConfig, fold_list, trained: list[list[Surrogate]],
             parts = [score_source(models, name, df, fold=job_fold, keep_predictions=i == 0)]
             parts += [score_reference(row, name, df, table, fold=job_fold,
                                       keep_predictions=i == 0)
-                      for row, table in references.get(name, [])]
+                      for row, table in references[job_fold.name].get(name, [])]
             for p, b, e, tr in parts:
                 pooled += [dict(r, **tags) for r in p]
                 if name in ("fea", "bench-truth") or per_theta_recordings:
@@ -408,9 +419,12 @@ def _score(cfg: GeneralisationConfig, fold_list, trained: list[list[Surrogate]],
     return pooled, by_theta, errors, preds
 
 
-def _jobs(cfg: GeneralisationConfig, fold_list, train: pd.DataFrame):
-    """One training job per fold x seed x model entry (in that order)."""
+def _jobs(cfg: GeneralisationConfig, fold_list, train: pd.DataFrame, data_meta: dict):
+    """One training job per fold x seed x model entry (in that order); each entry completed
+    from the data's metadata (:func:`studies.surrogates.resolve_entry`: an ensemble's camera
+    noise)."""
     from studies.model_cache import TrainJob
+    from studies.surrogates import resolve_entry
 
     jobs = []
     for f in fold_list:
@@ -420,8 +434,9 @@ def _jobs(cfg: GeneralisationConfig, fold_list, train: pd.DataFrame):
         # the least squares then sum in another order (1e-14 mm apart). One fixed layout,
         # that of the views, keeps the bits wherever a job trains.
         Y = [np.asfortranarray(y) for y in Y]
+        entries = [resolve_entry(e, data_meta) for e in cfg.model_entries]
         jobs += [TrainJob(f.name, e, seed, tuple(X), tuple(Y), tuple(T))
-                 for seed in cfg.seed_list for e in cfg.model_entries]
+                 for seed in cfg.seed_list for e in entries]
     return jobs
 
 

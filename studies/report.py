@@ -298,7 +298,7 @@ its real recordings); `fea` = FEA tip of every test pressure sequence at
 same angles. `LSTM-A` sees the true past positions (one-step-ahead, as the source study's
 LSTM did); `LSTM-A-free` and the ESNs run free.{_reference_rows(t3)}
 
-{reading_the_table(t3, cfg, recorded, recordings)}
+{reading_the_table(t3, cfg, recorded, recordings, result.scores_by_theta)}
 ## NRMSE and maximum error
 
 {_markdown_table(t3[other_cols])}

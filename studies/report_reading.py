@@ -29,7 +29,7 @@ import pandas as pd
 if TYPE_CHECKING:
     from studies.generalisation import GeneralisationConfig
 
-__all__ = ["reading_the_table", "winners"]
+__all__ = ["reading_the_table", "unseen_rmse", "winners"]
 
 AXES = ("x", "y", "z")
 #: The source study's LSTM (Table 2 analogue of its trial 2): units, epochs, batch.
@@ -90,7 +90,63 @@ def _untuned(t3: pd.DataFrame, cfg: GeneralisationConfig) -> str:
             "nothing better than its untuned start, which is what was kept.")
 
 
-def _gap(t3: pd.DataFrame, learned: list[str], meta: dict) -> str:
+def _unseen(by_theta: pd.DataFrame, source: str, model: str) -> pd.DataFrame:
+    """The per-angle rows of one model and source at the angles it was not trained on
+    (``trained_thetas_deg`` as ``"35,60,..."``)."""
+    sub = by_theta[(by_theta["source"] == source) & (by_theta["model"] == model)]
+    trained = sub["trained_thetas_deg"].astype(str).str.split(",").map(
+        lambda ts: {float(t) for t in ts})
+    return sub[[t not in tr for t, tr in zip(sub["theta_deg"], trained, strict=True)]]
+
+
+def _pooled(sub: pd.DataFrame, column: str, squared: bool) -> np.ndarray:
+    """Per axis, the step-weighted mean of ``column`` over the rows (of its square, rooted,
+    if ``squared``: the RMSE over all the rows' steps)."""
+    out = []
+    for a in AXES:
+        g = sub[sub["axis"] == a]
+        v = g[column] ** 2 if squared else g[column]
+        mean = np.sum(v * g["n_steps"]) / np.sum(g["n_steps"])
+        out.append(np.sqrt(mean) if squared else mean)
+    return np.array(out)
+
+
+def unseen_rmse(by_theta: pd.DataFrame, source: str, model: str
+                ) -> tuple[np.ndarray, int] | None:
+    """RMSE x/y/z (mm) of one row pooled over the angles it was not trained on, and how many
+    angles that is; None without such rows. ``by_theta``: the study's per-angle scores;
+    pooled as the root of the step-weighted mean of the squared per-angle RMSEs (exactly the
+    RMSE over those angles' steps)."""
+    sub = _unseen(by_theta, source, model)
+    if sub.empty:
+        return None
+    return _pooled(sub, "rmse_mm", squared=True), int(sub["theta_deg"].nunique())
+
+
+def _intervals(by_theta: pd.DataFrame | None, learned: list[str]) -> str:
+    """How often each model's interval holds the bench truth at the angles never trained on."""
+    from studies.surrogates import INTERVAL_LEVEL
+
+    if by_theta is None or "interval_coverage" not in by_theta:
+        return ""
+    source = "bench-truth" if (by_theta["source"] == "bench-truth").any() else "fea"
+    parts = []
+    for m in learned:
+        sub = _unseen(by_theta, source, m)
+        if sub.empty or sub["interval_coverage"].isna().any():
+            continue
+        cover = _pooled(sub, "interval_coverage", squared=False)
+        parts.append(f"{m}'s covers {_triple(100 * cover, '%', '.0f')} of the `{source}` "
+                     f"samples at the {sub['theta_deg'].nunique()} angles never trained on")
+    if not parts:
+        return ""
+    return (f"Intervals ({100 * INTERVAL_LEVEL:.0f} %, x / y / z): " + "; ".join(parts) +
+            f". A calibrated interval covers about {100 * INTERVAL_LEVEL:.0f} %; less is "
+            "overconfident, more is wider than it needs to be.")
+
+
+def _gap(t3: pd.DataFrame, learned: list[str], meta: dict,
+         by_theta: pd.DataFrame | None) -> str:
     """The reference gap, its share of the ``fea`` column and what the calibration closes."""
     from studies.generalisation import CALIBRATED_FEA, REFERENCE_GAP
 
@@ -122,7 +178,37 @@ def _gap(t3: pd.DataFrame, learned: list[str], meta: dict) -> str:
         closed = 100 * (1 - cal / gap)
         text += (f" The FEA calibrated on the training recordings is {_triple(cal)} from the "
                  f"bench truth: it closes {_triple(closed, '%', '.0f')} of the gap.")
+    unseen = None if by_theta is None else (unseen_rmse(by_theta, "fea", REFERENCE_GAP),
+                                            unseen_rmse(by_theta, "bench-truth", CALIBRATED_FEA))
+    if unseen is not None and None not in unseen:
+        (g, n), (c, _) = unseen
+        text += (f" At the {n} angles never trained on alone, the gap is {_triple(g)} and the "
+                 f"calibrated FEA {_triple(c)}: it closes {_triple(100 * (1 - c / g), '%', '.0f')}"
+                 " there.")
     return text
+
+
+def _hybrid(by_theta: pd.DataFrame | None, cfg: GeneralisationConfig) -> str:
+    """How far each hybrid is below the best pure ESN at the angles never trained on."""
+    if by_theta is None:
+        return ""
+    source = "bench-truth" if (by_theta["source"] == "bench-truth").any() else "fea"
+    names = {e.name: e.kind for e in cfg.model_entries}
+    pure = {n: unseen_rmse(by_theta, source, n) for n, k in names.items()
+            if k in ("esn", "esn-tuned", "esn-table1")}
+    pure = {n: v for n, v in pure.items() if v is not None}
+    parts = []
+    for name in (n for n, k in names.items() if k == "hybrid"):
+        hybrid = unseen_rmse(by_theta, source, name)
+        if hybrid is None or not pure:
+            continue
+        best = np.min([v[0] for v in pure.values()], axis=0)
+        which = [min(pure, key=lambda n, i=i: pure[n][0][i]) for i in range(len(AXES))]
+        lower = 100 * (1 - hybrid[0] / best)
+        parts.append(f"{name} is {_triple(hybrid[0])} from `{source}` at the {hybrid[1]} "
+                     f"angles never trained on, {_triple(lower, '%', '.0f')} below the best "
+                     f"pure ESN there ({_triple(best)}: {' / '.join(which)})")
+    return "; ".join(parts) + "." if parts else ""
 
 
 def _reversal(t3: pd.DataFrame, cfg: GeneralisationConfig, recorded: str,
@@ -174,7 +260,7 @@ def _reversal(t3: pd.DataFrame, cfg: GeneralisationConfig, recorded: str,
 
 
 def reading_the_table(t3: pd.DataFrame, cfg: GeneralisationConfig, recorded: str,
-                      meta: dict) -> str:
+                      meta: dict, by_theta: pd.DataFrame | None = None) -> str:
     """The report's "Reading the table" section (Markdown), from the Table 3 analogue.
 
     Parameters
@@ -187,16 +273,21 @@ def reading_the_table(t3: pd.DataFrame, cfg: GeneralisationConfig, recorded: str
         Source label of the test recordings (``bench`` or ``experiment``).
     meta
         The recordings' metadata (``synthetic``, ``bench_params``).
+    by_theta
+        The per-angle scores, for the gap and the calibration at the angles never trained on
+        (None: not said).
     """
     from studies.generalisation import CALIBRATED_FEA, REFERENCE_GAP
 
     learned = [m for m in dict.fromkeys(t3["model"]) if m not in (REFERENCE_GAP,
                                                                   CALIBRATED_FEA)]
-    kinds = {"bench": "the bench recordings (SYNTHETIC)", "experiment": "the recordings",
+    kinds = {"bench": "the SYNTHETIC bench recordings", "experiment": "the recordings",
              "fea": "the FEA", "bench-truth": "the bench truth"}
     lines = [f"- Lowest RMSE on {kinds.get(s, s)} (`{s}`): {winners(t3, s, learned)}."
              for s in dict.fromkeys(t3["source"])]
     paras = ["\n".join(lines)]
-    paras += [p for p in (_untuned(t3, cfg), _gap(t3, learned, meta),
-                          _reversal(t3, cfg, recorded, meta)) if p]
+    paras += [p for p in (_untuned(t3, cfg), _gap(t3, learned, meta, by_theta),
+                          _hybrid(by_theta, cfg), _intervals(by_theta, learned),
+                          _reversal(t3, cfg, recorded, meta))
+              if p]
     return "## Reading the table\n\n" + "\n\n".join(paras) + "\n"

@@ -44,12 +44,19 @@ def sequences_of(df: pd.DataFrame, y_cols: list[str] = POSITION
 
 
 def score_rows(model: str, source: str, Y: list[np.ndarray], P: list[np.ndarray],
+               lo: list[np.ndarray] | None = None, hi: list[np.ndarray] | None = None,
                **extra) -> list[dict]:
-    """One row per axis: ``rmse_mm``, ``nrmse``, ``max_abs_mm``, ``n_steps`` and ``extra``."""
+    """One row per axis: ``rmse_mm``, ``nrmse``, ``max_abs_mm``, ``n_steps``,
+    ``interval_coverage`` (the share of target samples inside ``[lo, hi]``, the model's
+    interval; NaN without one) and ``extra``."""
     r, n, m = rmse(Y, P), nrmse(Y, P), max_abs_error(Y, P)
     steps = int(sum(len(y) for y in Y))
+    cover = np.full(len(AXES), np.nan) if lo is None else np.mean(
+        (np.concatenate(Y) >= np.concatenate(lo)) & (np.concatenate(Y) <= np.concatenate(hi)),
+        axis=0)
     return [dict(model=model, source=source, axis=a, rmse_mm=float(r[i]), nrmse=float(n[i]),
-                 max_abs_mm=float(m[i]), n_steps=steps, **extra) for i, a in enumerate(AXES)]
+                 max_abs_mm=float(m[i]), n_steps=steps, interval_coverage=float(cover[i]),
+                 **extra) for i, a in enumerate(AXES)]
 
 
 def score_source(models: list[Surrogate], source: str, df: pd.DataFrame,
@@ -85,8 +92,7 @@ def score_source(models: list[Surrogate], source: str, df: pd.DataFrame,
     X, Y, T, keys = sequences_of(df, y_cols)
     out: tuple[list, list, list, list] = ([], [], [], [])
     for m in models:
-        P, lo, hi = m.predict_interval(X, T, Y) if keep_predictions else (
-            m.predict(X, T, Y), None, None)
+        P, lo, hi = m.predict_interval(X, T, Y)
         _add(out, _scored(m.name, source, keys, X, T, Y, P, fold, keep_predictions, lo,
                            hi))
     return out
@@ -124,15 +130,19 @@ def _scored(name: str, source: str, keys: list, X: list, T: list, Y: list, P: li
     held = np.ones(len(keys), bool) if fold is None or fold.heldout_thetas_deg is None else \
         np.isin(thetas, fold.heldout_thetas_deg)
     pooled, by_theta, preds = [], [], []
+
+    def rows(idx, **extra) -> list[dict]:
+        def pick(arrays):
+            return None if arrays is None else [arrays[i] for i in idx]
+
+        return score_rows(name, source, pick(Y), pick(P), pick(lo), pick(hi), **extra)
+
     if held.any():
-        idx = np.flatnonzero(held)
-        pooled += score_rows(name, source, [Y[i] for i in idx], [P[i] for i in idx])
+        pooled += rows(np.flatnonzero(held))
     for theta in np.unique(thetas):
-        idx = np.flatnonzero(thetas == theta)
         extra = {} if fold is None else {
             "distance_deg": nearest_distance_deg(float(theta), fold.train_thetas_deg)}
-        by_theta += score_rows(name, source, [Y[i] for i in idx], [P[i] for i in idx],
-                               theta_deg=float(theta), **extra)
+        by_theta += rows(np.flatnonzero(thetas == theta), theta_deg=float(theta), **extra)
     err = np.abs(np.concatenate(Y) - np.concatenate(P))
     th = np.concatenate([np.full(len(y), t) for y, t in zip(Y, thetas, strict=True)])
     errors = [pd.DataFrame({"model": name, "source": source, "theta_deg": th,

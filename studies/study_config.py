@@ -39,8 +39,8 @@ that names the file, the key and what is allowed (the CLI prints it in one line,
 Files named in it (data, design, material) are read relative to the working folder.
 
 >>> cfg = load_config(config_path("quick"))
->>> cfg.protocol, cfg.mode, [e.name for e in cfg.model_entries]
-('printed-split', 'quick', ['ESN-fixed', 'ESN-tuned', 'Linear-window', 'LSTM', 'ARX'])
+>>> cfg.protocol, cfg.mode, [e.name for e in cfg.model_entries][4:]
+('printed-split', 'quick', ['ARX', 'ESN-table1', 'Hybrid'])
 """
 
 from __future__ import annotations

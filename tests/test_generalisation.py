@@ -10,8 +10,9 @@ from fea import SolverSettings
 from geometry import MeshSettings
 from studies.bench import bench_dataset, bench_truth
 from studies.bench_params import BenchParams
+from studies.calibration import settled_rows
 from studies.curves import AngleInterpolatedCurves
-from studies.generalisation import REFERENCE_GAP, GeneralisationConfig, run
+from studies.generalisation import CALIBRATED_FEA, REFERENCE_GAP, GeneralisationConfig, run
 from studies.schema import write_dataset
 from studies.sequences import generate_sequences
 from studies.shipped import write_curves_table
@@ -45,6 +46,7 @@ def study(tmp_path_factory):
     result = run(cfg)
     # what the reference-gap test recomputes the gap from
     result.curves, result.test = curves, df[df["split"] == "test"]
+    result.train = df[df["split"] == "train"]
     result.params = BenchParams(**meta["bench_params"])
     return result
 
@@ -52,7 +54,7 @@ def study(tmp_path_factory):
 def test_every_cell_is_filled_with_a_finite_number(study):
     models = {m.name for m in study.models}
     assert models == {"ESN-fixed", "ESN-tuned", "Linear-window", "LSTM-A", "LSTM-A-free"}
-    s = study.scores[study.scores["model"] != REFERENCE_GAP]
+    s = study.scores[~study.scores["model"].isin([REFERENCE_GAP, CALIBRATED_FEA])]
     # the bench's recordings are synthetic: source "bench", never "experiment"
     full = pd.MultiIndex.from_product([sorted(models), ["bench", "bench-truth", "fea"],
                                        ["x", "y", "z"]])
@@ -80,6 +82,19 @@ def test_the_reference_gap_is_the_bench_truth_against_the_nominal_fea(study):
     assert set(gap["source"]) == {"fea"}
     np.testing.assert_allclose(gap.sort_values("axis")["rmse_mm"], np.sqrt(sq / n), rtol=1e-9)
     assert (gap["rmse_mm"] > 0.05).all()  # the bench is warped away from the FEA
+
+
+def test_the_calibrated_fea_learns_from_the_training_recordings_only_and_nears_the_truth(
+        study):
+    cal = study.meta["calibration"]["printed-split"]
+    assert cal["n_rows"] == len(settled_rows(study.train)) and cal["n_solves"] == 0
+    assert cal["residual_mm"]["3d"] < cal["nominal_residual_mm"]["3d"]
+    s = study.scores.set_index(["model", "source", "axis"])["rmse_mm"].sort_index()
+    gap = np.sqrt((s.loc[REFERENCE_GAP, "fea"] ** 2).sum())
+    calibrated = np.sqrt((s.loc[CALIBRATED_FEA, "bench-truth"] ** 2).sum())
+    assert calibrated < gap  # the bench is a stiffened, warped FEA: a stiffness scale helps
+    assert set(study.scores.loc[study.scores["model"] == CALIBRATED_FEA, "source"]) == \
+        {"bench-truth"}
 
 
 def test_report_files_are_written(study):

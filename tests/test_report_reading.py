@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from studies.generalisation import CALIBRATED_FEA, REFERENCE_GAP
 from studies.report_header import data_note, header
-from studies.report_reading import reading_the_table
+from studies.report_reading import reading_the_table, unseen_rmse
 from studies.study_config import config_path, load_config
 
 BENCH = {"path": "/x/bench.parquet", "source": "bench", "synthetic": True,
@@ -92,3 +93,36 @@ def test_every_figure_title_names_the_mode_and_synthetic_data():
         "QUICK mode; data: SYNTHETIC (virtual bench, default profile), bench.parquet"
     assert data_note({"path": "lab.csv", "source": "experiment"}, None) == \
         "data: recorded (real), lab.csv"
+
+
+def _by_theta(model: str, source: str, values: dict[float, tuple[float, float]]
+              ) -> pd.DataFrame:
+    """Per-angle rows: theta -> (rmse_mm, coverage) on every axis, 10 steps (20 at 90)."""
+    return pd.DataFrame([{"model": model, "source": source, "axis": a, "theta_deg": t,
+                          "rmse_mm": r, "interval_coverage": c, "n_steps": 20 if t == 90 else 10,
+                          "trained_thetas_deg": "35,60"}
+                         for t, (r, c) in values.items() for a in "xyz"])
+
+
+def test_the_unseen_angles_pool_their_steps_and_leave_the_trained_ones_out():
+    by = _by_theta("Hybrid", "bench-truth", {35.0: (9.0, 0.0), 60.0: (9.0, 0.0),
+                                             90.0: (1.0, 0.9), 120.0: (2.0, 0.6)})
+    rmse, n = unseen_rmse(by, "bench-truth", "Hybrid")
+    assert n == 2
+    np.testing.assert_allclose(rmse, np.sqrt((20 * 1.0 + 10 * 4.0) / 30))
+    assert unseen_rmse(by, "fea", "Hybrid") is None
+    text = reading_the_table(_t3({("bench-truth", "Hybrid"): (1.0, 1.0, 1.0)}),
+                             load_config(config_path("quick")), "bench", BENCH, by)
+    # coverage pooled by steps at 90 and 120: (20 * 0.9 + 10 * 0.6) / 30 = 80 %
+    assert "Hybrid's covers 80 / 80 / 80 % of the `bench-truth` samples at the 2 angles" in text
+
+
+def test_the_hybrid_is_compared_with_the_best_pure_esn_at_the_unseen_angles(quick):
+    by = pd.concat([_by_theta("Hybrid", "bench-truth", {90.0: (1.0, 0.9)}),
+                    _by_theta("ESN-tuned", "bench-truth", {90.0: (2.0, np.nan)}),
+                    _by_theta("ESN-fixed", "bench-truth", {90.0: (4.0, np.nan)})])
+    t3 = _t3({("bench-truth", m): (1.0, 1.0, 1.0) for m in ("Hybrid", "ESN-tuned")})
+    text = reading_the_table(t3, quick, "bench", BENCH, by)
+    assert "Hybrid is 1.000 / 1.000 / 1.000 mm from `bench-truth` at the 1 angles never " \
+           "trained on, 50 / 50 / 50 % below the best pure ESN there (2.000 / 2.000 / " \
+           "2.000 mm: ESN-tuned / ESN-tuned / ESN-tuned)" in text

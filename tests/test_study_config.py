@@ -39,17 +39,19 @@ def test_the_shipped_configurations_load():
 
 def test_quick_toml_is_the_quick_study_as_it_was_coded():
     """Before the configuration files, quick mode was this SurrogateConfig with workers=2;
-    the ARX anchor (issue 17) comes after today's models, so their scores keep their order."""
+    issue 17's rows (the ARX anchor, the source study's Table 1 ESN, the hybrid) come after
+    today's models, so their scores keep their order."""
     before = SurrogateConfig(esn_sizes=(100, 300), n_folds=3, tune_trials=8, tune_rounds=2,
                              lstm_hidden=64, lstm_epochs=30)
     cfg = load_config(config_path("quick"))
     n = len(before.entries())
     assert cfg.model_entries[:n] == before.entries()
-    assert [e.kind for e in cfg.model_entries[n:]] == ["arx"]
+    assert [e.kind for e in cfg.model_entries[n:]] == ["arx", "esn-table1", "hybrid"]
     assert cfg.seed_list == (42,) and cfg.workers == 2 and cfg.protocol == "printed-split"
     paper = load_config(config_path("paper"))
     assert paper.model_entries[:n] == SurrogateConfig().entries()
-    assert [e.kind for e in paper.model_entries[n:]] == ["arx"]
+    assert [e.kind for e in paper.model_entries[n:]] == ["arx", "esn-table1", "hybrid"]
+    assert paper.model_entries[-1].ensemble.members == 16
 
 
 def test_the_shipped_configurations_say_their_mode_and_profile():
@@ -164,3 +166,23 @@ def test_the_study_generalisation_shorthand_reads_quick_toml(tmp_path):
     cfg = study._config(args)
     ref = load_config(config_path("quick"))
     assert cfg.model_entries == ref.model_entries and cfg.out_dir == str(tmp_path / "q")
+
+
+def test_bench_profile_flag_picks_the_shipped_hard_bench(tmp_path):
+    from studies.commands import study
+    from studies.study_sources import load_experiment
+
+    parser = argparse.ArgumentParser()
+    study.add_arguments(parser)
+    args = parser.parse_args(["generalisation", "--quick", "--bench-profile", "hard",
+                              "--out", str(tmp_path / "q"), "--no-progress"])
+    cfg = study._config(args)
+    assert cfg.bench_profile == "hard" and cfg.model_entries == load_config(
+        config_path("quick")).model_entries
+    _, meta = load_experiment(cfg)
+    assert meta["path"].endswith("bench_hard.parquet") and meta["bench_profile"] == "hard"
+    assert meta["synthetic"] is True
+    both = parser.parse_args(["generalisation", "--quick", "--bench-profile", "hard",
+                              "--experiment", "mine.parquet", "--out", str(tmp_path / "q")])
+    with pytest.raises(ConfigError, match="picks a shipped bench dataset, but a data path"):
+        study._config(both)

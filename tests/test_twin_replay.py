@@ -125,3 +125,26 @@ def test_cli_makes_the_table_from_a_curves_table(tmp_path, capsys) -> None:
     np.testing.assert_allclose(table.tip_mm(P, 60.0), smooth_tip(P, np.full(P.size, 60.0)),
                                atol=1e-12)
     assert "5 angles" in capsys.readouterr().out
+
+
+def test_the_plot_of_a_synthetic_run_says_synthetic(setup, monkeypatch, capsys) -> None:
+    """A bench (synthetic) run is titled and labelled synthetic; a real one is not."""
+    from studies.commands import twin as twin_command
+
+    root, _, run, _ = setup
+    seen, plot_log = {}, twin_command.plot_log
+
+    def spy(log, path, title, measured="measurement"):
+        seen.update(title=title, measured=measured)
+        return plot_log(log, path, title, measured)
+
+    monkeypatch.setattr(twin_command, "plot_log", spy)
+    for meta, synthetic in (({"source": "bench", "synthetic": True}, True),
+                            ({"source": "experiment", "synthetic": False}, False)):
+        path = root / f"run-{synthetic}.parquet"
+        write_dataset(run.assign(source=meta["source"]), path, meta)
+        assert main(["twin", "--theta", "60", "--model", str(root / "m.npz"), "--replay",
+                     str(path), "--table", str(root / "table.npz"), "--out",
+                     str(root / f"label-{synthetic}"), "--no-progress"]) == 0
+        assert ("SYNTHETIC" in seen["title"]) == synthetic
+        assert seen["measured"] == ("synthetic measurement" if synthetic else "measurement")
