@@ -7,8 +7,10 @@ rest. The blocked force is the force the tip face exerts on its holder (what a l
 reads): minus the holder's reaction on the tip face, summed over its nodes (N, per axis; a
 component the holder does not hold is zero up to the solver's tolerance). Held in full, the
 tip pushes mostly along x (about the pressure times the cavity's cross-section) and carries
-the bending as a moment; the z push of a bending actuator is the ``hold="z"`` force. The
-equilibrium of the whole body closes it::
+the bending as a moment; the z push of a bending actuator is the ``hold="z"`` force. With
+``hold_at_mm`` the holder first moves the held components by that much (a plate at a given
+height: the tip pressed onto an object before the pressure rises), then holds them there.
+The equilibrium of the whole body closes it::
 
     R_tip + R_clamp + P + W = 0
 
@@ -176,7 +178,8 @@ class BlockedForce:
 
 def blocked_force(spa, material: MooneyRivlin, pressures_pa: ArrayLike,
                   settings: SolverSettings | None = None, *, hold: str = FULL_HOLD,
-                  body_force_n_m3: ArrayLike | None = None) -> BlockedForce:
+                  hold_at_mm: float = 0.0, body_force_n_m3: ArrayLike | None = None
+                  ) -> BlockedForce:
     """Solve the actuator with its tip face held and return the blocked force per level.
 
     Parameters
@@ -188,7 +191,10 @@ def blocked_force(spa, material: MooneyRivlin, pressures_pa: ArrayLike,
         Increasing cavity pressures (Pa); the rest level 0 is added if absent.
     settings : SolverSettings, optional
     hold : str
-        Displacement components of the tip face held at zero (distinct letters of "xyz").
+        Displacement components of the tip face held (distinct letters of "xyz").
+    hold_at_mm : float
+        Displacement (mm) of each held component, applied at rest before the pressure (0:
+        held where it is).
     body_force_n_m3 : array_like, shape (3,), optional
         Body force per unit volume (`fea.gravity.body_force_n_m3`); the holders then carry
         the weight too.
@@ -210,9 +216,14 @@ def blocked_force(spa, material: MooneyRivlin, pressures_pa: ArrayLike,
     p = np.atleast_1d(np.asarray(pressures_pa, dtype=float))
     if p.size and p[0] != 0.0:
         p = np.concatenate([[0.0], p])
-    held = {"clamp": "xyz", "tip": hold}
-    result = solve(spa, material, p, pressure_on="cavity", fixed=held, settings=settings,
-                   reactions=tuple(held), body_force_n_m3=body_force_n_m3)
+    if not np.isfinite(hold_at_mm):
+        raise ValueError(f"hold_at_mm must be finite, got {hold_at_mm!r}")
+    fixed, prescribed = {"clamp": "xyz", "tip": hold}, None
+    if hold_at_mm:
+        fixed, prescribed = {"clamp": "xyz"}, {"tip": (hold, hold_at_mm * 1e-3)}
+    result = solve(spa, material, p, pressure_on="cavity", fixed=fixed, prescribed=prescribed,
+                   settings=settings, reactions=("tip", "clamp"),
+                   body_force_n_m3=body_force_n_m3)
     design = getattr(spa, "design", None)
     theta = float(design.theta_deg) if design is not None else float("nan")
     if not result.converged:
@@ -227,6 +238,7 @@ def blocked_force(spa, material: MooneyRivlin, pressures_pa: ArrayLike,
         "mesh_meta": {k: v for k, v in getattr(spa, "meta", {}).items() if k != "cache_hit"},
         "solver": settings.to_dict(),
         "hold": hold,
+        "hold_at_mm": float(hold_at_mm),
         "body_force_n_m3": None if body_force_n_m3 is None else list(map(float,
                                                                          body_force_n_m3)),
         "stats": {"n_dofs": result.n_dofs, "newton_iterations": result.newton_iterations,
@@ -240,13 +252,13 @@ def blocked_force(spa, material: MooneyRivlin, pressures_pa: ArrayLike,
 
 
 def blocked_key(design, material: MooneyRivlin, mesh, solver: SolverSettings,
-                pressures_mpa: NDArray, hold: str = FULL_HOLD,
+                pressures_mpa: NDArray, hold: str = FULL_HOLD, hold_at_mm: float = 0.0,
                 body_force_n_m3: ArrayLike | None = None) -> str:
     """Content hash of everything a blocked-force curve depends on (as `fea.curve.curve_key`
     for the response curves, plus the holding and the body force)."""
     body = "none" if body_force_n_m3 is None else ",".join(
         repr(float(v)) for v in np.asarray(body_force_n_m3, dtype=float))
-    text = ":".join(["blocked", BLOCKED_FORMAT_VERSION, hold, body,
+    text = ":".join(["blocked", BLOCKED_FORMAT_VERSION, hold, repr(float(hold_at_mm)), body,
                      curve_key(design, material, mesh, solver, pressures_mpa)])
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
@@ -254,8 +266,8 @@ def blocked_key(design, material: MooneyRivlin, mesh, solver: SolverSettings,
 def blocked_curve(design, material: MooneyRivlin | None = None, p_max_mpa: float = 0.6,
                   mesh=None, solver: SolverSettings | None = None,
                   cache_dir: str | Path | None = None, step_mpa: float = CURVE_STEP_MPA,
-                  hold: str = FULL_HOLD, body_force_n_m3: ArrayLike | None = None
-                  ) -> BlockedForce:
+                  hold: str = FULL_HOLD, hold_at_mm: float = 0.0,
+                  body_force_n_m3: ArrayLike | None = None) -> BlockedForce:
     """The blocked-force curve of ``design`` along 0 -> ``p_max_mpa`` (or the cached one).
 
     Cached as ``<cache_dir>/blocked-<key>.parquet`` (key: `blocked_key`), meshes under
@@ -268,7 +280,8 @@ def blocked_curve(design, material: MooneyRivlin | None = None, p_max_mpa: float
     mesh = mesh or MeshSettings()
     solver = solver or SolverSettings()
     pressures = curve_pressures_mpa(p_max_mpa, step_mpa)
-    key = blocked_key(design, material, mesh, solver, pressures, hold, body_force_n_m3)
+    key = blocked_key(design, material, mesh, solver, pressures, hold, hold_at_mm,
+                      body_force_n_m3)
     path = None if cache_dir is None else Path(cache_dir) / f"blocked-{key}.parquet"
     if path is not None and path.exists():
         log.debug("blocked-force cache hit %s", path)
@@ -276,7 +289,7 @@ def blocked_curve(design, material: MooneyRivlin | None = None, p_max_mpa: float
     spa = mesh_design(design, mesh, cache_dir=None if cache_dir is None
                       else Path(cache_dir) / "meshes")
     curve = blocked_force(spa, material, pressures * 1e6, solver, hold=hold,
-                          body_force_n_m3=body_force_n_m3)
+                          hold_at_mm=hold_at_mm, body_force_n_m3=body_force_n_m3)
     curve.meta["key"] = key
     if path is not None:
         curve.save(path)

@@ -182,3 +182,17 @@ def test_spatwin_fea_blocked_writes_the_curve_set_with_gravity(tmp_path, capsys)
     assert (out / "blocked_force.png").stat().st_size > 0
     assert list(frame.columns) == list(
         __import__("pandas").read_csv(out / "blocked_force.csv").columns)
+
+
+@pytest.mark.slow
+def test_tip_held_at_a_position_first_takes_the_linear_tip_stiffness(cache):
+    """Pressed 0.05 and 0.1 mm toward -z at rest, the tip pushes back (+z) in proportion; the
+    pressure then bends it into the plate (the force falls toward -z)."""
+    spa = mesh_design(SPADesign(theta_deg=90.0), COARSE, cache_dir=cache / "meshes")
+    a, b = (blocked_force(spa, PROTOTYPE_TPU, [0.1e6], FAST, hold="z", hold_at_mm=d)
+            for d in (-0.05, -0.1))
+    assert a.force_n[0, 2] > 0.0 and a.meta["hold_at_mm"] == -0.05
+    assert b.force_n[0, 2] / a.force_n[0, 2] == pytest.approx(2.0, rel=1e-2)
+    assert b.force_n[1, 2] < b.force_n[0, 2]
+    # a displacement-driven increment converges against its own out-of-balance force
+    np.testing.assert_array_less(b.equilibrium_error_n, 1e-3 * abs(b.force_n[:, 2]).max())

@@ -21,6 +21,7 @@ from studies.commands._args import (
     add_material_argument,
     add_mesh_arguments,
     design_from_args,
+    finite_float,
     positive_float,
     positive_int,
     theta_deg,
@@ -55,6 +56,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hold", type=_hold, default="xyz",
                         help="with --blocked: the tip-face displacement components held at "
                              "zero (default xyz: all; z: a frictionless plate normal to z)")
+    parser.add_argument("--hold-at", type=finite_float, default=0.0, metavar="MM",
+                        help="with --blocked: move the held components by MM at rest first "
+                             "(e.g. --hold z --hold-at -5: a plate 5 mm below the tip)")
     parser.add_argument("--gravity", nargs="?", type=_direction, const=(0.0, 0.0, -1.0),
                         default=None, metavar="X,Y,Z",
                         help="add the self weight along X,Y,Z (default -z); the density is "
@@ -229,7 +233,7 @@ def _run_blocked(args, spa, material, material_info, solver, pressures, body_for
 
     try:
         blocked = blocked_force(spa, material, pressures[1:] * 1e6, solver, hold=args.hold,
-                                body_force_n_m3=body_force)
+                                hold_at_mm=args.hold_at, body_force_n_m3=body_force)
     except RuntimeError as exc:  # one line, exit 1
         raise SolverFailure(str(exc)) from None
     blocked.meta["material_source"] = _material_source(material_info)
@@ -240,7 +244,8 @@ def _run_blocked(args, spa, material, material_info, solver, pressures, body_for
                                   float_format="%.6g")
         _plot_blocked(blocked, outs.file(stem.with_suffix(".png")))
     f = blocked.force_n[-1]
-    print(f"blocked tip force at {blocked.p_max_mpa:g} MPa (tip held in {args.hold}): "
+    where = f" moved {args.hold_at:g} mm" if args.hold_at else ""
+    print(f"blocked tip force at {blocked.p_max_mpa:g} MPa (tip held in {args.hold}{where}): "
           f"{blocked.magnitude_n[-1]:.4g} N (x {f[0]:.4g}, y {f[1]:.4g}, z {f[2]:.4g} N); "
           f"equilibrium error {blocked.equilibrium_error_n.max():.2g} N; "
           f"{blocked.meta['stats']['wall_time_s']:.1f} s; wrote {stem}.(parquet|csv|png)")
