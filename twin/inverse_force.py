@@ -157,8 +157,8 @@ def force_inverse(
 
 def confirm_force_n(curve: Any, pressure_mpa: float) -> NDArray:
     """A fresh blocked-force FEA solve (3,) N from rest to ``pressure_mpa``, with the curve's
-    design, material, mesh, solver settings and holding (its metadata); ~1-2 min on the
-    default mesh."""
+    design, material, mesh, solver settings, holding and body force (its metadata); ~1-2 min
+    on the default mesh."""
     from fea import MooneyRivlin, SolverSettings
     from fea.blocked import blocked_force
     from geometry import MeshSettings, SPADesign, mesh_design
@@ -171,5 +171,6 @@ def confirm_force_n(curve: Any, pressure_mpa: float) -> NDArray:
     spa = mesh_design(SPADesign(**meta["design"]), MeshSettings(**meta["mesh"]))
     fresh = blocked_force(spa, material, [pressure_mpa * 1e6],
                           SolverSettings(**meta["solver"]), hold=meta.get("hold", "xyz"),
+                          hold_at_mm=meta.get("hold_at_mm", 0.0),
                           body_force_n_m3=meta.get("body_force_n_m3"))
     return fresh.force_n[-1]
