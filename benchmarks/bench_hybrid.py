@@ -97,10 +97,10 @@ def main() -> int:
         for name, r in rmse.items():
             ratio = " / ".join(f"{v:.2f}" for v in r / best) if name not in pure_names \
                 else "-"
-            chosen = info[name].get("mode", "") + (
-                f", N={info[name]['n_reservoir']}" if "n_reservoir" in info[name] else "")
-            if "calibration" in info[name]:
-                chosen += f", scale {info[name]['calibration']['scale']:.3f}"
+            i = info[name]
+            chosen = ", ".join(filter(None, [
+                i.get("mode"), f"N={i['n_reservoir']}" if "n_reservoir" in i else None,
+                f"scale {i['calibration']['scale']:.3f}" if "calibration" in i else None]))
             print(f"| {name} | " + " / ".join(f"{v:.3f}" for v in r)
                   + f" | {ratio} | {times[name]:.0f} | {chosen} |")
         print(f"\nBest pure ESN per axis: {' / '.join(f'{v:.3f}' for v in best)} mm.\n")
