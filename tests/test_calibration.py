@@ -273,3 +273,11 @@ def test_the_module_walkthrough_runs_as_written():
 
     result = doctest.testmod(studies.calibration, raise_on_error=False)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_cli_calibrate_names_a_split_the_data_does_not_have(tmp_path, capsys):
+    from studies.cli import main
+
+    assert main(["calibrate", "--data", str(bench_dataset_path()), "--split", "tran",
+                 "--out", str(tmp_path / "m.json")]) == 2
+    assert "no row has split 'tran'; its splits are test, train" in capsys.readouterr().err

@@ -80,6 +80,10 @@ def run(args: argparse.Namespace) -> int:
     if args.split is not None:
         if "split" not in df.columns:
             raise InputFileError(f"{args.data}: --split {args.split} needs a 'split' column")
+        splits = sorted(df["split"].astype(str).unique())
+        if args.split not in splits:
+            raise InputFileError(f"{args.data}: no row has split {args.split!r}; its splits are "
+                                 f"{', '.join(splits)}")
         df = df[df["split"].astype(str) == args.split]
     curves_path = _curves_path(args, meta)
     curves = read_curves_table(curves_path)
