@@ -41,9 +41,12 @@ AXES = ("x", "y", "z")
 
 
 def table3(scores: pd.DataFrame) -> pd.DataFrame:
-    """RMSE x/y/z per model and source with the source study's numbers beside ours."""
-    wide = scores.pivot_table(index=["source", "model"], columns="axis",
-                              values=["rmse_mm", "nrmse", "max_abs_mm"])
+    """RMSE x/y/z per model and source with the source study's numbers beside ours; NRMSE,
+    maximum error and, for the models with an interval, its coverage."""
+    metrics = ["rmse_mm", "nrmse", "max_abs_mm"]
+    metrics += ["interval_coverage"] if scores.get("interval_coverage", pd.Series()).notna(
+        ).any() else []
+    wide = scores.pivot_table(index=["source", "model"], columns="axis", values=metrics)
     wide.columns = [f"{metric}_{axis}" for metric, axis in wide.columns]
     wide = wide.reset_index()
     paper_source = ["experiment" if s not in ("fea", "bench-truth") else s
@@ -52,7 +55,7 @@ def table3(scores: pd.DataFrame) -> pd.DataFrame:
         wide[f"paper_rmse_{a}_mm"] = [PAPER_RMSE_MM.get((m, s), (np.nan,) * 3)[i]
                                       for s, m in zip(paper_source, wide["model"], strict=True)]
     order = [c for a in AXES for c in (f"rmse_mm_{a}", f"paper_rmse_{a}_mm")]
-    order += [f"nrmse_{a}" for a in AXES] + [f"max_abs_mm_{a}" for a in AXES]
+    order += [f"{m}_{a}" for m in metrics[1:] for a in AXES]
     return wide[["source", "model", *order]]
 
 
@@ -138,9 +141,12 @@ def plot_trajectories(traj: pd.DataFrame, thetas: tuple[float, ...], path: Path,
 
     Every sample is the tip at the end of a step's hold, so each is drawn as a stair over its
     step (``drawstyle="steps-post"`` from the step's command time, as the pressure); a model
-    with an interval (``{axis}_lo_mm`` / ``{axis}_hi_mm`` columns) gets a shaded band.
+    with an interval (``{axis}_lo_mm`` / ``{axis}_hi_mm`` columns) gets a shaded band. The
+    position axes span the target's range with a margin: a model's start-up transient beyond
+    it is cut, not allowed to flatten every other line.
     """
     plt = _plt()
+    palette = [c for i, c in enumerate(plt.get_cmap("tab10").colors) if i != 7]  # no grey
     sub = traj[traj["source"] == source]
     if sub.empty:
         return None
@@ -156,14 +162,19 @@ def plot_trajectories(traj: pd.DataFrame, thetas: tuple[float, ...], path: Path,
         for c, a in enumerate(AXES):
             ax, pax = axes[2 * r, c], axes[2 * r + 1, c]
             pax.sharex(ax)
-            ax.plot(first["time_s"], first[f"{a}_mm"], "k-", lw=2.2, drawstyle="steps-post",
+            target = first[f"{a}_mm"].to_numpy()
+            ax.plot(first["time_s"], target, "k-", lw=2.2, drawstyle="steps-post",
                     label=f"{source} (target)")
             for k, (m, g) in enumerate(seq.groupby("model", sort=False)):
-                line, = ax.plot(g["time_s"], g[f"{a}_pred_mm"], lw=1, drawstyle="steps-post",
-                                color=f"C{k}", label=m)
-                if f"{a}_lo_mm" in g and g[f"{a}_lo_mm"].notna().all():
+                colour = palette[k % len(palette)]
+                banded = f"{a}_lo_mm" in g and g[f"{a}_lo_mm"].notna().all()
+                ax.plot(g["time_s"], g[f"{a}_pred_mm"], lw=1, drawstyle="steps-post",
+                        color=colour, label=f"{m} (band: interval)" if banded else m)
+                if banded:
                     ax.fill_between(g["time_s"], g[f"{a}_lo_mm"], g[f"{a}_hi_mm"], step="post",
-                                    color=line.get_color(), alpha=0.2, lw=0)
+                                    color=colour, alpha=0.25, lw=0)
+            span = max(float(np.ptp(target)), 2.0)  # mm: a flat target (y at 90 deg) too
+            ax.set_ylim(target.min() - 0.3 * span, target.max() + 0.3 * span)
             ax.set_title(f"theta = {t:g} deg, sequence {sid}: {a}", fontsize=9)
             ax.set_ylabel(f"{a} (mm)")
             ax.tick_params(labelbottom=False)
@@ -171,7 +182,7 @@ def plot_trajectories(traj: pd.DataFrame, thetas: tuple[float, ...], path: Path,
             pax.set_ylabel("p (MPa)")
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
-    axes[0, -1].legend(fontsize=7)
+    axes[0, -1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
     return save_figure(fig, path, note)
 
 
@@ -205,8 +216,10 @@ def write_report(result: GeneralisationResult, cfg: GeneralisationConfig,
         plot_histograms(result.errors, target("error_histograms.png"), note=note)
         plot_rmse_vs_theta(result.scores_by_theta, target("rmse_vs_theta.png"), note=note)
         traj = target("trajectories.png")
-        has_traj = plot_trajectories(result.trajectories, cfg.trajectory_thetas_deg,
-                                     traj, note=note) is not None
+        truth = (result.trajectories["source"] == "bench-truth").any()
+        has_traj = plot_trajectories(result.trajectories, cfg.trajectory_thetas_deg, traj,
+                                     source="bench-truth" if truth else "fea",
+                                     note=note) is not None
         if not has_traj and folder is None:
             outs.drop(result.out_dir / "trajectories.png")
         protocol_md = "" if split else _protocol_outputs(result, cfg, target)
@@ -258,6 +271,25 @@ trained on. Also `rmse_vs_n.csv`, figure `rmse_vs_n.png`.
     return text
 
 
+def _coverage_table(banded: pd.DataFrame, cols: list[str]) -> str:
+    """The models with an interval: the share of each source's samples inside it."""
+    if banded.empty:
+        return ""
+    from studies.surrogates import INTERVAL_LEVEL
+
+    return f"""
+## Interval coverage
+
+Share of the samples inside the model's {100 * INTERVAL_LEVEL:.0f} % interval, all scored angles
+(the reading above gives it at the angles never trained on). Where the data state their camera
+noise (the bench's `noise_mm`), the interval is for the tip itself, so it is meant to hold the
+bench truth, not each noisy recording; against the nominal FEA it measures the reference gap as
+much as the model.
+
+{_markdown_table(banded[["source", "model", *cols]])}
+"""
+
+
 def _reference_rows(t3: pd.DataFrame) -> str:
     """What the table's rows that are not learned models are (those it has)."""
     from studies.generalisation import CALIBRATED_FEA, REFERENCE_GAP
@@ -288,6 +320,8 @@ def _report_text(result: GeneralisationResult, cfg: GeneralisationConfig,
                                            if "rmse" in c and "nrmse" not in c]
         other_cols = ["source", "model"] + [c for c in t3.columns
                                             if c.startswith(("nrmse", "max_abs"))]
+        cover_cols = [c for c in t3.columns if c.startswith("interval_coverage")]
+        banded = t3[t3[cover_cols].notna().any(axis=1)] if cover_cols else t3.iloc[:0]
         tables = f"""## Table 3 analogue: RMSE (mm) per axis, ours beside the source study's
 
 {_markdown_table(t3[rmse_cols])}
@@ -302,7 +336,7 @@ LSTM did); `LSTM-A-free` and the ESNs run free.{_reference_rows(t3)}
 ## NRMSE and maximum error
 
 {_markdown_table(t3[other_cols])}
-"""
+{_coverage_table(banded, cover_cols)}"""
     else:
         tables = protocol_md
     counts = result.meta.get("model_cache", {})
@@ -314,8 +348,9 @@ LSTM did); `LSTM-A-free` and the ESNs run free.{_reference_rows(t3)}
 
 - Error histograms (Fig. 9 analogue): `error_histograms.png`
 - RMSE against theta, printed angles dotted: `rmse_vs_theta.png`
-- Predicted vs simulated trajectories, drawn as stairs (one sample per step, at the end of
-  its hold) above the pressure; shaded: a model's interval where it has one: `{traj_png}`
+- Predicted trajectories against the bench truth (the FEA for real recordings), drawn as
+  stairs (one sample per step, at the end of its hold) above the pressure; shaded: a model's
+  interval where it has one: `{traj_png}`
 
 ## What was run
 

@@ -17,6 +17,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from studies.generalisation import CALIBRATED_FEA, REFERENCE_GAP
+
 pytestmark = pytest.mark.slow  # each run trains a dozen small models: 10-30 s
 
 TINY = """
@@ -110,12 +112,15 @@ def test_leave_one_angle_out_tables_and_figure(loao):
         trained = [float(t) for t in row["trained_thetas_deg"].split(",")]
         assert row["heldout_theta_deg"] not in trained and len(trained) == 3
     held = pd.read_csv(out / "heldout_table.csv")
-    assert len(held) == 4 * 3
+    assert len(held) == 4 * (3 + 2)  # the models and the two reference rows per fold
+    refs = held.set_index("model").loc[[REFERENCE_GAP, CALIBRATED_FEA]]
+    assert refs.loc[REFERENCE_GAP, "fea_rmse_x_mm"].notna().all()
+    assert refs.loc[CALIBRATED_FEA, "bench-truth_rmse_x_mm"].notna().all()
     assert {"bench_rmse_x_mm", "fea_rmse_z_mm", "bench-truth_rmse_y_mm"} <= set(held)
     assert not [c for c in held.columns if "experiment" in c]
     by = pd.read_csv(out / "scores_by_theta.csv")
     at = by[(by["theta_deg"] == by["heldout_theta_deg"]) & (by["source"] == "fea")]
-    assert set(at["distance_deg"]) == {25.0} and len(at) == 4 * 3 * 3
+    assert set(at["distance_deg"]) == {25.0} and len(at) == 4 * (3 + 1) * 3
     assert (by.loc[by["distance_deg"] == 0, "theta_deg"].isin([35, 60, 120, 145])).all()
     assert (out / "rmse_vs_distance.png").stat().st_size > 10_000
     report = (out / "report.md").read_text()
