@@ -1,11 +1,15 @@
 """False alarms and detection delays of the twin's CUSUM detectors on the virtual bench.
 
     .venv/bin/python benchmarks/bench_alarms.py [--thetas 35:145:5] [--positions 150,200,250]
+        [--model esn|hybrid]
 
 (SYNTHETIC: virtual-bench recordings.) The model is the study's fixed ESN (N = 300, spectral
 radius 0.95, sparsity 0.97, ridge 0.1, readout [1; u; x], seed 42) fitted on the shipped bench's
-36 training sequences at the four printed angles; its predictive spread comes from a 5-fold CV
-by sequence on the same data; the simulator is the shipped FEA response table.
+36 training sequences at the four printed angles, or with ``--model hybrid`` the same ESN on
+the residual of the nominal FEA prior (:class:`twin.hybrid.HybridModel`, residual mode; the
+virtual bench is built from those same FEA curves, so the prior's angle trend is exact here);
+its predictive spread comes from a 5-fold CV by sequence on the same data; the simulator is the
+shipped FEA response table.
 
 1. False alarms: the bench's 16 test sequences (334 steps) recorded again at every angle
    (``--seeds`` camera-noise draws each), with and without a 300-step rest at 0 MPa first:
@@ -32,6 +36,7 @@ from studies.shipped import read_curves_table
 from studies.sweep import parse_thetas
 from twin import DetectorSettings, PredictiveSpread, ResponseTableSimulator, Twin, cv_residuals
 from twin.faults import Fault, inject
+from twin.hybrid import HybridModel, prior_tip_mm
 from twin.replay import replay
 
 REST_STEPS = 300
@@ -40,15 +45,41 @@ FAULTS = [("leak", "y"), ("stiffening", "y"), ("offset", "x"), ("offset", "y"),
           ("offset", "z"), ("marker_swap", "y"), ("dropout", "y")]
 
 
-def setup():
-    data, _ = shipped_bench()
+class SteppedHybrid:
+    """A fitted residual-mode :class:`twin.hybrid.HybridModel` stepped one command at a time
+    (``initial_state``, ``step(state, u)``, as :class:`twin.Twin` runs a model): its ESN's step
+    plus the FEA prior at the command. The hybrid itself only predicts whole sequences."""
+
+    def __init__(self, hybrid: HybridModel) -> None:
+        self.hybrid = hybrid
+
+    def initial_state(self):
+        return self.hybrid.learner_.initial_state()
+
+    def step(self, state, u):
+        state, residual = self.hybrid.learner_.step(state, u)
+        return state, np.asarray(residual) + prior_tip_mm(self.hybrid.prior, np.asarray(u)[None])[0]
+
+
+def setup(kind: str = "esn"):
+    data, interp = shipped_bench()
     X, Y, _, _ = sequences_of(data[data["split"] == "train"])
     model = ESN(n_reservoir=300, spectral_radius=0.95, sparsity=0.97, ridge=0.1,
                 readout="1_u_x", seed=42)
+    if kind == "hybrid":
+        model = HybridModel(model, prior=interp, mode="residual")
     t0 = time.perf_counter()
     spread = PredictiveSpread.from_residuals(*cv_residuals(model, X, Y, n_folds=5, seed=0))
     cv_s = time.perf_counter() - t0
     model.fit(X, Y)
+    if kind == "hybrid":
+        model, hybrid = SteppedHybrid(model), model
+        state, tips = model.initial_state(), []
+        for u in X[0]:
+            state, tip = model.step(state, u)
+            tips.append(tip)
+        if not np.allclose(tips, hybrid.predict(X[:1])[0], rtol=0.0, atol=1e-9):
+            raise RuntimeError("SteppedHybrid does not reproduce HybridModel.predict")
     curves = read_curves_table("studies/data/bench_curves.parquet")
     return model, spread, ResponseTableSimulator.from_curves(list(curves.values())), cv_s
 
@@ -132,13 +163,16 @@ def main() -> None:
                         help="camera-noise seeds per angle of the clean runs")
     parser.add_argument("--positions", default="150,200,250",
                         help="test steps at which faults are injected (comma list)")
+    parser.add_argument("--model", choices=("esn", "hybrid"), default="esn",
+                        help="the study's ESN, or that ESN on the residual of the FEA prior")
     args = parser.parse_args()
     logging.disable(logging.WARNING)
     thetas = parse_thetas(args.thetas)
     positions = [int(p) for p in args.positions.split(",")]
     with threadpool_limits(1):
-        model, spread, table, cv_s = setup()
-        print(f"model: ESN N=300 on the bench's training split; spread from 5-fold CV "
+        model, spread, table, cv_s = setup(args.model)
+        name = "ESN N=300" if args.model == "esn" else "hybrid: FEA prior + ESN N=300 residual"
+        print(f"model: {name} on the bench's training split; spread from 5-fold CV "
               f"({cv_s:.1f} s): late-step sd x/y/z {np.median(spread.sd_mm, axis=0).round(2)} "
               f"mm, first-step factor {spread.start_factor[0].round(2)}")
         print(f"detector: {DetectorSettings()}")
