@@ -33,7 +33,10 @@ angles never printed. Which mode is better depends on the data: the study's ``hy
 
 from __future__ import annotations
 
+import hashlib
 import json
+import weakref
+from collections import OrderedDict
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, Self
@@ -56,13 +59,55 @@ _VERSION = 1
 Arrays = list[np.ndarray]
 
 
+#: Prior tips already evaluated, keyed by (the prior's content, angle, pressures): the members
+#: of an ensemble, each loaded with its own copy of the same prior, share one evaluation (the
+#: prior is most of a hybrid's prediction time). Oldest entries go first.
+_PRIOR_CACHE: OrderedDict[tuple, np.ndarray] = OrderedDict()
+_PRIOR_CACHE_SIZE = 4096
+_FINGERPRINTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _fingerprint(prior: Any) -> str | None:
+    """SHA-256 of a curves prior's angles, pressure nodes and tips (None: not such a prior,
+    not cached)."""
+    try:
+        return _FINGERPRINTS[prior]
+    except (KeyError, TypeError):
+        pass
+    curves = getattr(prior, "curves", None)
+    if not isinstance(curves, dict) or not all(
+            hasattr(c, "pressures_mpa") and hasattr(c, "tip_mm") for c in curves.values()):
+        return None
+    h = hashlib.sha256(type(prior).__qualname__.encode())
+    for theta, c in curves.items():
+        for a in (np.float64(theta), c.pressures_mpa, c.tip_mm):
+            h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    _FINGERPRINTS[prior] = h.hexdigest()
+    return _FINGERPRINTS[prior]
+
+
+def _tip_at(prior: Any, theta_deg: float, pressure_mpa: np.ndarray) -> np.ndarray:
+    fingerprint = _fingerprint(prior)
+    if fingerprint is None:
+        return prior.tip_at(theta_deg, pressure_mpa)
+    key = (fingerprint, theta_deg, pressure_mpa.tobytes())
+    tip = _PRIOR_CACHE.get(key)
+    if tip is None:
+        tip = np.asarray(prior.tip_at(theta_deg, pressure_mpa), dtype=float)
+        tip.setflags(write=False)
+        _PRIOR_CACHE[key] = tip
+        if len(_PRIOR_CACHE) > _PRIOR_CACHE_SIZE:
+            _PRIOR_CACHE.popitem(last=False)
+    return tip
+
+
 def prior_tip_mm(prior: Any, u: np.ndarray) -> np.ndarray:
     """Prior tip (T, 3) mm at the steps ``u`` (T, 2) = ``[pressure_mpa, theta_rad]``."""
     theta_deg = np.round(np.rad2deg(u[:, 1]), 9)
     out = np.empty((len(u), 3))
     for theta in np.unique(theta_deg):
         at = theta_deg == theta
-        out[at] = prior.tip_at(float(theta), u[at, 0])
+        out[at] = _tip_at(prior, float(theta), np.ascontiguousarray(u[at, 0]))
     return out
 
 
