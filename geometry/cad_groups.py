@@ -26,7 +26,7 @@ from scipy.sparse.csgraph import connected_components
 
 from geometry.errors import GeometryError
 
-__all__ = ["PLANE_TOL_MM", "CADGroupError", "split_boundary"]
+__all__ = ["PLANE_TOL_MM", "CADGroupError", "split_boundary", "touching_pairs"]
 
 #: How far (mm) a piece may stray from a plane in x and still lie in it: far below any wall
 #: thickness, far above the round-off of STEP (1e-7 mm) and float32 STL coordinates.
@@ -103,3 +103,12 @@ def split_boundary(x_range_mm: np.ndarray, links: np.ndarray, *, clamp_x_mm: flo
     groups["cavity"] = np.flatnonzero(cavity)
     groups["outer"] = np.flatnonzero(outer & ~np.isin(np.arange(n), groups["tip"]))
     return groups
+
+
+def touching_pairs(owner: np.ndarray, key: np.ndarray) -> np.ndarray:
+    """Pairs (m, 2) of owners that share a key (a curve, an edge): consecutive owners of each
+    key after sorting by key."""
+    order = np.lexsort((owner, key))
+    owner, key = owner[order], key[order]
+    same = key[1:] == key[:-1]
+    return np.column_stack([owner[:-1][same], owner[1:][same]])

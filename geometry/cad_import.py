@@ -8,9 +8,8 @@ docs/INTERFACES.md: origin at the centre of the clamp face's bounding box (a hol
 inlet does not move it), x toward the tip. A ``.msh`` is taken as it is (its tetrahedra,
 and its physical groups ``clamp``, ``cavity`` and ``tip`` if it names them).
 
->>> t = CADTransform(units="m", rotate_deg=(0.0, 0.0, 90.0))
->>> (t.affine() @ [0.1, 0.0, 0.0, 1.0]).round(9).tolist()   # 0.1 m along x -> 100 mm along y
-[0.0, 100.0, 0.0, 1.0]
+What to read and how to place it is a :class:`geometry.cad_body.CADBody`; the ``.msh``
+reader is :mod:`geometry.cad_msh`.
 """
 
 from __future__ import annotations
@@ -19,29 +18,20 @@ import hashlib
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import gmsh
-import meshio
 import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
 from geometry.cad import SolidTags
-from geometry.cad_groups import split_boundary
-from geometry.errors import GeometryError
+from geometry.cad_body import CAD_SUFFIXES, CADBody, CADImportError, CADTransform
+from geometry.cad_groups import split_boundary, touching_pairs
+from geometry.cad_msh import read_msh
 from geometry.estimate import check_volume_mesh_size
-from geometry.hashing import content_hash
-from geometry.meshing import (
-    FACET_GROUPS,
-    MESHER_VERSION,
-    MeshSettings,
-    _extract,
-    _gmsh_model,
-    _set_options,
-)
-from geometry.orientation import orient_facets_outward, orient_tets_positive
+from geometry.meshing import MESHER_VERSION, MeshSettings, _extract, _gmsh_model, _set_options
 from geometry.spamesh import SPAMesh, _linear_triangles
 from geometry.store import load_spamesh, save_spamesh
 
@@ -49,140 +39,10 @@ __all__ = ["CAD_SUFFIXES", "CADBody", "CADImportError", "CADMesh", "CADTransform
 
 logger = logging.getLogger(__name__)
 
-#: File kinds :func:`import_cad` reads, by suffix (lower case).
-CAD_SUFFIXES = (".step", ".stp", ".stl", ".msh")
 #: Bumped whenever the import changes what a cached imported mesh holds.
 CAD_IMPORT_VERSION = 1
-_UNIT_MM = {"mm": 1.0, "m": 1e3}
 #: Angle (deg) between facets of an STL at which gmsh starts a new surface.
 _STL_FEATURE_ANGLE_DEG = 40.0
-#: Corner-node faces of a tetrahedron, and the same faces as triangle6 of a VTK tetra10.
-_TET_FACES = {4: np.array([[0, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]]),
-              10: np.array([[0, 1, 2, 4, 5, 6], [0, 1, 3, 4, 8, 7], [0, 2, 3, 6, 9, 7],
-                            [1, 2, 3, 5, 9, 8]])}
-
-
-class CADImportError(GeometryError):
-    """A CAD or mesh file that cannot be read, is of an unknown kind, or holds no closed body."""
-
-
-@dataclass(frozen=True)
-class CADTransform:
-    """How the user places the file's body before the frame convention applies.
-
-    ``x_mm = T R M (scale x_file)``: the file's coordinates in ``units`` are scaled to mm,
-    then multiplied by ``matrix`` or turned by ``rotate_deg`` and moved by ``translate_mm``.
-
-    Parameters
-    ----------
-    units : {"mm", "m"}
-        Unit of the coordinates of STL and MSH files (they carry none). STEP files declare
-        their unit, and OpenCASCADE reads them in mm: keep "mm" for them.
-    rotate_deg : (3,) floats
-        Rotations (deg) about the x, then the y, then the z axis through the origin.
-    translate_mm : (3,) floats
-        Translation (mm), after the rotation.
-    matrix : (16,) floats or None
-        A 4x4 affine matrix by rows, acting on mm; instead of ``rotate_deg``/``translate_mm``.
-    """
-
-    units: str = "mm"
-    rotate_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    translate_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    matrix: tuple[float, ...] | None = None
-
-    def __post_init__(self) -> None:
-        if self.units not in _UNIT_MM:
-            raise CADImportError(f"units must be 'mm' or 'm', got {self.units!r}")
-        for name, size in (("rotate_deg", 3), ("translate_mm", 3), ("matrix", 16)):
-            value = getattr(self, name)
-            if value is None:
-                continue
-            value = tuple(float(v) for v in value)
-            if len(value) != size or not all(map(math.isfinite, value)):
-                raise CADImportError(f"{name} must be {size} finite numbers, got {value!r}")
-            object.__setattr__(self, name, value)
-        if self.matrix is None:
-            return
-        m = np.reshape(self.matrix, (4, 4))
-        if any(self.rotate_deg) or any(self.translate_mm):
-            raise CADImportError("give either matrix or rotate_deg/translate_mm, not both")
-        if not np.allclose(m[3], [0, 0, 0, 1]) or abs(np.linalg.det(m[:3, :3])) < 1e-12:
-            raise CADImportError(f"matrix must be affine (last row 0 0 0 1) and invertible, "
-                                 f"got {self.matrix!r}")
-
-    def affine(self) -> np.ndarray:
-        """The whole transform as a 4x4 matrix from file coordinates to mm."""
-        scale = np.diag([_UNIT_MM[self.units]] * 3 + [1.0])
-        if self.matrix is not None:
-            return np.reshape(self.matrix, (4, 4)) @ scale
-        move = np.eye(4)
-        for axis, angle in enumerate(self.rotate_deg):
-            c, s = math.cos(math.radians(angle)), math.sin(math.radians(angle))
-            i, j = [k for k in range(3) if k != axis]
-            turn = np.eye(4)
-            turn[i, i], turn[i, j], turn[j, i], turn[j, j] = c, -s, s, c
-            move = turn @ move
-        move[:3, 3] = self.translate_mm
-        return move @ scale
-
-
-@dataclass(frozen=True)
-class CADBody:
-    """An actuator body in a file and how to place and tag it; the ``design`` of a
-    :class:`CADMesh`.
-
-    Build it with :meth:`from_file`, which hashes the file's content.
-
-    Attributes
-    ----------
-    path : str
-    sha256 : str
-        Hex digest of the file's bytes.
-    transform : CADTransform
-    clamp_x_mm, tip_x_mm : float or None
-        Planes ``x = value`` (mm, after the transform) of the clamp and the tip face; None:
-        the flat end faces at the smallest and the largest x.
-    """
-
-    path: str
-    sha256: str
-    transform: CADTransform = field(default_factory=CADTransform)
-    clamp_x_mm: float | None = None
-    tip_x_mm: float | None = None
-
-    @classmethod
-    def from_file(cls, path: str | Path, transform: CADTransform | None = None, *,
-                  clamp_x_mm: float | None = None, tip_x_mm: float | None = None) -> CADBody:
-        """Check the suffix and hash the file (``OSError`` if it cannot be read)."""
-        path = Path(path)
-        if path.suffix.lower() not in CAD_SUFFIXES:
-            raise CADImportError(f"{path}: unknown CAD file kind {path.suffix!r}; give a "
-                                 f"{', '.join(CAD_SUFFIXES)} file")
-        transform = transform or CADTransform()
-        if path.suffix.lower() in (".step", ".stp") and transform.units != "mm":
-            raise CADImportError(f"{path}: a STEP file declares its own unit (it is read in "
-                                 f"mm); units {transform.units!r} apply to STL and MSH only")
-        digest = hashlib.sha256(path.read_bytes()).hexdigest()
-        return cls(str(path), digest, transform, clamp_x_mm, tip_x_mm)
-
-    @property
-    def kind(self) -> str:
-        """``"step"``, ``"stl"`` or ``"msh"``."""
-        suffix = Path(self.path).suffix.lower()
-        return "step" if suffix == ".stp" else suffix[1:]
-
-    @property
-    def theta_deg(self) -> float:
-        """An imported body has no chamber angle: NaN (where curves record one)."""
-        return math.nan
-
-    def content_hash(self) -> str:
-        """SHA-256 of the file's content, its kind, the transform and the planes (not the
-        path: the same file elsewhere is the same body)."""
-        text = ":".join([self.sha256, self.kind, content_hash(self.transform),
-                         repr(self.clamp_x_mm), repr(self.tip_x_mm)])
-        return hashlib.sha256(text.encode()).hexdigest()
 
 
 @dataclass(frozen=True, eq=False)
@@ -250,7 +110,7 @@ def import_cad(body: CADBody, settings: MeshSettings | None = None,
         return CADMesh(mesh=spa.mesh, design=body, settings=settings, meta=spa.meta)
     t0 = time.perf_counter()
     if body.kind == "msh":
-        mesh, shift_mm, min_sicn = _read_msh(body)
+        mesh, shift_mm, min_sicn = read_msh(body)
     else:
         with _gmsh_model("cad"):
             tags, volume_mm3 = (_load_step if body.kind == "step" else _load_stl)(body)
@@ -378,102 +238,3 @@ def _clamp_centre_mm(clamp: tuple[int, ...]) -> np.ndarray:
     """Centre (mm) of the bounding box of the clamp surfaces in the current gmsh model."""
     boxes = np.array([gmsh.model.getBoundingBox(2, s) for s in clamp])
     return 0.5 * (boxes[:, :3].min(axis=0) + boxes[:, 3:].max(axis=0))
-
-
-def touching_pairs(owner: np.ndarray, key: np.ndarray) -> np.ndarray:
-    """Pairs (m, 2) of owners that share a key (a curve, an edge): consecutive owners of each
-    key after sorting by key."""
-    order = np.lexsort((owner, key))
-    owner, key = owner[order], key[order]
-    same = key[1:] == key[:-1]
-    return np.column_stack([owner[:-1][same], owner[1:][same]])
-
-
-def _read_msh(body: CADBody) -> tuple[meshio.Mesh, np.ndarray, float]:
-    """The tetrahedra of a .msh file, transformed, with tagged boundary facets (points in m);
-    the frame shift (mm); NaN for the min SICN (gmsh's quality is not recomputed)."""
-    try:
-        raw = meshio.read(body.path, file_format="gmsh")
-    except Exception as exc:  # meshio raises ReadError, ValueError, KeyError...
-        raise CADImportError(f"{body.path}: not a readable gmsh .msh file ({exc})") from None
-    blocks = [b for b in raw.cells if b.type in ("tetra", "tetra10")]
-    if len({b.type for b in blocks}) != 1:
-        raise CADImportError(f"{body.path}: needs one kind of tetrahedra (tetra or tetra10), "
-                             f"has {sorted({b.type for b in raw.cells})}; give a volume mesh")
-    tets = np.concatenate([b.data for b in blocks]).astype(np.int64)
-    used = np.unique(tets)
-    a = body.transform.affine()
-    points_mm = raw.points[used, :3] @ a[:3, :3].T + a[:3, 3]
-    tets = orient_tets_positive(points_mm, np.searchsorted(used, tets))
-    facets = _boundary_facets(tets)
-    groups = _named_groups(body, raw, used[facets[:, :3]])
-    if groups is None:
-        x = points_mm[facets[:, :3], 0]
-        edges = np.sort(facets[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-        links = touching_pairs(np.repeat(np.arange(len(facets)), 3),
-                               edges[:, 0] * len(points_mm) + edges[:, 1])
-        groups = split_boundary(np.column_stack([x.min(axis=1), x.max(axis=1)]), links,
-                                clamp_x_mm=body.clamp_x_mm, tip_x_mm=body.tip_x_mm,
-                                source=body.path)
-    clamp = points_mm[np.unique(facets[groups["clamp"], :3])]
-    shift = 0.5 * (clamp.min(axis=0) + clamp.max(axis=0))
-    points_m = (points_mm - shift) * 1e-3
-    order = np.concatenate([groups[name] for name in FACET_GROUPS])
-    tris = orient_facets_outward(points_m, tets, facets[order])
-    start = np.cumsum([0] + [len(groups[name]) for name in FACET_GROUPS])
-    empty = np.zeros(0, dtype=np.int64)
-    cell_sets = {"body": [np.arange(len(tets)), empty]}
-    cell_sets.update({name: [empty, np.arange(start[i], start[i + 1])]
-                      for i, name in enumerate(FACET_GROUPS)})
-    types = ("tetra", "triangle") if tets.shape[1] == 4 else ("tetra10", "triangle6")
-    mesh = meshio.Mesh(points_m, list(zip(types, [tets, tris], strict=True)),
-                       cell_sets=cell_sets)
-    return mesh, shift, math.nan
-
-
-def _boundary_facets(tets: np.ndarray) -> np.ndarray:
-    """Faces (n_f, 3|6) that belong to one tetrahedron only: the boundary of the mesh."""
-    faces = tets[:, _TET_FACES[tets.shape[1]]].reshape(-1, 3 if tets.shape[1] == 4 else 6)
-    keys = np.sort(faces[:, :3], axis=1)
-    _, first, count = np.unique(keys, axis=0, return_index=True, return_counts=True)
-    return faces[np.sort(first[count == 1])]
-
-
-def _named_groups(body: CADBody, raw: meshio.Mesh, corners: np.ndarray
-                  ) -> dict[str, np.ndarray] | None:
-    """Facet groups from the file's named physical groups ``clamp``, ``cavity``, ``tip``
-    (every other boundary facet is ``outer``); None if the file names none of them.
-
-    ``corners`` (n_f, 3) are the boundary facets' corner nodes in the file's numbering."""
-    wanted = ("clamp", "cavity", "tip")
-    ids = {name: int(raw.field_data[name][0]) for name in wanted
-           if name in raw.field_data and int(raw.field_data[name][1]) == 2}
-    if not ids:
-        return None
-    missing = [name for name in wanted if name not in ids]
-    if missing:
-        raise CADImportError(
-            f"{body.path}: names the physical groups {sorted(ids)} but not "
-            f"{', '.join(repr(m) for m in missing)}; add the missing surface group, or remove "
-            "the names to find every group from the geometry")
-    physical = raw.cell_data.get("gmsh:physical")
-    if physical is None:
-        raise CADImportError(f"{body.path}: names physical groups but tags no element")
-    n = int(raw.points.shape[0])
-
-    def key(tri: np.ndarray) -> np.ndarray:
-        s = np.sort(tri[:, :3], axis=1).astype(np.int64)
-        return (s[:, 0] * n + s[:, 1]) * n + s[:, 2]
-
-    facet_keys = key(corners)
-    label = np.full(len(corners), "outer", dtype=object)
-    for name, pid in ids.items():
-        tris = [b.data[np.asarray(tag) == pid] for b, tag in zip(raw.cells, physical,
-                                                                 strict=True)
-                if b.type in ("triangle", "triangle6")]
-        on = np.isin(facet_keys, key(np.concatenate(tris))) if tris else np.zeros(0, bool)
-        if not on.any():
-            raise CADImportError(f"{body.path}: physical group {name!r} holds no boundary "
-                                 "triangle of the tetrahedra")
-        label[on] = name
-    return {name: np.flatnonzero(label == name) for name in FACET_GROUPS}
