@@ -290,6 +290,16 @@ much as the model.
 """
 
 
+def _calibration_lines(calibration: dict[str, dict]) -> str:
+    """One line per fold on the material calibrated on its training recordings."""
+    lines = [f"- {fold}: stiffness scale {c['scale']:.4f} on {c['n_rows']} settled training "
+             f"samples; residual {c['residual_mm']['3d']:.3f} mm 3D (nominal FEA "
+             f"{c['nominal_residual_mm']['3d']:.3f} mm); {c['n_solves']} FEA solves"
+             for fold, c in calibration.items()]
+    return "\nCalibrated FEA (studies.calibration, the stiffness scale):\n" + "\n".join(lines) + \
+        "\n" if lines else ""
+
+
 def _reference_rows(t3: pd.DataFrame) -> str:
     """What the table's rows that are not learned models are (those it has)."""
     from studies.generalisation import CALIBRATED_FEA, REFERENCE_GAP
@@ -363,7 +373,7 @@ trained models reused, {counts.get("trained", 0)} trained in this run. `manifest
 the configuration hash, the data hash, the package versions and the time of each phase.
 
 FEA failures: {failures}.
-
+{_calibration_lines(result.meta.get("calibration", {}))}
 Timings (s): {json.dumps({k: round(v, 1) for k, v in result.timings_s.items()})}
 
 Configuration:

@@ -245,7 +245,7 @@ def parse_config(data: dict, source: str = "<config>", **overrides) -> Any:
     ``overrides`` replace fields of the result (e.g. ``out_dir``, ``progress``). Raises
     :class:`ConfigError` naming ``source``, the key and what is allowed.
     """
-    from studies.generalisation import MODES, GeneralisationConfig
+    from studies.generalisation_config import MODES, GeneralisationConfig
 
     w = _Where(source)
     w.known(data, set(_SECTIONS), "[top level]")

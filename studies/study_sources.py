@@ -145,8 +145,8 @@ def calibrated_fea_data(cfg, train: pd.DataFrame, test: pd.DataFrame,
 
     material = material_preset(cfg.material) or TPU_95A
     angles = set(thetas) | set(train["theta_deg"].astype(float))
-    curves = sweep_curves(angles, material=material, mesh=cfg.mesh, solver=cfg.solver,
-                          cache_dir=cfg.cache_dir, progress=False).curves
+    curves = sweep_curves(angles, design=cfg.design, material=material, mesh=cfg.mesh,
+                          solver=cfg.solver, cache_dir=cfg.cache_dir, progress=False).curves
     cal = calibrate(train, curves, material, params=("scale",))
     logger.info("calibrated on %d settled training samples: stiffness scale %.4f, residual "
                 "%.3f mm (nominal %.3f mm)", cal.n_rows, cal.scale, cal.residual_mm["3d"],
