@@ -192,7 +192,7 @@ def test_unknown_and_unreadable_files(files, tmp_path):
         CADBody.from_file(tmp_path / "missing.step")
 
 
-# ---- physics (slow: the default P2 mixed discretisation on 6 mm meshes) ----------------------
+# ---- physics (slow: the default P2 mixed discretisation) --------------------------------------
 
 
 @pytest.mark.slow
@@ -207,19 +207,32 @@ def test_bellows_bends_toward_its_strip_and_more_with_pressure(files):
 
 
 @pytest.mark.slow
-def test_spatwin_fea_on_the_step_gives_the_parametric_curve(files, tmp_path, capsys):
+def test_design_file_step_and_material_file_give_the_parametric_curve(tmp_path):
+    """Issue 16's round trip: a design file, the STEP of that design, a material file."""
+    import json
+
     from fea import ResponseCurve
+    from fea.material_file import material_record
+    from geometry.design_file import read_design, write_design
     from studies import cli
 
-    common = ["--mesh-size", "6", "--pmax", "0.6", "--no-vtu", "--mesh-cache",
+    design = write_design(SPADesign(theta_deg=60.0, n_chambers=10), tmp_path / "spa.json")
+    step = tmp_path / "spa.step"
+    write_step(step, lambda: build_solid(read_design(design)))
+    material = tmp_path / "tpu.json"
+    material.write_text(json.dumps(material_record(TPU_95A, density_kg_m3=1210.0)))
+    # the default mesh (4 mm, P2): gmsh triangulates a few faces of the STEP differently, and
+    # at 6 mm that mesh noise alone is 0.8 % of travel here (benchmarks/RESULTS.md)
+    common = ["--material", str(material), "--pmax", "0.6", "--no-vtu", "--mesh-cache",
               str(tmp_path / "meshes")]
-    assert cli.main(["fea", "--out", str(tmp_path / "param"), *common]) == 0
-    assert cli.main(["fea", "--cad", str(files["spa"]), "--out", str(tmp_path / "cad"),
+    assert cli.main(["fea", "--design", str(design), "--out", str(tmp_path / "param"),
                      *common]) == 0
+    assert cli.main(["fea", "--cad", str(step), "--out", str(tmp_path / "cad"), *common]) == 0
     param = ResponseCurve.load(tmp_path / "param" / "tip_curve.parquet")
     cad = ResponseCurve.load(tmp_path / "cad" / "tip_curve.parquet")
     np.testing.assert_array_equal(cad.pressures_mpa, param.pressures_mpa)
     travel = np.linalg.norm(param.tip_mm[-1] - param.tip_mm[0])
-    assert travel > 20.0
+    assert travel > 10.0
     assert np.linalg.norm(cad.tip_mm - param.tip_mm, axis=1).max() < 0.005 * travel
-    assert cad.meta["design"]["sha256"] == CADBody.from_file(files["spa"]).sha256
+    assert cad.meta["design"]["sha256"] == CADBody.from_file(step).sha256
+    assert cad.meta["material"] == param.meta["material"]
