@@ -6,8 +6,9 @@ z, free to slide and turn, as a gripper finger presses) while the cavity pressur
 rest. The blocked force is the force the tip face exerts on its holder (what a load cell there
 reads): minus the holder's reaction on the tip face, summed over its nodes (N, per axis; a
 component the holder does not hold is zero up to the solver's tolerance). Held in full, the
-tip pushes mostly along x (about the pressure times the cavity's cross-section) and carries
-the bending as a moment; the z push of a bending actuator is the ``hold="z"`` force. With
+tip pushes mostly along x (default design at theta = 90: 110.8 N at 0.6 MPa, 64 % of the
+pressure times the chambers' inner section) and carries the bending as a moment; the z push of
+a bending actuator is the ``hold="z"`` force (3.99 N there; benchmarks/RESULTS.md). With
 ``hold_at_mm`` the holder first moves the held components by that much (a plate at a given
 height: the tip pressed onto an object before the pressure rises), then holds them there.
 The equilibrium of the whole body closes it::
