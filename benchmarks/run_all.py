@@ -43,6 +43,8 @@ BENCHES = (
     Bench("lstm", (), ("--paper-epochs", "1", "--batched-epochs", "20")),
     Bench("tangent", ("--repeat", "3"), None),
     Bench("fea", ("--curves", "35,90,145", "--out", str(OUT / "fea_runs.jsonl")), None),
+    Bench("blocked", ("--wall-sizes", "4,3", "--holds", "xyz,z"), None),
+    Bench("gravity", (), ()),
     Bench("sweep", ("--thetas", "35:145:5", "--workers", "2", "1",
                     "--out", str(OUT / "sweep_results.json")),
           ("--thetas", "60,120", "--workers", "1", "--order", "1", "--mesh-size", "8",
