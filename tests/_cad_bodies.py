@@ -7,7 +7,7 @@ import gmsh
 #: A closed cylindrical cavity in a cylinder along x (mm): length, radii, end walls.
 CYL = {"length": 80.0, "radius": 10.0, "cavity": 6.0, "end": 3.0}
 #: A bellows (mm): ``n`` hollow discs on a core along x, joined by a channel from the inlet at
-#: x = 0, on a strain-limiting strip below (z < 0). Chamber walls ``wall`` thick.
+#: x = 0, on a strain-limiting strip below (``strip``: width, z from, z to). Walls ``wall`` thick.
 BELLOWS = {"n": 5, "disc": 6.0, "gap": 3.0, "radius": 10.0, "core": 6.0, "wall": 1.5,
            "channel": 2.0, "strip": (16.0, -13.0, -9.0)}
 
