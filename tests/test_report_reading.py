@@ -126,3 +126,10 @@ def test_the_hybrid_is_compared_with_the_best_pure_esn_at_the_unseen_angles(quic
     assert "Hybrid is 1.000 / 1.000 / 1.000 mm from `bench-truth` at the 1 angles never " \
            "trained on, 50 / 50 / 50 % below the best pure ESN there (2.000 / 2.000 / " \
            "2.000 mm: ESN-tuned / ESN-tuned / ESN-tuned)" in text
+
+
+def test_every_bench_profile_is_described_in_the_header():
+    from studies.bench_params import BENCH_PROFILES
+    from studies.report_header import PROFILES
+
+    assert set(PROFILES) == set(BENCH_PROFILES)
