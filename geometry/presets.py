@@ -5,8 +5,11 @@ defaults. ``"large-bending"`` is a PneuNet-like actuator that bends past 90 deg 
 study's 0.6 MPa with the soft NinjaFlex 85A fit (``fea.presets.LARGE_BENDING`` pairs the
 two): 0.6 mm side and top walls, chambers 25.4 mm tall on a 3 mm strain-limiting base (a
 thinner 1.5 mm base stretched and bent less), 17 chambers on a 7.6 mm pitch over 160 mm.
-Measured, theta = 90, ``MeshSettings(size_mm=6)``: tip rotation 92 deg and x travel -47 mm
-at 0.6 MPa (benchmarks/RESULTS.md, "Large bending").
+Measured at theta = 90 and 0.6 MPa (benchmarks/RESULTS.md, "Large bending"): tip rotation
+92 / 98 / 109 deg and x travel -47 / -55 / -69 mm at ``MeshSettings(size_mm=6 / 4.5 / 3)``.
+NOT mesh-converged: the 0.6 mm walls get one quadratic element through their thickness and
+each refinement bends them more (3 mm is 11 % above 4.5 mm in tip travel). At theta = 35 and
+145 the tip twists (+-135 deg) more than it bends (10 deg; x travel -9 mm, 6 mm mesh).
 
 >>> design_preset("large-bending", theta_deg=60.0).wall_thickness_mm
 0.6
