@@ -5,7 +5,8 @@ Run: ``.venv/bin/python benchmarks/bench_blocked.py [--theta 90] [--wall-sizes 4
 and each held set of tip components, one blocked-force solve 0 -> 0.6 MPa (default P2-P1 mixed
 solver); prints a Markdown table: DOFs, wall time, the force at 0.6 MPa, the equilibrium
 error ``|R_tip + R_clamp + P|`` against the force (the cavity resultant ``P`` integrated apart
-from the solver), and the force's difference to the finest mesh's. The meshes run one after
+from the solver), and the force's difference to the finest mesh's. Then, for the cost ratio,
+the free tip curve (`fea.solve`, tip not held) on the first mesh. The meshes run one after
 another in one process, so load from other jobs hits them alike.
 """
 
@@ -19,7 +20,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from fea import TPU_95A, SolverSettings  # noqa: E402
+from fea import TPU_95A, SolverSettings, solve  # noqa: E402
 from fea.blocked import blocked_force  # noqa: E402
 from fea.curve import curve_pressures_mpa  # noqa: E402
 from geometry import MeshSettings, SPADesign, mesh_design  # noqa: E402
@@ -44,6 +45,11 @@ def main() -> None:
             rows.append((hold, wall, bf, wall_s))
             print(f"hold {hold}, wall {wall:g} mm: {bf.force_n[-1]} N in {wall_s:.1f} s",
                   flush=True)
+    first = float(args.wall_sizes.split(",")[0])
+    spa = mesh_design(design, MeshSettings(wall_size_mm=first), cache_dir=".cache/meshes")
+    t0 = time.perf_counter()
+    free = solve(spa, TPU_95A, pressures, settings=SolverSettings())
+    free_s = time.perf_counter() - t0
     print(f"\ntheta = {args.theta:g} deg, TPU_95A, force at {args.pmax:g} MPa\n")
     print("| tip held | wall elements (mm) | DOFs | wall s | Newton its | force (x, y, z) N | "
           "force N | equilibrium error / force | vs finest |")
@@ -60,6 +66,11 @@ def main() -> None:
                   f"{stats['newton_iterations']} | ({f[0]:.3f}, {f[1]:.3f}, {f[2]:.3f}) | "
                   f"{np.linalg.norm(f):.3f} | "
                   f"{bf.equilibrium_error_n[-1] / bf.magnitude_n[-1]:.1e} | {100 * rel:.2f} % |")
+
+    first_blocked = next(r for r in rows if r[1] == first)
+    print(f"\nfree tip curve on the {first:g} mm wall mesh: {free_s:.1f} s, "
+          f"{free.newton_iterations} Newton its ({free.summary()}); blocked "
+          f"(hold {first_blocked[0]}) / free wall time: {first_blocked[3] / free_s:.2f}")
 
 
 if __name__ == "__main__":
