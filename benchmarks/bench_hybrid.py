@@ -14,6 +14,13 @@ sequences, the one the study keeps); learner the fixed-parameter ESN, size from 
 the same CV. The ratio is the hybrid's RMSE over the best pure ESN's on that axis (the
 acceptance asks <= 0.70 on every axis on the hard profile).
 
+Two references that are not models bound what any model can reach: the bench's own truth for
+the AVERAGE print (no per-print stiffness or offset draw) in the true frame, and the same seen
+through the bench's biased camera, i.e. a perfect model of what the recordings' expectation
+is. On the hard profile an unseen angle is a new print (its own stiffness and offset) and the
+recordings are in the biased camera's frame while the truth is not: neither is learnable from
+the recordings.
+
     .venv/bin/python benchmarks/bench_hybrid.py --profiles hard default
 
 Prints a Markdown section for benchmarks/RESULTS.md.
@@ -51,6 +58,29 @@ def entries(args) -> tuple[list[ModelEntry], list[ModelEntry]]:
     return pure, hybrids
 
 
+def floors(meta: dict, test, unseen) -> dict[str, np.ndarray]:
+    """RMSE (3,) mm against the truth of the two references of the module docstring."""
+    import dataclasses
+
+    from studies.bench import bench_settings, bench_truth, camera_frame
+    from studies.shipped import bench_curves
+
+    interp = bench_curves(meta, meta["path"])
+    params, effects, seed = bench_settings(meta)
+    average = dataclasses.replace(effects, print_stiffness_sd=0.0, print_offset_mm=0.0)
+    err: dict[str, list] = {"average print (true frame)": [],
+                            "average print seen by the camera": []}
+    steps = test.drop_duplicates(["sequence_id", "step"]).sort_values(["sequence_id", "step"])
+    for theta in unseen:
+        for _, g in steps.groupby("sequence_id", sort=True):
+            args = (interp, theta, g["pressure_mpa"], g["hold_s"], params)
+            truth = bench_truth(*args, profile=effects, seed=seed)
+            mean = bench_truth(*args, profile=average, seed=seed)
+            err["average print (true frame)"].append(mean - truth)
+            err["average print seen by the camera"].append(camera_frame(mean, effects) - truth)
+    return {k: np.sqrt(np.mean(np.concatenate(v) ** 2, axis=0)) for k, v in err.items()}
+
+
 def run_profile(profile: str, args) -> tuple[dict, dict, dict]:
     """RMSE (3,) mm per model, training time s per model and the auto hybrids' info."""
     cfg = GeneralisationConfig(bench_profile=profile, progress=False)
@@ -58,7 +88,7 @@ def run_profile(profile: str, args) -> tuple[dict, dict, dict]:
     train, test = exp[exp["split"] == "train"], exp[exp["split"] == "test"]
     X, Y, T, _ = sequences_of(train)
     Xt, Yt, Tt, _ = sequences_of(bench_truth_data(meta, test, UNSEEN))
-    rmse, times, info = {}, {}, {}
+    rmse, times, info = floors(meta, test, UNSEEN), {}, {}
     pure, hybrids = entries(args)
     for e in pure + hybrids:
         t0 = time.perf_counter()
@@ -97,6 +127,10 @@ def main() -> int:
         for name, r in rmse.items():
             ratio = " / ".join(f"{v:.2f}" for v in r / best) if name not in pure_names \
                 else "-"
+            if name not in info:  # a reference, not a model
+                print(f"| reference: {name} | " + " / ".join(f"{v:.3f}" for v in r)
+                      + f" | {ratio} | - | - |")
+                continue
             i = info[name]
             chosen = ", ".join(filter(None, [
                 i.get("mode"), f"N={i['n_reservoir']}" if "n_reservoir" in i else None,

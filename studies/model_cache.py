@@ -31,14 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from studies.surrogates import (
-    ModelEntry,
-    Surrogate,
-    load_model_file,
-    save_model_file,
-    train_entry,
-    with_protocol,
-)
+from studies.surrogate_files import load_model_file, save_model_file
+from studies.surrogates import ModelEntry, Surrogate, train_entry, with_protocol
 
 __all__ = ["DEFAULT_MODEL_CACHE", "TrainJob", "data_hash", "load_entry", "train_jobs"]
 

@@ -16,10 +16,10 @@ study configuration file; :data:`KINDS` lists the kinds and their parameters wit
 - ``hybrid``: the FEA prior plus a learned ESN (:class:`twin.hybrid.HybridModel`). ``prior``:
   ``"nominal"`` (the nominal FEA curves shipped with the bench, the curves the bench was made
   from) or ``"calibrated"`` (those curves for the stiffness scale calibrated on the training
-  recordings, :func:`calibrated_prior`); ``mode``: ``"residual"`` (the ESN learns recording -
-  prior), ``"input"`` (the prior is an extra ESN input) or ``"auto"`` (the one with the lower
-  CV RMSE on the training sequences); the ESN's ``sizes`` (picked by CV as for ``esn``),
-  ``spectral_radius``, ``sparsity``, ``ridge`` and ``n_folds``.
+  recordings, :func:`studies.hybrid_prior.calibrated_prior`); ``mode``: ``"residual"`` (the
+  ESN learns recording - prior), ``"input"`` (the prior is an extra ESN input) or ``"auto"``
+  (the one with the lower CV RMSE on the training sequences); the ESN's ``sizes`` (picked by
+  CV as for ``esn``), ``spectral_radius``, ``sparsity``, ``ridge`` and ``n_folds``.
 
 An entry may carry ``ensemble=EnsembleSpec(members, bootstrap, noise_mm)`` (in a TOML file
 ``ensemble = {members = 8, bootstrap = true}``; every kind but ``lstm``): the model is then an
@@ -63,13 +63,11 @@ from esn import (
     arx_lags_by_cv,
     clone,
     cross_validate,
-    save_model,
     tune,
 )
 
 __all__ = ["KINDS", "EnsembleSpec", "ModelEntry", "Param", "Surrogate", "SurrogateConfig",
-           "calibrated_prior", "load_model_file", "nominal_prior", "resolve_entry",
-           "save_model_file", "train_entry", "train_surrogates"]
+           "resolve_entry", "train_entry", "train_surrogates"]
 
 logger = logging.getLogger(__name__)
 
@@ -367,44 +365,14 @@ class Surrogate:
         return self.model.predict_interval(X)
 
     def save(self, folder: Path) -> Path:
-        """Write the model under ``folder`` (:func:`save_model_file`: ``.npz`` + JSON for
-        ESNs, a directory for LSTMs, ensembles and hybrids)."""
+        """Write the model under ``folder`` (:func:`studies.surrogate_files.save_model_file`:
+        ``.npz`` + JSON for ESNs, a directory for LSTMs, ensembles and hybrids)."""
         folder.mkdir(parents=True, exist_ok=True)
         if isinstance(self.model, WindowedLinear):
             return folder  # a linear baseline is refitted in milliseconds; nothing to keep
+        from studies.surrogate_files import save_model_file
+
         return folder / save_model_file(self.model, folder, self.name)
-
-
-def save_model_file(model: Any, folder: Path, stem: str) -> str:
-    """Write a fitted model as ``folder/stem.npz`` (:func:`esn.save_model`) or, for an LSTM,
-    an ensemble (:func:`esn.save_ensemble`) or a hybrid (:meth:`twin.hybrid.HybridModel.save`),
-    as the folder ``folder/stem``; returns the name written (read back by
-    :func:`load_model_file`)."""
-    from esn import save_ensemble
-    from twin.hybrid import HybridModel
-
-    if isinstance(model, Ensemble):
-        save_ensemble(model, folder / stem,
-                      save_member=lambda m, path: save_model_file(m, path.parent, path.name))
-    elif isinstance(model, HybridModel) or hasattr(model, "protocol"):
-        model.save(folder / stem)
-    else:
-        save_model(model, folder / f"{stem}.npz")
-        return f"{stem}.npz"
-    return stem
-
-
-def load_model_file(path: Path) -> Any:
-    """The model :func:`save_model_file` wrote at ``path``."""
-    from esn import load_ensemble, load_model
-    from esn.ensemble_io import ENSEMBLE_FILE
-    from twin.hybrid import HYBRID_FILE, HybridModel
-
-    if (path / ENSEMBLE_FILE).is_file():
-        return load_ensemble(path, load_member=load_model_file)
-    if (path / HYBRID_FILE).is_file():
-        return HybridModel.load(path)
-    return load_model(path)
 
 
 def _timed(fn, *args, **kwargs):
@@ -447,50 +415,10 @@ def _table1_esn(X: Arrays, Y: Arrays, e: ModelEntry) -> list[Surrogate]:
                                          "123, readout [u; x])"})]
 
 
-def nominal_prior():
-    """The nominal FEA curves shipped with the bench (what it was made from), across angles."""
-    from studies.schema import read_dataset
-    from studies.shipped import bench_curves, bench_dataset_path
-
-    path = bench_dataset_path()
-    return bench_curves(read_dataset(path)[1], path)
-
-
-def calibrated_prior(X: Arrays, Y: Arrays, T: Arrays):
-    """The nominal curves with the material's stiffness scale calibrated on the training
-    recordings (:func:`studies.calibration.calibrate`, ``params=("scale",)``: no FEA solve,
-    a tip offset per printed angle fitted beside it and left out of the curves).
-
-    Inputs (T_i, 2) ``[pressure_mpa, theta_rad]``, tips (T_i, 3) mm and step times (T_i,) s
-    of the training sequences; a step's hold is the time to the next one (a sequence's last
-    step, whose hold is unknown, is not used). Returns the prior and the
-    :class:`studies.calibration.Calibration`. The curves are :class:`fea.ResponseCurve` s on
-    the nominal pressure nodes times the scale: the calibrated curve is the nominal one read at
-    ``p / scale``, and PCHIP is unchanged by a scaling of its abscissa, so this is the same
-    curve (to round-off) in a form a saved hybrid keeps.
-    """
-    import pandas as pd
-
-    from fea import TPU_95A, ResponseCurve
-    from fea.surface import AngleInterpolatedCurves
-    from studies.calibration import calibrate
-
-    rec = pd.concat([pd.DataFrame({
-        "sequence_id": i, "step": np.arange(len(x)),
-        "theta_deg": np.round(np.rad2deg(x[:, 1]), 6), "pressure_mpa": x[:, 0],
-        "hold_s": np.append(np.diff(t), np.nan),
-        "x_mm": y[:, 0], "y_mm": y[:, 1], "z_mm": y[:, 2]})
-        for i, (x, y, t) in enumerate(zip(X, Y, T, strict=True))], ignore_index=True)
-    nominal = nominal_prior().curves
-    cal = calibrate(rec, nominal, TPU_95A, ("scale",))
-    curves = {t: ResponseCurve(t, c.pressures_mpa * cal.scale, c.tip_mm, c.cavity_volume_mm3)
-              for t, c in nominal.items()}
-    return AngleInterpolatedCurves(curves), cal
-
-
 def _hybrid(X: Arrays, Y: Arrays, T: Arrays, e: ModelEntry, seed: int) -> list[Surrogate]:
     """FEA prior + fixed-parameter ESN; the ESN's size and (``mode="auto"``) the mode picked
     together by cross-validation on the training sequences."""
+    from studies.hybrid_prior import calibrated_prior, nominal_prior
     from twin.hybrid import MODES, HybridModel
 
     start = time.perf_counter()

@@ -10,15 +10,8 @@ from _data_curves import ArcCurve
 from esn import ARX, ESN, Ensemble
 from fea import ResponseCurve
 from fea.surface import AngleInterpolatedCurves
-from studies.surrogates import (
-    KINDS,
-    EnsembleSpec,
-    ModelEntry,
-    load_model_file,
-    resolve_entry,
-    save_model_file,
-    train_entry,
-)
+from studies.surrogate_files import load_model_file, save_model_file
+from studies.surrogates import KINDS, EnsembleSpec, ModelEntry, resolve_entry, train_entry
 from twin.errors import TwinError
 from twin.hybrid import HybridModel
 
@@ -179,10 +172,10 @@ def test_the_study_trains_the_source_studys_table1_esn():
 
 def test_the_calibrated_prior_is_the_scaled_nominal_curve_in_a_savable_form():
     from studies.calibration import ScaledCurve
+    from studies.hybrid_prior import calibrated_prior, nominal_prior
     from studies.schema import read_dataset
     from studies.scoring import sequences_of
     from studies.shipped import bench_dataset_path
-    from studies.surrogates import calibrated_prior, nominal_prior
 
     df, _ = read_dataset(bench_dataset_path())
     X, Y, T, _ = sequences_of(df[df["split"] == "train"])
