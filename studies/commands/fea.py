@@ -143,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
     material, material_info = load_material(args.material)
     body_force = _body_force(args, material_info)
     body = cad_body_from_args(args)
-    mesh = MeshSettings()
+    mesh = MeshSettings(order=args.order)  # the mesh's order is the solver's
     if args.mesh_size is not None:
         mesh = dataclasses.replace(mesh, size_mm=args.mesh_size)
     if args.wall_size is not None:
