@@ -124,3 +124,17 @@ def test_saved_and_loaded_ensemble_predicts_the_same(tmp_path):
     for u, v in zip(ens.predict_interval(X), back.predict_interval(X), strict=True):
         np.testing.assert_array_equal(u[1], v[1])
     assert back.calibration_ == ens.calibration_
+
+
+@pytest.mark.slow  # imports torch and trains 2 x 4 small networks
+def test_an_lstm_ensemble_takes_the_step_times():
+    from esn.lstm import LSTMRegressor
+
+    X, Y, _ = _system(8, seed=0, T=20)
+    T = [np.arange(20.0) for _ in X]
+    net = LSTMRegressor(protocol="A-free", hidden_sizes=(4,), lookback=2, epochs=2,
+                        batch_size=16, seed=0)
+    ens = Ensemble(net, members=2, n_folds=3, seed=0).fit(X, Y, times=T)
+    mean, lo, hi = ens.predict_interval(X[:2], times=T[:2])
+    assert all(np.all(a <= m) and np.all(m <= b) for a, m, b in zip(lo, mean, hi, strict=True))
+    assert len({m.seed for m in ens.members_}) == 2
