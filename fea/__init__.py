@@ -32,8 +32,10 @@ caches the tip curve; `simulate` reads trajectories for any pressure sequence of
     curve.tip_at([0.1, 0.35, 0.6])          # (3, 3) tip positions in mm
 """
 
+from fea.blocked import BlockedForce, blocked_curve, blocked_force
 from fea.curve import ResponseCurve, response_curve, simulate
 from fea.material import MooneyRivlin
+from fea.material_file import load_material
 from fea.presets import TPU_95A
 from fea.result import LevelStatus, SolveResult
 from fea.settings import SolverSettings
@@ -41,11 +43,15 @@ from fea.solver import solve
 
 __all__ = [
     "TPU_95A",
+    "BlockedForce",
     "LevelStatus",
     "MooneyRivlin",
     "ResponseCurve",
     "SolveResult",
     "SolverSettings",
+    "blocked_curve",
+    "blocked_force",
+    "load_material",
     "response_curve",
     "simulate",
     "solve",
