@@ -80,6 +80,25 @@ def _plt():
     return plt
 
 
+def model_colours(models) -> dict[str, tuple]:
+    """One colour per model (in first-seen order), the same in every panel of a figure:
+    matplotlib's tab10 without its grey (grey is for bands and marks), then Dark2."""
+    plt = _plt()
+    palette = [c for i, c in enumerate(plt.get_cmap("tab10").colors) if i != 7]
+    palette += list(plt.get_cmap("Dark2").colors)
+    return {m: palette[i % len(palette)] for i, m in enumerate(dict.fromkeys(models))}
+
+
+def legend_outside(fig, ax, fontsize: int = 7) -> None:
+    """One legend of every labelled line in ``fig`` (each label once), right of ``ax``."""
+    handles = {}
+    for a in fig.axes:
+        for h, label in zip(*a.get_legend_handles_labels(), strict=True):
+            handles.setdefault(label, h)
+    ax.legend(handles.values(), handles.keys(), fontsize=fontsize, loc="upper left",
+              bbox_to_anchor=(1.02, 1.0))
+
+
 def save_figure(fig, path: Path, note: str = "") -> Path:
     """Title ``fig`` with ``note`` (where the data came from), write it as PNG, close it."""
     fig.suptitle(note, fontsize=9)
@@ -95,18 +114,18 @@ def plot_histograms(errors: pd.DataFrame, path: Path, source: str = "fea",
     (e.g. where the data came from) as the figure's title."""
     plt = _plt()
     sub = errors[errors["source"] == source]
-    models = list(dict.fromkeys(sub["model"]))
+    colours = model_colours(sub["model"])
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.8), sharey=True)
     top = float(np.nanpercentile(sub[[f"abs_error_{a}_mm" for a in AXES]].to_numpy(), 99))
     bins = np.linspace(0.0, max(top, 1e-6), 40)
     for ax, a in zip(axes, AXES, strict=True):
-        for m in models:
+        for m, colour in colours.items():
             ax.hist(sub.loc[sub["model"] == m, f"abs_error_{a}_mm"], bins=bins,
-                    histtype="step", lw=1.5, label=m, density=True)
+                    histtype="step", lw=1.5, label=m, density=True, color=colour)
         ax.set_xlabel(f"|error {a}| (mm)")
         ax.set_title(f"{a}: {source} data, all angles")
     axes[0].set_ylabel("density")
-    axes[-1].legend(fontsize=8)
+    legend_outside(fig, axes[-1], fontsize=8)
     return save_figure(fig, path, note)
 
 
@@ -115,6 +134,7 @@ def plot_rmse_vs_theta(by_theta: pd.DataFrame, path: Path, note: str = "") -> Pa
     printed angles marked; ``note`` as the figure's title."""
     plt = _plt()
     sources = list(dict.fromkeys(by_theta["source"]))
+    colours = model_colours(by_theta["model"])
     fig, axes = plt.subplots(len(sources), 3, figsize=(13, 3.4 * len(sources)), squeeze=False,
                              sharex=True)
     for r, s in enumerate(sources):
@@ -123,14 +143,14 @@ def plot_rmse_vs_theta(by_theta: pd.DataFrame, path: Path, note: str = "") -> Pa
             sub = by_theta[(by_theta["source"] == s) & (by_theta["axis"] == a)]
             for m, g in sub.groupby("model", sort=False):
                 mean = g.groupby("theta_deg")["rmse_mm"].mean()  # over the folds, if several
-                ax.plot(mean.index, mean.to_numpy(), marker=".", label=m)
+                ax.plot(mean.index, mean.to_numpy(), marker=".", label=m, color=colours[m])
             for t in PRINTED_DEG:
                 ax.axvline(t, color="0.6", ls=":", lw=1)
             ax.set_title(f"{s}: RMSE {a} (dotted: printed angles)", fontsize=9)
             ax.set_ylabel("RMSE (mm)")
             if r == len(sources) - 1:
                 ax.set_xlabel("theta (deg)")
-    axes[0, -1].legend(fontsize=7)
+    legend_outside(fig, axes[0, -1])
     return save_figure(fig, path, note)
 
 
@@ -146,8 +166,8 @@ def plot_trajectories(traj: pd.DataFrame, thetas: tuple[float, ...], path: Path,
     it is cut, not allowed to flatten every other line.
     """
     plt = _plt()
-    palette = [c for i, c in enumerate(plt.get_cmap("tab10").colors) if i != 7]  # no grey
     sub = traj[traj["source"] == source]
+    colours = model_colours(sub["model"])
     if sub.empty:
         return None
     have = np.unique(sub["theta_deg"])
@@ -165,8 +185,8 @@ def plot_trajectories(traj: pd.DataFrame, thetas: tuple[float, ...], path: Path,
             target = first[f"{a}_mm"].to_numpy()
             ax.plot(first["time_s"], target, "k-", lw=2.2, drawstyle="steps-post",
                     label=f"{source} (target)")
-            for k, (m, g) in enumerate(seq.groupby("model", sort=False)):
-                colour = palette[k % len(palette)]
+            for m, g in seq.groupby("model", sort=False):
+                colour = colours[m]
                 banded = f"{a}_lo_mm" in g and g[f"{a}_lo_mm"].notna().all()
                 ax.plot(g["time_s"], g[f"{a}_pred_mm"], lw=1, drawstyle="steps-post",
                         color=colour, label=f"{m} (band: interval)" if banded else m)
@@ -182,7 +202,7 @@ def plot_trajectories(traj: pd.DataFrame, thetas: tuple[float, ...], path: Path,
             pax.set_ylabel("p (MPa)")
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
-    axes[0, -1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    legend_outside(fig, axes[0, -1])
     return save_figure(fig, path, note)
 
 

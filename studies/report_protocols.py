@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from studies.report import _plt, save_figure
+from studies.report import _plt, legend_outside, model_colours, save_figure
 
 __all__ = ["heldout_table", "plot_rmse_vs_distance", "plot_rmse_vs_n", "rmse_vs_n"]
 
@@ -56,8 +56,8 @@ def plot_rmse_vs_distance(by_theta: pd.DataFrame, path: Path, source: str, note:
     (any source but ``fea`` and ``bench-truth``, distance > 0) as large squares."""
     plt = _plt()
     fig, axes = plt.subplots(1, 3, figsize=(14, 4), sharex=True)
-    models = list(dict.fromkeys(by_theta["model"]))
-    colours = {m: f"C{i}" for i, m in enumerate(models)}
+    colours = model_colours(by_theta["model"])
+    models = list(colours)
     for ax, a in zip(axes, AXES, strict=True):
         sub = by_theta[by_theta["axis"] == a]
         for m in models:
@@ -73,7 +73,7 @@ def plot_rmse_vs_distance(by_theta: pd.DataFrame, path: Path, source: str, note:
         ax.set_xlabel("distance to the nearest trained angle (deg)")
         ax.set_ylabel(f"RMSE {a} (mm)")
         ax.set_title(f"{a}: dots {source} per angle and fold, line: mean", fontsize=9)
-    axes[-1].legend(fontsize=6)
+    legend_outside(fig, axes[-1], fontsize=6)
     return save_figure(fig, path, note)
 
 
@@ -82,6 +82,7 @@ def plot_rmse_vs_n(curve: pd.DataFrame, path: Path, note: str) -> Path:
     source; bars from the best to the worst subset."""
     plt = _plt()
     sources = list(dict.fromkeys(curve["source"]))
+    colours = model_colours(curve["model"])
     fig, axes = plt.subplots(len(sources), 3, figsize=(13, 3.2 * len(sources)), squeeze=False)
     for r, s in enumerate(sources):
         for c, a in enumerate(AXES):
@@ -91,10 +92,10 @@ def plot_rmse_vs_n(curve: pd.DataFrame, path: Path, note: str) -> Path:
                 lo = g["rmse_mm_mean"] - g["rmse_mm_min"]
                 hi = g["rmse_mm_max"] - g["rmse_mm_mean"]
                 ax.errorbar(g["n"], g["rmse_mm_mean"], yerr=np.vstack([lo, hi]), marker="o",
-                            capsize=3, label=m)
+                            capsize=3, label=m, color=colours[m])
             ax.set_title(f"{s}: RMSE {a} at the unseen angles", fontsize=9)
             ax.set_xlabel("printed angles trained on (n)")
             ax.set_ylabel("RMSE (mm)")
             ax.set_xticks(sorted(curve["n"].unique()))
-    axes[0, -1].legend(fontsize=7)
+    legend_outside(fig, axes[0, -1])
     return save_figure(fig, path, note)
