@@ -4,20 +4,34 @@ For each bench profile (the shipped ``studies/data/bench.parquet`` and ``bench_h
 both SYNTHETIC): calibrate the material on the train split's recordings at the four printed
 angles (:func:`studies.calibration.calibrate`), then score the tip positions of every test
 sequence at the 19 angles never printed (40..140 deg without 60 and 120) against the bench's
-noise-free truth there (each unseen angle its own print on the hard profile), pooled:
+noise-free truth there (each unseen angle its own print on the hard profile), pooled, on two
+sets of samples side by side:
+
+- ``all``: every recorded instant, transients included (the end of every hold, short or long);
+- ``settled``: the instants calibration fits, the last sample of each pressure step held
+  ``>= 2 s`` (:func:`studies.calibration.settled_rows`, the same rule): the positions a
+  quasi-static FEA is meant to give, so the gap a material calibration is for.
+
+Rows:
 
 - ``nominal FEA``: the nominal curves at the commanded pressure (the reference gap);
 - ``calibrated, scale``: every constant and K times s (no FEA solve);
 - ``calibrated, scale + nonlinear`` (``--nonlinear``): also the second-order ratio, by FEA
   solves at the printed angles and then at all 23 angles (cached in ``.cache/fea-curves``);
-- ``static floor``: the best ANY static map tip(theta, p) could do: at each unseen angle and
-  commanded pressure the mean of the truth itself (an oracle that knows each unseen print). What
-  is left is the dynamics a quasi-static FEA cannot hold (hysteresis, settling, creep, Mullins).
+- ``--variants``: the same scale-only calibration fitted on other subsets of the settled
+  training samples (what it would take to fit a stabilised or a hysteresis-midline material):
+  ``holds >= 4 s`` (better settled), ``from step 6`` (after the first load cycles: Mullins
+  softening mostly done) and ``rising = falling`` (as many settled samples after a rising step as
+  after a falling one at each angle: the hysteresis midline);
+- ``static floor``: the best ANY static map tip(theta, p) could do on that set of samples: at
+  each unseen angle and commanded pressure the mean of the truth itself (an oracle that knows
+  each unseen print). What is left is the dynamics a quasi-static FEA cannot hold (hysteresis,
+  settling, creep, Mullins).
 
 "closes" is ``1 - RMSE / RMSE(nominal)`` per axis and for the 3D distance; "of closable" is
 the same over the gap the static floor leaves, ``(nominal - model) / (nominal - floor)``.
 
-    .venv/bin/python benchmarks/bench_calibration.py               # scale only, seconds
+    .venv/bin/python benchmarks/bench_calibration.py --variants    # scale only, seconds
     .venv/bin/python benchmarks/bench_calibration.py --nonlinear --profiles hard \
         --thetas 50,75,90,105,130     # FEA solves: 3 ratios x 4 printed angles + 5
 
@@ -38,11 +52,16 @@ import pandas as pd
 from fea.presets import TPU_95A
 from studies.bench import bench_settings, bench_truth
 from studies.bench_params import PRINTED_THETAS_DEG
-from studies.calibration import calibrate, position_rmse
+from studies.calibration import calibrate, position_rmse, settled_rows
 from studies.schema import read_dataset
 from studies.shipped import bench_curves, bench_dataset_path
 
 AXES = ("x", "y", "z", "3d")
+SAMPLES = ("all", "settled")
+_POSITION = ["x_mm", "y_mm", "z_mm"]
+#: Hold of the "holds >= 4 s" variant, s, and the first step of the "from step 6" one.
+_LONG_HOLD_S = 4.0
+_FIRST_STEP = 6
 
 
 def unseen_angles(interp, only: list[float] | None = None) -> list[float]:
@@ -52,98 +71,134 @@ def unseen_angles(interp, only: list[float] | None = None) -> list[float]:
 
 
 def unseen_truth(df: pd.DataFrame, meta: dict, interp, thetas: list[float]
-                 ) -> list[tuple[float, pd.DataFrame, np.ndarray]]:
-    """``(theta, test sequence, truth (n, 3) mm)`` at every angle of ``thetas``."""
+                 ) -> dict[str, pd.DataFrame]:
+    """The bench truth of every test sequence at every angle of ``thetas``, as tidy tables
+    (``theta_deg, pressure_mpa, x_mm, y_mm, z_mm``, mm and MPa) of ``all`` samples and of the
+    ``settled`` ones (:func:`studies.calibration.settled_rows`)."""
     params, effects, seed = bench_settings(meta)
     test = df[df["split"] == "test"].sort_values(["sequence_id", "step"])
-    out = []
+    frames = []
     for theta in thetas:
         for _, g in test.groupby("sequence_id", sort=True):
-            out.append((float(theta), g, bench_truth(interp, theta, g["pressure_mpa"],
-                                                     g["hold_s"], params, profile=effects,
-                                                     seed=seed)))
-    return out
-
-
-def score(curves, cases) -> dict[str, float]:
-    """Pooled RMSE per axis and 3D (mm) of ``curves.tip_at`` against the truth."""
-    return position_rmse(np.vstack([curves.tip_at(t, g["pressure_mpa"].to_numpy()) - truth
-                                    for t, g, truth in cases]))
-
-
-def static_floor(cases) -> dict[str, float]:
-    """RMSE (mm) of the per-angle, per-pressure mean of the truth (the best static map)."""
-    frames = [pd.DataFrame(truth, columns=["x", "y", "z"]).assign(
-        theta=t, p=np.round(g["pressure_mpa"].to_numpy(), 6)) for t, g, truth in cases]
+            truth = bench_truth(interp, theta, g["pressure_mpa"], g["hold_s"], params,
+                                profile=effects, seed=seed)
+            frames.append(g[["sequence_id", "step", "hold_s", "pressure_mpa"]].assign(
+                theta_deg=float(theta), **dict(zip(_POSITION, truth.T, strict=True))))
     table = pd.concat(frames, ignore_index=True)
-    mean = table.groupby(["theta", "p"])[["x", "y", "z"]].transform("mean")
-    return position_rmse((table[["x", "y", "z"]] - mean).to_numpy())
+    settled = pd.concat([settled_rows(g) for _, g in table.groupby("theta_deg", sort=True)],
+                        ignore_index=True)
+    return {"all": table[["theta_deg", "pressure_mpa", *_POSITION]], "settled": settled}
 
 
-def run_profile(profile: str, nonlinear: bool, workers: int, only: list[float] | None
-                ) -> tuple[list[dict], list[str]]:
+def score(curves, truth: pd.DataFrame) -> dict[str, float]:
+    """Pooled RMSE per axis and 3D (mm) of ``curves.tip_at`` against the truth table."""
+    return position_rmse(np.vstack([
+        curves.tip_at(t, g["pressure_mpa"].to_numpy()) - g[_POSITION].to_numpy()
+        for t, g in truth.groupby("theta_deg", sort=True)]))
+
+
+def static_floor(truth: pd.DataFrame) -> dict[str, float]:
+    """RMSE (mm) of the per-angle, per-pressure mean of the truth (the best static map)."""
+    key = [truth["theta_deg"], truth["pressure_mpa"].round(6)]
+    mean = truth.groupby(key)[_POSITION].transform("mean")
+    return position_rmse((truth[_POSITION] - mean).to_numpy())
+
+
+def training_variants(train: pd.DataFrame) -> dict[str, tuple[pd.DataFrame, float]]:
+    """Subsets of the training recordings and the hold each calibration takes as settled, s:
+    the default, and (``--variants``) a stabilised or a hysteresis-midline fit."""
+    train = train.sort_values(["sequence_id", "step"])
+    rising = train.groupby("sequence_id")["pressure_mpa"].diff().fillna(train["pressure_mpa"]) > 0
+    settled = train[(train["hold_s"] >= 2.0) & (train["pressure_mpa"] > 0)]
+    balanced = []
+    for _, g in settled.groupby("theta_deg", sort=True):
+        up, down = g[rising.loc[g.index]], g[~rising.loc[g.index]]
+        n = min(len(up), len(down))
+        balanced += [up.sample(n, random_state=0), down.sample(n, random_state=0)]
+    return {"": (train, 2.0), f", holds >= {_LONG_HOLD_S:g} s": (train, _LONG_HOLD_S),
+            f", from step {_FIRST_STEP}": (train[train["step"] >= _FIRST_STEP], 2.0),
+            ", rising = falling": (pd.concat(balanced), 2.0)}
+
+
+def _scores(curves, truth: dict[str, pd.DataFrame]) -> dict[str, dict[str, float]]:
+    return {k: score(curves, truth[k]) for k in SAMPLES}
+
+
+def run_profile(profile: str, nonlinear: bool, variants: bool, workers: int,
+                only: list[float] | None) -> tuple[list[dict], list[str]]:
     path = bench_dataset_path(profile)
     df, meta = read_dataset(path)
     interp = bench_curves(meta, path)
-    train = df[df["split"] == "train"]
     thetas = unseen_angles(interp, only)
-    cases = unseen_truth(df, meta, interp, thetas)
+    truth = unseen_truth(df, meta, interp, thetas)
     final = sorted(set(PRINTED_THETAS_DEG) | set(thetas))
-    rows = [{"model": "nominal FEA", **score(interp, cases), "solves": 0, "time_s": 0.0}]
+    rows = [{"model": "nominal FEA", **_scores(interp, truth), "solves": 0, "time_s": None}]
     notes = []
-    param_sets = [("scale",)] + ([("scale", "nonlinear")] if nonlinear else [])
-    for params in param_sets:
+    fits = training_variants(df[df["split"] == "train"])
+    runs = [(("scale",), "")] + ([(("scale", "nonlinear"), "")] if nonlinear else [])
+    runs += [(("scale",), name) for name in fits if name and variants]
+    for params, name in runs:
         executor = None
-        if workers > 1:
+        if workers > 1 and "nonlinear" in params:
             from concurrent.futures import ProcessPoolExecutor
             executor = ProcessPoolExecutor(workers)
+        train, min_hold_s = fits[name]
         t0 = time.perf_counter()
         try:
-            cal = calibrate(train, interp, TPU_95A, params, executor=executor,
-                            final_thetas=final)
+            cal = calibrate(train, interp, TPU_95A, params, min_hold_s=min_hold_s,
+                            executor=executor, final_thetas=final)
         finally:
             if executor is not None:
                 executor.shutdown()
         wall = time.perf_counter() - t0
-        rows.append({"model": f"calibrated, {' + '.join(params)}", **score(cal.curves, cases),
-                     "solves": cal.n_solves, "time_s": wall})
+        label = f"calibrated, {' + '.join(params)}{name}"
+        rows.append({"model": label, **_scores(cal.curves, truth), "solves": cal.n_solves,
+                     "time_s": wall})
         c = cal.material.to_dict()
-        notes.append(f"{profile}, {' + '.join(params)}: scale {cal.scale:.4f}, ratio "
-                     f"{cal.ratio:.4f}; c10 {c['c10_pa'] / 1e6:.5g}, c01 {c['c01_pa'] / 1e6:.5g}, "
+        notes.append(f"{profile}, {label}: scale {cal.scale:.4f}, ratio {cal.ratio:.4f}; "
+                     f"c10 {c['c10_pa'] / 1e6:.5g}, c01 {c['c01_pa'] / 1e6:.5g}, "
                      f"c20 {c['c20_pa'] / 1e6:.4g}, c11 {c['c11_pa'] / 1e6:.4g}, c02 "
                      f"{c['c02_pa'] / 1e6:.4g}, K {c['bulk_modulus_pa'] / 1e6:.5g} MPa; "
                      f"residual at the printed angles x/y/z/3d "
                      + " / ".join(f"{cal.residual_mm[a]:.3f}" for a in AXES)
                      + f" mm on {cal.n_rows} settled samples (nominal "
                      + " / ".join(f"{cal.nominal_residual_mm[a]:.3f}" for a in AXES) + ")")
-    rows.append({"model": "static floor (oracle)", **static_floor(cases), "solves": None,
-                 "time_s": None})
+    rows.append({"model": "static floor (oracle)", **{k: static_floor(truth[k]) for k in SAMPLES},
+                 "solves": None, "time_s": None})
     for r in rows:
         r["profile"] = profile
-        r["n_angles"] = len(thetas)
+    counts = {k: len(v) for k, v in truth.items()}
+    notes.insert(0, f"{profile}: {len(thetas)} unseen angles, {counts['all']} samples, "
+                    f"{counts['settled']} settled")
     return rows, notes
 
 
-def report(rows: list[dict], notes: list[str], args: argparse.Namespace) -> str:
+def _cell(r: dict, nominal: dict, samples: str, axis: str) -> str:
+    value = r[samples][axis]
+    return f"{value:.3f} ({100 * (1 - value / nominal[samples][axis]):.0f} %)"
+
+
+def report(rows: list[dict], notes: list[str]) -> str:
+    """One Markdown table of every profile and model, all and settled samples side by side."""
     lines = [f"date {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC, "
-             f"{platform.node()}, python {platform.python_version()}", ""]
+             f"{platform.node()}, python {platform.python_version()}", "",
+             "RMSE mm (closes %) against bench truth at the unseen angles", "",
+             "| profile | model | " + " | ".join(f"{s} {a}" for s in SAMPLES for a in AXES)
+             + " | of closable 3D all / settled | FEA solves | time s |",
+             "|---|---|" + "---|" * (2 * len(AXES) + 3)]
     for profile in dict.fromkeys(r["profile"] for r in rows):
         part = [r for r in rows if r["profile"] == profile]
-        nominal = part[0]
-        floor = part[-1]
-        lines += [f"**{profile} profile** (RMSE mm at {part[0]['n_angles']} unseen angles, 16 "
-                  "test sequences each, against bench truth)", "",
-                  "| model | x | y | z | 3D | closes x / y / z / 3D | of closable 3D | "
-                  "FEA solves | time s |", "|---|---|---|---|---|---|---|---|---|"]
+        nominal, floor = part[0], part[-1]
         for r in part:
-            closes = " / ".join(f"{100 * (1 - r[a] / nominal[a]):.0f} %" for a in AXES)
-            closable = (nominal["3d"] - r["3d"]) / (nominal["3d"] - floor["3d"])
-            lines.append(f"| {r['model']} | " + " | ".join(f"{r[a]:.3f}" for a in AXES)
-                         + f" | {closes} | {100 * closable:.0f} % | "
+            closable = " / ".join(
+                f"{100 * (nominal[s]['3d'] - r[s]['3d']) / (nominal[s]['3d'] - floor[s]['3d']):.0f} %"
+                for s in SAMPLES)
+            lines.append(f"| {profile} | {r['model']} | "
+                         + " | ".join(_cell(r, nominal, s, a) for s in SAMPLES for a in AXES)
+                         + f" | {closable} | "
                          + ("-" if r["solves"] is None else str(r["solves"])) + " | "
                          + ("-" if r["time_s"] is None else f"{r['time_s']:.1f}") + " |")
-        lines.append("")
-    lines += [f"- {n}" for n in notes]
+    lines += ["", *[f"- {n}" for n in notes]]
     return "\n".join(lines)
 
 
@@ -152,19 +207,22 @@ def main() -> None:
     parser.add_argument("--profiles", default="default,hard")
     parser.add_argument("--nonlinear", action="store_true",
                         help="also the 2-parameter calibration (FEA solves, cached)")
+    parser.add_argument("--variants", action="store_true",
+                        help="also the scale fitted on longer holds, after the first load "
+                             "cycles and on the hysteresis midline (no solve)")
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--thetas", default=None,
                         help="score at these unseen angles only, deg (comma list; default all "
                              "19): the 2-parameter curves are solved at them")
     args = parser.parse_args()
     only = None if args.thetas is None else [float(t) for t in args.thetas.split(",")]
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s: %(message)s")
     rows, notes = [], []
     for profile in args.profiles.split(","):
-        r, n = run_profile(profile, args.nonlinear, args.workers, only)
+        r, n = run_profile(profile, args.nonlinear, args.variants, args.workers, only)
         rows += r
         notes += n
-    print(report(rows, notes, args))
+    print(report(rows, notes))
 
 
 if __name__ == "__main__":
