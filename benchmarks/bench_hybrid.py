@@ -36,13 +36,13 @@ import time
 
 import numpy as np
 
+from studies.bench_params import PRINTED_THETAS_DEG
 from studies.generalisation import THETAS_DEG, GeneralisationConfig
 from studies.scoring import sequences_of
 from studies.study_sources import bench_truth_data, load_experiment
 from studies.surrogates import ModelEntry, train_entry
 
-PRINTED = (35.0, 60.0, 120.0, 145.0)
-UNSEEN = tuple(t for t in THETAS_DEG if t not in PRINTED)
+UNSEEN = tuple(t for t in THETAS_DEG if t not in PRINTED_THETAS_DEG)
 
 
 def entries(args) -> tuple[list[ModelEntry], list[ModelEntry]]:
