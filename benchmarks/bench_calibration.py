@@ -190,9 +190,9 @@ def report(rows: list[dict], notes: list[str]) -> str:
         part = [r for r in rows if r["profile"] == profile]
         nominal, floor = part[0], part[-1]
         for r in part:
-            closable = " / ".join(
-                f"{100 * (nominal[s]['3d'] - r[s]['3d']) / (nominal[s]['3d'] - floor[s]['3d']):.0f} %"
-                for s in SAMPLES)
+            shares = [(nominal[s]["3d"] - r[s]["3d"]) / (nominal[s]["3d"] - floor[s]["3d"])
+                      for s in SAMPLES]
+            closable = " / ".join(f"{100 * v:.0f} %" for v in shares)
             lines.append(f"| {profile} | {r['model']} | "
                          + " | ".join(_cell(r, nominal, s, a) for s in SAMPLES for a in AXES)
                          + f" | {closable} | "

@@ -162,16 +162,23 @@ def test_calibrate_refuses_unknown_params_and_angles_without_curves(nominal):
         calibrate(rec, some, TPU_95A)
 
 
-def _unseen_rmse(curves, test, interp, meta) -> dict[str, float]:
+def _unseen_rmse(curves, test, interp, meta, thetas=None, settled=False) -> float:
+    """3D RMSE (mm) of ``curves`` against the bench truth of the test sequences at the unseen
+    angles (or ``thetas``): every sample, or (``settled``) the ones :func:`settled_rows` keeps."""
     params, effects, seed = bench_settings(meta)
     errors = []
-    for theta in interp.thetas:
+    for theta in interp.thetas if thetas is None else thetas:
         if theta in PRINTED:
             continue
         for _, g in test.groupby("sequence_id"):
             truth = bench_truth(interp, theta, g["pressure_mpa"], g["hold_s"], params,
                                 profile=effects, seed=seed)
-            errors.append(curves.tip_at(theta, g["pressure_mpa"].to_numpy()) - truth)
+            rows = g.assign(theta_deg=theta, **dict(zip(("x_mm", "y_mm", "z_mm"), truth.T,
+                                                        strict=True)))
+            if settled:
+                rows = settled_rows(rows)
+            errors.append(curves.tip_at(theta, rows["pressure_mpa"].to_numpy())
+                          - rows[["x_mm", "y_mm", "z_mm"]].to_numpy())
     e = np.vstack(errors)
     return float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
 
@@ -188,6 +195,25 @@ def test_calibration_on_the_bench_closes_most_of_the_nominal_gap_at_unseen_angle
     assert calibrated < (1 - closes) * nominal
     assert 1.15 < cal.scale < 1.5  # the bench is stiffer than the nominal FEA
     assert cal.residual_mm["3d"] < 0.5 * cal.nominal_residual_mm["3d"]
+
+
+@pytest.mark.parametrize("profile, closes", [("default", 0.68), ("hard", 0.52)])
+def test_calibration_closes_more_of_the_gap_on_settled_samples_than_on_all(profile, closes):
+    """The FEA is quasi-static and the calibration fits settled positions: at unseen angles
+    (5 of the 19, to stay fast) it closes more of the nominal gap on the settled samples than
+    on all of them, transients included (at these 5: 72 / 56 % settled, 66 / 49 % all, default /
+    hard; benchmarks/bench_calibration.py at all 19: 71 / 61 % settled, 66 / 53 % all)."""
+    path = bench_dataset_path(profile)
+    df, meta = read_dataset(path)
+    interp = bench_curves(meta, path)
+    cal = calibrate(df[df["split"] == "train"], interp, TPU_95A)
+    test = df[df["split"] == "test"]
+    thetas = (50.0, 75.0, 90.0, 105.0, 130.0)
+    gap = {settled: [_unseen_rmse(c, test, interp, meta, thetas, settled)
+                     for c in (interp, cal.curves)] for settled in (False, True)}
+    closed = {k: 1 - calibrated / nominal for k, (nominal, calibrated) in gap.items()}
+    assert closed[True] > closed[False] + 0.04
+    assert closed[True] > closes, closed
 
 
 def test_record_is_a_material_file_that_loads_back(nominal, tmp_path):
