@@ -23,6 +23,9 @@ Rows:
   ``holds >= 4 s`` (better settled), ``from step 6`` (after the first load cycles: Mullins
   softening mostly done) and ``rising = falling`` (as many settled samples after a rising step as
   after a falling one at each angle: the hysteresis midline);
+- ``--parts``: what limits the closure: the same calibration and the nominal FEA scored again
+  against the truth with one bench effect switched off at a time (per-print variation,
+  hysteresis, Mullins, rate-dependent settling, all settling and creep), a second table;
 - ``static floor``: the best ANY static map tip(theta, p) could do on that set of samples: at
   each unseen angle and commanded pressure the mean of the truth itself (an oracle that knows
   each unseen print). What is left is the dynamics a quasi-static FEA cannot hold (hysteresis,
@@ -31,7 +34,7 @@ Rows:
 "closes" is ``1 - RMSE / RMSE(nominal)`` per axis and for the 3D distance; "of closable" is
 the same over the gap the static floor leaves, ``(nominal - model) / (nominal - floor)``.
 
-    .venv/bin/python benchmarks/bench_calibration.py --variants    # scale only, seconds
+    .venv/bin/python benchmarks/bench_calibration.py --variants --parts   # no solve, a minute
     .venv/bin/python benchmarks/bench_calibration.py --nonlinear --profiles hard \
         --thetas 50,75,90,105,130     # FEA solves: 3 ratios x 4 printed angles + 5
 
@@ -41,6 +44,7 @@ Prints a Markdown report (a section of benchmarks/RESULTS.md).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
 import logging
 import platform
@@ -51,7 +55,7 @@ import pandas as pd
 
 from fea.presets import TPU_95A
 from studies.bench import bench_settings, bench_truth
-from studies.bench_params import PRINTED_THETAS_DEG
+from studies.bench_params import PRINTED_THETAS_DEG, BenchEffects, BenchParams
 from studies.calibration import calibrate, position_rmse, settled_rows
 from studies.schema import read_dataset
 from studies.shipped import bench_curves, bench_dataset_path
@@ -120,12 +124,46 @@ def training_variants(train: pd.DataFrame) -> dict[str, tuple[pd.DataFrame, floa
             ", rising = falling": (pd.concat(balanced), 2.0)}
 
 
+def effects_off(params: BenchParams, effects: BenchEffects
+                ) -> dict[str, tuple[BenchParams, BenchEffects]]:
+    """The bench with one effect switched off at a time: ``name -> (params, effects)``."""
+    rep = dataclasses.replace
+    return {"per-print variation": (params, rep(effects, print_stiffness_sd=0.0,
+                                                print_offset_mm=0.0)),
+            "hysteresis": (rep(params, hysteresis_mpa=0.0), effects),
+            "Mullins": (params, rep(effects, mullins_ratio=1.0)),
+            "rate-dependent settling": (params, rep(effects, settle_rate_gain=0.0)),
+            "settling and creep": (rep(params, settle_tau_s=0.0, creep_fraction=0.0), effects)}
+
+
+def limits(df: pd.DataFrame, meta: dict, interp, thetas: list[float], curves) -> list[str]:
+    """Markdown table: 3D RMSE (closes %) of the nominal FEA, ``curves`` and the static floor
+    against the truth as it is and with each effect of :func:`effects_off` switched off."""
+    params, effects, _ = bench_settings(meta)
+    cases = {"none (the bench as it is)": (params, effects), **effects_off(params, effects)}
+    lines = ["| effect switched off in the truth | "
+             + " | ".join(f"{s} 3D: nominal / calibrated / floor" for s in SAMPLES) + " |",
+             "|---|---|---|"]
+    for name, (p, e) in cases.items():
+        truth = unseen_truth(df, {**meta, "bench_params": p.to_dict(),
+                                  "bench_effects": e.to_dict()}, interp, thetas)
+        cells = []
+        for s in SAMPLES:
+            n, c, f = (score(interp, truth[s])["3d"], score(curves, truth[s])["3d"],
+                       static_floor(truth[s])["3d"])
+            cells.append(f"{n:.3f} / {c:.3f} ({100 * (1 - c / n):.0f} %) / {f:.3f} "
+                         f"({100 * (1 - f / n):.0f} %)")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def _scores(curves, truth: dict[str, pd.DataFrame]) -> dict[str, dict[str, float]]:
     return {k: score(curves, truth[k]) for k in SAMPLES}
 
 
-def run_profile(profile: str, nonlinear: bool, variants: bool, workers: int,
-                only: list[float] | None) -> tuple[list[dict], list[str]]:
+def run_profile(profile: str, nonlinear: bool, variants: bool, parts: bool, workers: int,
+                only: list[float] | None) -> tuple[list[dict], list[str], list[str]]:
+    """The rows of one profile, notes on its calibrations and (``parts``) the limits table."""
     path = bench_dataset_path(profile)
     df, meta = read_dataset(path)
     interp = bench_curves(meta, path)
@@ -133,7 +171,7 @@ def run_profile(profile: str, nonlinear: bool, variants: bool, workers: int,
     truth = unseen_truth(df, meta, interp, thetas)
     final = sorted(set(PRINTED_THETAS_DEG) | set(thetas))
     rows = [{"model": "nominal FEA", **_scores(interp, truth), "solves": 0, "time_s": None}]
-    notes = []
+    notes, extra = [], []
     fits = training_variants(df[df["split"] == "train"])
     runs = [(("scale",), "")] + ([(("scale", "nonlinear"), "")] if nonlinear else [])
     runs += [(("scale",), name) for name in fits if name and variants]
@@ -154,6 +192,10 @@ def run_profile(profile: str, nonlinear: bool, variants: bool, workers: int,
         label = f"calibrated, {' + '.join(params)}{name}"
         rows.append({"model": label, **_scores(cal.curves, truth), "solves": cal.n_solves,
                      "time_s": wall})
+        if parts and params == ("scale",) and not name and profile != "default":
+            extra += [f"**{profile} profile: what limits the closure (the same {label} and static "
+                      "floor, truth with one effect off; the rows do not add up)**", "",
+                      *limits(df, meta, interp, thetas, cal.curves), ""]
         c = cal.material.to_dict()
         notes.append(f"{profile}, {label}: scale {cal.scale:.4f}, ratio {cal.ratio:.4f}; "
                      f"c10 {c['c10_pa'] / 1e6:.5g}, c01 {c['c01_pa'] / 1e6:.5g}, "
@@ -170,7 +212,7 @@ def run_profile(profile: str, nonlinear: bool, variants: bool, workers: int,
     counts = {k: len(v) for k, v in truth.items()}
     notes.insert(0, f"{profile}: {len(thetas)} unseen angles, {counts['all']} samples, "
                     f"{counts['settled']} settled")
-    return rows, notes
+    return rows, notes, extra
 
 
 def _cell(r: dict, nominal: dict, samples: str, axis: str) -> str:
@@ -178,7 +220,7 @@ def _cell(r: dict, nominal: dict, samples: str, axis: str) -> str:
     return f"{value:.3f} ({100 * (1 - value / nominal[samples][axis]):.0f} %)"
 
 
-def report(rows: list[dict], notes: list[str]) -> str:
+def report(rows: list[dict], notes: list[str], extra: list[str]) -> str:
     """One Markdown table of every profile and model, all and settled samples side by side."""
     lines = [f"date {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC, "
              f"{platform.node()}, python {platform.python_version()}", "",
@@ -198,7 +240,7 @@ def report(rows: list[dict], notes: list[str]) -> str:
                          + f" | {closable} | "
                          + ("-" if r["solves"] is None else str(r["solves"])) + " | "
                          + ("-" if r["time_s"] is None else f"{r['time_s']:.1f}") + " |")
-    lines += ["", *[f"- {n}" for n in notes]]
+    lines += ["", *[f"- {n}" for n in notes], "", *extra]
     return "\n".join(lines)
 
 
@@ -210,6 +252,9 @@ def main() -> None:
     parser.add_argument("--variants", action="store_true",
                         help="also the scale fitted on longer holds, after the first load "
                              "cycles and on the hysteresis midline (no solve)")
+    parser.add_argument("--parts", action="store_true",
+                        help="also score against the truth with one bench effect off at a "
+                             "time (profiles other than default)")
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--thetas", default=None,
                         help="score at these unseen angles only, deg (comma list; default all "
@@ -217,12 +262,14 @@ def main() -> None:
     args = parser.parse_args()
     only = None if args.thetas is None else [float(t) for t in args.thetas.split(",")]
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(name)s: %(message)s")
-    rows, notes = [], []
+    rows, notes, extra = [], [], []
     for profile in args.profiles.split(","):
-        r, n = run_profile(profile, args.nonlinear, args.variants, args.workers, only)
+        r, n, e = run_profile(profile, args.nonlinear, args.variants, args.parts, args.workers,
+                           only)
         rows += r
         notes += n
-    print(report(rows, notes))
+        extra += e
+    print(report(rows, notes, extra))
 
 
 if __name__ == "__main__":
