@@ -21,8 +21,8 @@ Rows:
 - ``--variants``: the same scale-only calibration fitted on other subsets of the settled
   training samples (what it would take to fit a stabilised or a hysteresis-midline material):
   ``holds >= 4 s`` (better settled), ``from step 6`` (after the first load cycles: Mullins
-  softening mostly done) and ``rising = falling`` (as many settled samples after a rising step as
-  after a falling one at each angle: the hysteresis midline);
+  softening mostly done) and ``rising = falling`` (as many steps after a rising command as after
+  a falling one at each angle, then the settled ones of those: the hysteresis midline);
 - ``--parts``: what limits the closure: the same calibration and the nominal FEA scored again
   against the truth with one bench effect switched off at a time (per-print variation,
   hysteresis, Mullins, rate-dependent settling, all settling and creep), a second table;
@@ -113,9 +113,8 @@ def training_variants(train: pd.DataFrame) -> dict[str, tuple[pd.DataFrame, floa
     the default, and (``--variants``) a stabilised or a hysteresis-midline fit."""
     train = train.sort_values(["sequence_id", "step"])
     rising = train.groupby("sequence_id")["pressure_mpa"].diff().fillna(train["pressure_mpa"]) > 0
-    settled = train[(train["hold_s"] >= 2.0) & (train["pressure_mpa"] > 0)]
-    balanced = []
-    for _, g in settled.groupby("theta_deg", sort=True):
+    balanced = []  # of the steps, before calibrate keeps the settled ones (holds are drawn
+    for _, g in train.groupby("theta_deg", sort=True):  # independently of the direction)
         up, down = g[rising.loc[g.index]], g[~rising.loc[g.index]]
         n = min(len(up), len(down))
         balanced += [up.sample(n, random_state=0), down.sample(n, random_state=0)]
