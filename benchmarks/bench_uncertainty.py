@@ -80,7 +80,7 @@ def run_profile(profile: str, args) -> list[dict]:
     truth = bench_truth_data(meta, test, UNSEEN)
     Xt, Yt, Tt, _ = sequences_of(truth)
     rows = []
-    for e in entries(args.members, args.calibrated):
+    for e in [] if args.lstm_only else entries(args.members, args.calibrated):
         e = resolve_entry(e, meta)
         t0 = time.perf_counter()
         (s,) = train_entry(e, X, Y, T, seed=args.seed)
@@ -106,6 +106,7 @@ def main() -> int:
     ap.add_argument("--lstm-members", type=int, default=4)
     ap.add_argument("--calibrated", action="store_true",
                     help="also the hybrid on the calibrated prior (studies.calibration)")
+    ap.add_argument("--lstm-only", action="store_true", help="only the LSTM ensemble")
     ap.add_argument("--seed", type=int, default=42)
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s",
