@@ -35,10 +35,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from esn import load_model
     from studies.atomic import check_writable
     from studies.commands.fea_dataset import fea_settings
     from studies.generalisation import GeneralisationConfig, compare_at_theta
+    from studies.surrogate_files import load_model_file
 
     out = args.out or Path("out") / f"compare-{args.theta:g}.png"
     check_writable(out, flag="--out", suffixes=(".png",))
@@ -58,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     mesh, solver = fea_settings(args, base.mesh, base.solver, design=design)
     cfg = dataclasses.replace(base, **overrides, mesh=mesh, solver=solver, design=design,
                               material=args.material)
-    scores = compare_at_theta(load_model(args.model), args.model.stem, cfg, out)
+    scores = compare_at_theta(load_model_file(args.model), args.model.stem, cfg, out)
     print(f"{args.model.stem} vs FEA at theta = {args.theta:g} deg (test pressure sequences):")
     print(scores[["axis", "rmse_mm", "nrmse", "max_abs_mm"]].round(3).to_string(index=False))
     print(f"plot: {out}")
