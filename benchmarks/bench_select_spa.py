@@ -6,8 +6,8 @@ virtual bench). :func:`esn.select_model` searches ESNs (families ``esn``: the se
 at rest, as the study scores them, so there is no warm-up and no ARX) by 4-fold CV over the
 train sequences. The winner and the study's saved ESNs (``--study-models``, the ``models``
 folder of ``spatwin study generalisation --quick --out DIR``) are then scored the same way:
-free run from rest on the 16 test sequences, against the recorded tip (``experiment``) and the
-bench's noise-free truth (``bench-truth``).
+free run from rest on the 16 test sequences, against the bench's noisy camera recording
+(``bench``) and its noise-free truth (``bench-truth``).
 
     .venv/bin/spatwin study generalisation --quick --out /tmp/gen
     .venv/bin/python benchmarks/bench_select_spa.py --study-models /tmp/gen/models
@@ -67,7 +67,7 @@ def main() -> int:
           "machine SHARED with other jobs. Data: studies/data/bench.parquet (SYNTHETIC virtual "
           f"bench), {len(X)} train / {len(X_test)} test sequences; free run from rest; RMSE "
           "(mm) x / y / z on the test split.\n")
-    print("| model | experiment (recorded) | bench-truth |")
+    print("| model | bench recording (synthetic, noisy) | bench-truth |")
     print("|---|---|---|")
     for name, model in models.items():
         pred = model.predict(X_test)
