@@ -49,6 +49,15 @@ BENCHES = (
                     "--out", str(OUT / "sweep_results.json")),
           ("--thetas", "60,120", "--workers", "1", "--order", "1", "--mesh-size", "8",
            "--out", str(OUT / "sweep_results.json"))),
+    Bench("cad_roundtrip", ("--sizes", "6,4"), ("--sizes", "6")),
+    Bench("calibration", ("--variants", "--parts"), ("--profiles", "default")),
+    Bench("hybrid", (), ("--profiles", "default", "--sizes", "100")),
+    Bench("uncertainty", (), None),
+    Bench("inverse", (), ("--n-static", "3", "--n-design", "2", "--n-track", "2")),
+    Bench("alarms", (), ("--thetas", "60,120", "--seeds", "1")),
+    Bench("stiffening", (), ("--thetas", "90", "--seeds", "1")),
+    Bench("stream", ("--minutes", "10"), ("--minutes", "0.2")),
+    Bench("softarm", (), ("--quick",)),
 )
 
 
