@@ -31,7 +31,13 @@ from geometry.cad_body import CAD_SUFFIXES, CADBody, CADImportError, CADTransfor
 from geometry.cad_groups import split_boundary, touching_pairs
 from geometry.cad_msh import read_msh
 from geometry.estimate import check_volume_mesh_size
-from geometry.meshing import MESHER_VERSION, MeshSettings, _extract, _gmsh_model, _set_options
+from geometry.meshing import (
+    MESHER_VERSION,
+    MeshSettings,
+    _gmsh_model,
+    generate_volume_mesh,
+    mesh_meta,
+)
 from geometry.spamesh import SPAMesh, _linear_triangles
 from geometry.store import load_spamesh, save_spamesh
 
@@ -118,28 +124,11 @@ def import_cad(body: CADBody, settings: MeshSettings | None = None,
                 check_volume_mesh_size(volume_mm3, settings.size_mm,
                                        settings.wall_size_mm, max_elements)
             shift_mm = _clamp_centre_mm(tags.clamp)
-            _set_options(None, settings, tags)  # the design is not used for the options
-            gmsh.model.mesh.generate(3)
-            if settings.order == 2:
-                gmsh.model.mesh.setOrder(2)
-            mesh, min_sicn = _extract(tags, settings.order)
+            mesh, min_sicn = generate_volume_mesh(tags, settings, None)
         mesh.points = mesh.points - shift_mm * 1e-3
-    meta = {
-        "n_nodes": int(len(mesh.points)),
-        "n_tets": int(len(mesh.cells[0].data)),
-        "n_facets": int(len(mesh.cells[1].data)),
-        "min_sicn": float(min_sicn),
-        "mesh_time_s": time.perf_counter() - t0,
-        "wall_size_mm": settings.wall_size_for(None),
-        "gmsh_version": gmsh.__version__,
-        "mesher_version": MESHER_VERSION,
-        "design_hash": body.content_hash(),
-        "settings_hash": settings.content_hash(),
-        "cad_hash": body.sha256,
-        "cad_kind": body.kind,
-        "frame_shift_mm": [float(v) for v in shift_mm],
-        "cache_hit": False,
-    }
+    meta = mesh_meta(mesh, min_sicn, t0, settings, body)
+    meta.update(cad_hash=body.sha256, cad_kind=body.kind,
+                frame_shift_mm=[float(v) for v in shift_mm])
     logger.info("imported %s: %d nodes, %d tets in %.1f s", body.path, meta["n_nodes"],
                 meta["n_tets"], meta["mesh_time_s"])
     spa = CADMesh(mesh=mesh, design=body, settings=settings, meta=meta)

@@ -126,24 +126,8 @@ def mesh_design(
     t0 = time.perf_counter()
     with _gmsh_model("spa"):
         tags = build_solid(design)
-        _set_options(design, settings, tags)
-        gmsh.model.mesh.generate(3)
-        if settings.order == 2:
-            gmsh.model.mesh.setOrder(2)
-        mesh, min_sicn = _extract(tags, settings.order)
-    meta = {
-        "n_nodes": int(len(mesh.points)),
-        "n_tets": int(len(mesh.cells[0].data)),
-        "n_facets": int(len(mesh.cells[1].data)),
-        "min_sicn": float(min_sicn),
-        "mesh_time_s": time.perf_counter() - t0,
-        "wall_size_mm": settings.wall_size_for(design),
-        "gmsh_version": gmsh.__version__,
-        "mesher_version": MESHER_VERSION,
-        "design_hash": design.content_hash(),
-        "settings_hash": settings.content_hash(),
-        "cache_hit": False,
-    }
+        mesh, min_sicn = generate_volume_mesh(tags, settings, design)
+    meta = mesh_meta(mesh, min_sicn, t0, settings, design)
     logger.info(
         "meshed theta=%g: %d nodes, %d tets, minSICN %.3f in %.1f s",
         design.theta_deg,
@@ -200,6 +184,38 @@ def _set_options(design: SPADesign, settings: MeshSettings, tags: SolidTags) -> 
         field.setNumber(thr, "DistMax", settings.size_mm)
         field.setAsBackgroundMesh(thr)
 
+
+
+def generate_volume_mesh(tags: SolidTags, settings: MeshSettings,
+                         design: SPADesign | None) -> tuple[meshio.Mesh, float]:
+    """Mesh the solid in the current gmsh model; ``(mesh in metres, min SICN)``.
+
+    ``design`` sizes the cavity walls (None: ``settings.wall_size_mm`` or the global size).
+    """
+    _set_options(design, settings, tags)
+    gmsh.model.mesh.generate(3)
+    if settings.order == 2:
+        gmsh.model.mesh.setOrder(2)
+    return _extract(tags, settings.order)
+
+
+def mesh_meta(mesh: meshio.Mesh, min_sicn: float, t0: float, settings: MeshSettings,
+              design) -> dict:
+    """The metadata every mesh carries: counts, quality, time since ``t0`` (s), versions and
+    the hashes of ``design`` (an `SPADesign` or any body with ``content_hash()``) and settings."""
+    return {
+        "n_nodes": int(len(mesh.points)),
+        "n_tets": int(len(mesh.cells[0].data)),
+        "n_facets": int(len(mesh.cells[1].data)),
+        "min_sicn": float(min_sicn),
+        "mesh_time_s": time.perf_counter() - t0,
+        "wall_size_mm": settings.wall_size_for(design if isinstance(design, SPADesign) else None),
+        "gmsh_version": gmsh.__version__,
+        "mesher_version": MESHER_VERSION,
+        "design_hash": design.content_hash(),
+        "settings_hash": settings.content_hash(),
+        "cache_hit": False,
+    }
 
 def _extract(tags: SolidTags, order: int) -> tuple[meshio.Mesh, float]:
     """Body tets and tagged boundary facets as a meshio mesh in metres; also min SICN."""
