@@ -23,6 +23,14 @@ the recordings.
 
     .venv/bin/python benchmarks/bench_hybrid.py --profiles hard default
 
+``--rest-zero estimate`` (issue 17's experiment) subtracts the tracker zero error estimated
+from the training recordings (:func:`studies.calibration.rest_zero_offset`: the recorded rest
+minus the FEA rest, averaged over the printed angles) from the training recordings before
+EVERY model is trained, and adds a reference: the average print seen by the camera, minus that
+offset. ``--rest-zero oracle`` subtracts the bench's own camera bias at the FEA rest tip
+instead (known only on a bench: what a perfect zeroing would give). Without the flag the
+numbers are the ones of before.
+
 Prints a Markdown section for benchmarks/RESULTS.md.
 """
 
@@ -37,12 +45,16 @@ import time
 import numpy as np
 
 from studies.bench_params import PRINTED_THETAS_DEG
+from studies.calibration import rest_zero_offset, rest_zeroed
 from studies.generalisation import THETAS_DEG, GeneralisationConfig
 from studies.scoring import sequences_of
+from studies.shipped import bench_curves
 from studies.study_sources import bench_truth_data, load_experiment
 from studies.surrogates import ModelEntry, train_entry
 
 UNSEEN = tuple(t for t in THETAS_DEG if t not in PRINTED_THETAS_DEG)
+#: The ``--rest-zero`` choices (see :func:`rest_zero`).
+REST_ZERO = ("estimate", "oracle")
 
 
 def entries(args) -> tuple[list[ModelEntry], list[ModelEntry]]:
@@ -58,12 +70,12 @@ def entries(args) -> tuple[list[ModelEntry], list[ModelEntry]]:
     return pure, hybrids
 
 
-def floors(meta: dict, test, unseen) -> dict[str, np.ndarray]:
-    """RMSE (3,) mm against the truth of the two references of the module docstring."""
+def floors(meta: dict, test, unseen, zero_mm=None) -> dict[str, np.ndarray]:
+    """RMSE (3,) mm against the truth of the two references of the module docstring (and,
+    with ``zero_mm`` (3,) mm, of the camera's view minus that rest-zero offset)."""
     import dataclasses
 
     from studies.bench import bench_settings, bench_truth, camera_frame
-    from studies.shipped import bench_curves
 
     interp = bench_curves(meta, meta["path"])
     params, effects, seed = bench_settings(meta)
@@ -78,7 +90,30 @@ def floors(meta: dict, test, unseen) -> dict[str, np.ndarray]:
             mean = bench_truth(*args, profile=average, seed=seed)
             err["average print (true frame)"].append(mean - truth)
             err["average print seen by the camera"].append(camera_frame(mean, effects) - truth)
+            if zero_mm is not None:
+                err.setdefault("average print seen by the camera, rest-zeroed", []).append(
+                    camera_frame(mean, effects) - zero_mm - truth)
     return {k: np.sqrt(np.mean(np.concatenate(v) ** 2, axis=0)) for k, v in err.items()}
+
+
+def rest_zero(kind: str | None, train, meta: dict):
+    """``train`` with the rest-zero offset (3,) mm of ``kind`` subtracted, and that offset
+    (``None``: ``train`` as it is and no offset; ``"estimate"``: from the recordings,
+    :func:`studies.calibration.rest_zero_offset`; ``"oracle"``: the bench's camera bias at the
+    FEA rest tip)."""
+    if kind is None:
+        return train, None
+    from studies.bench import bench_settings, camera_frame
+
+    curves = bench_curves(meta, meta["path"])
+    if kind == "estimate":
+        zero = rest_zero_offset(train, curves)
+    else:
+        rest = curves.tip_at(float(train["theta_deg"].iloc[0]), [0.0])
+        zero = (camera_frame(rest, bench_settings(meta)[1]) - rest)[0]
+    logging.info("rest-zero (%s) offset %s mm subtracted from the training recordings", kind,
+                 zero.round(3))
+    return rest_zeroed(train, zero), zero
 
 
 def run_profile(profile: str, args) -> tuple[dict, dict, dict]:
@@ -86,9 +121,10 @@ def run_profile(profile: str, args) -> tuple[dict, dict, dict]:
     cfg = GeneralisationConfig(bench_profile=profile, progress=False)
     exp, meta = load_experiment(cfg)
     train, test = exp[exp["split"] == "train"], exp[exp["split"] == "test"]
+    train, zero = rest_zero(args.rest_zero, train, meta)
     X, Y, T, _ = sequences_of(train)
     Xt, Yt, Tt, _ = sequences_of(bench_truth_data(meta, test, UNSEEN))
-    rmse, times, info = floors(meta, test, UNSEEN), {}, {}
+    rmse, times, info = floors(meta, test, UNSEEN, zero), {}, {"rest-zero offset": zero}
     pure, hybrids = entries(args)
     for e in pure + hybrids:
         t0 = time.perf_counter()
@@ -109,6 +145,10 @@ def main() -> int:
     ap.add_argument("--trials", type=int, default=8)
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--seed", type=int, default=42)
+    ap.add_argument("--rest-zero", choices=REST_ZERO, default=None,
+                    help="subtract a rest-zero offset from the training recordings of every "
+                         "model: estimated from them (studies.calibration.rest_zero_offset) "
+                         "or the bench's own camera bias at rest (oracle)")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s",
                         stream=sys.stderr)
@@ -122,6 +162,10 @@ def main() -> int:
         rmse, times, info = run_profile(profile, args)
         best = np.min([rmse[n] for n in pure_names], axis=0)
         print(f"### profile `{profile}`\n")
+        if info["rest-zero offset"] is not None:
+            print(f"Rest-zero offset ({args.rest_zero}) subtracted from the training "
+                  "recordings: "
+                  + " / ".join(f"{v:+.3f}" for v in info["rest-zero offset"]) + " mm.\n")
         print("| model | RMSE x / y / z (mm) | ratio x / y / z | train (s) | chosen |")
         print("|---|---|---|---|---|")
         for name, r in rmse.items():

@@ -16,6 +16,11 @@ entries take no ensemble) with ``--lstm-members`` members.
 
     .venv/bin/python benchmarks/bench_uncertainty.py --profiles default hard
 
+``--rest-zero estimate|oracle`` (issue 17's experiment) subtracts the tracker zero error
+estimated from the training recordings (:func:`studies.calibration.rest_zero_offset`), or the
+bench's own camera bias at rest, from the training recordings of every model before training
+(``bench_hybrid.rest_zero``); without it the numbers are the ones of before.
+
 Prints a Markdown section for benchmarks/RESULTS.md.
 """
 
@@ -28,6 +33,7 @@ import sys
 import time
 
 import numpy as np
+from bench_hybrid import REST_ZERO, rest_zero
 
 from studies.bench_params import PRINTED_THETAS_DEG
 from studies.generalisation import THETAS_DEG, GeneralisationConfig
@@ -76,6 +82,7 @@ def run_profile(profile: str, args) -> list[dict]:
     cfg = GeneralisationConfig(bench_profile=profile, progress=False)
     exp, meta = load_experiment(cfg)
     train, test = exp[exp["split"] == "train"], exp[exp["split"] == "test"]
+    train, _ = rest_zero(args.rest_zero, train, meta)
     X, Y, T, _ = sequences_of(train)
     truth = bench_truth_data(meta, test, UNSEEN)
     Xt, Yt, Tt, _ = sequences_of(truth)
@@ -108,6 +115,9 @@ def main() -> int:
                     help="also the hybrid on the calibrated prior (studies.calibration)")
     ap.add_argument("--lstm-only", action="store_true", help="only the LSTM ensemble")
     ap.add_argument("--seed", type=int, default=42)
+    ap.add_argument("--rest-zero", choices=REST_ZERO, default=None,
+                    help="subtract a rest-zero offset from the training recordings of every "
+                         "model (bench_hybrid.rest_zero)")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s",
                         stream=sys.stderr)

@@ -66,7 +66,8 @@ from studies.curves import AngleInterpolatedCurves, CurveLike
 from studies.errors import StudiesError
 
 __all__ = ["CALIBRATION_PARAMS", "Calibration", "CalibrationError", "ScaledCurve", "calibrate",
-           "calibrated_material", "position_rmse", "settled_rows"]
+           "calibrated_material", "position_rmse", "rest_zero_offset", "rest_zeroed",
+           "settled_rows"]
 
 logger = logging.getLogger(__name__)
 
@@ -373,3 +374,53 @@ def calibrate(
         curves=AngleInterpolatedCurves({t: ScaledCurve(c, fit.scale)
                                         for t, c in family.items()}),
         history=history)
+
+
+def rest_zero_offset(recordings: pd.DataFrame,
+                     curves: AngleInterpolatedCurves | Mapping[float, CurveLike], *,
+                     min_hold_s: float = 2.0) -> NDArray:
+    """The tracker's zero error (3,) mm, estimated as a lab zeroing it at the rest pose would.
+
+    At every printed angle the settled recordings are fitted by the FEA curve of one common
+    stiffness scale plus a tip offset of that angle (the fit of :func:`calibrate`, no solve):
+    the offset is the recorded rest minus the FEA rest (the curve at 0 MPa), i.e. the
+    tracker's zero error plus that print's own offset. The estimate is their mean over the
+    printed angles. It ASSUMES that the prints' own offsets average to zero over the printed
+    angles and that the FEA rest pose is the true one; what the scaled FEA cannot follow
+    (dynamics, a warp of the curve's shape) leaks into it too. Subtract it from the
+    recordings with :func:`rest_zeroed`.
+
+    Parameters
+    ----------
+    recordings
+        Tidy recordings at the printed angles (:func:`settled_rows` picks the settled
+        samples), mm and MPa.
+    curves
+        The nominal FEA curves at (at least) the recorded angles, keyed by angle or an
+        :class:`AngleInterpolatedCurves`.
+    min_hold_s
+        Shortest hold whose end counts as settled, s.
+
+    Returns
+    -------
+    numpy.ndarray
+        The offset (3,) mm in x, y, z (recorded minus true frame, at the rest pose).
+    """
+    known = _curves_of(curves)
+    rows = settled_rows(recordings, min_hold_s=min_hold_s)
+    printed = _printed_angles(rows, known)
+    fit = _fit_scale({t: known[t] for t in printed}, rows, 1.0, fit_offsets=True)
+    offset = fit.offsets.mean(axis=0)
+    logger.info("rest-zero offset %s mm (mean of %d printed angles' offsets)",
+                np.round(offset, 3), len(printed))
+    return offset
+
+
+def rest_zeroed(recordings: pd.DataFrame, offset_mm: ArrayLike) -> pd.DataFrame:
+    """A copy of ``recordings`` with ``offset_mm`` (3,) mm subtracted from ``x_mm, y_mm,
+    z_mm`` (e.g. :func:`rest_zero_offset`'s estimate; other columns, the truth among them,
+    are kept)."""
+    out = recordings.copy()
+    out[list(_POSITION)] = out[list(_POSITION)].to_numpy(dtype=float) - np.asarray(
+        offset_mm, dtype=float)
+    return out

@@ -18,6 +18,8 @@ from studies.calibration import (
     ScaledCurve,
     calibrate,
     calibrated_material,
+    rest_zero_offset,
+    rest_zeroed,
     settled_rows,
 )
 from studies.calibration_solves import stable_ratio_bracket
@@ -307,3 +309,44 @@ def test_cli_calibrate_names_a_split_the_data_does_not_have(tmp_path, capsys):
     assert main(["calibrate", "--data", str(bench_dataset_path()), "--split", "tran",
                  "--out", str(tmp_path / "m.json")]) == 2
     assert "no row has split 'tran'; its splits are test, train" in capsys.readouterr().err
+
+
+def test_rest_zero_offset_recovers_a_tracker_zero_error_when_the_prints_offsets_average_out(
+        nominal):
+    """A stiffer material seen through a shifted tracker, the prints' own offsets summing to
+    zero over the printed angles: the estimate is the shift, exactly; subtracting it gives the
+    true-frame recordings back."""
+    zero = np.array([0.8, 0.2, -0.4])
+    prints = np.array([[0.3, -0.2, 0.1], [0.0, 0.4, -0.3], [-0.2, 0.0, 0.2], [-0.1, -0.2, 0.0]])
+    true = _recordings(nominal, 1.18, prints)
+    seen = rest_zeroed(true, -zero)
+    np.testing.assert_allclose(rest_zero_offset(seen, nominal), zero, atol=1e-6)
+    back = rest_zeroed(seen, rest_zero_offset(seen, nominal))
+    np.testing.assert_allclose(back[["x_mm", "y_mm", "z_mm"]], true[["x_mm", "y_mm", "z_mm"]],
+                               atol=1e-6)
+
+
+def test_rest_zero_offset_on_the_hard_bench_finds_its_camera_bias_at_rest():
+    """On the hard bench's training split (synthetic) the estimate minus the same estimate on
+    the truth columns is the camera's bias at the rest tip (scale, rotation and offset of
+    ``camera_frame`` at (140, 0, 0) mm: +0.86 / +0.17 / -0.36 mm) within 0.05 mm; the estimate
+    itself is within 0.1 mm of it in x, but 0.6 mm off in z: the scaled FEA's misfit of the
+    hard profile's dynamics (Mullins, rate-dependent settling) leaks into it."""
+    from studies.bench import camera_frame
+
+    path = bench_dataset_path("hard")
+    df, meta = read_dataset(path)
+    train = df[df["split"] == "train"]
+    curves = bench_curves(meta, path)
+    _, effects, _ = bench_settings(meta)
+    rest = curves.tip_at(90.0, [0.0])
+    camera = (camera_frame(rest, effects) - rest)[0]
+    found = rest_zero_offset(train, curves)
+    truth = train.drop(columns=["x_mm", "y_mm", "z_mm"]).rename(
+        columns={f"{a}_true_mm": f"{a}_mm" for a in "xyz"})
+    np.testing.assert_allclose(found - rest_zero_offset(truth, curves), camera, atol=0.05)
+    assert abs(found[0] - camera[0]) < 0.1
+    assert 0.4 < camera[2] - found[2] < 0.7
+    # the default bench has no camera bias: the estimate is within 0.1 mm of zero
+    df0, meta0 = read_dataset(bench_dataset_path())
+    assert np.abs(rest_zero_offset(df0[df0["split"] == "train"], curves)).max() < 0.1
