@@ -1,16 +1,20 @@
-"""Large bending: the ``large-bending`` design preset with the NinjaFlex 85A fit, 0 -> 0.6 MPa.
+"""Large bending: the ``large-bending`` design preset with the NinjaFlex 85A fit, 0 -> p_max.
 
-One case per (theta, mesh size), each in its own process (one at a time: the machine is
-shared). Records the wall time of the curve (`fea.curve.response_curve`, no cache), DOFs,
-Newton iterations, the tip travel at p_max, the tip angles (``bend_deg``, ``twist_deg`` and
-the whole rotation angle of the tip face), the smallest ``J`` over every element's quadrature
-points at every level, and the wall-stress limit of `fea.pressure_limit`. With two or more
-sizes at one angle it prints the relative change of the tip travel between the two finest
-(and a Richardson estimate with three). Results are appended as JSON lines to ``--out``::
+``p_max`` is the preset's (`fea.presets.DESIGN_P_MAX_MPA`: 1.1 MPa), levels every ``--step``
+MPa; ``--preset default`` times the default design (TPU_95A, 0.6 MPa) the same way, for a
+ratio under the same load. One case per (theta, mesh), each in its own process (one at a
+time: the machine is shared); ``--sizes 4,3:2`` is a 4 mm mesh and a 3 mm one with 2 mm
+elements on the cavity walls (``MeshSettings.wall_size_mm``). Records the wall time of the
+curve (mesh + solve + curve, no cache), DOFs, Newton iterations, the tip travel at p_max, the
+tip angles (``bend_deg``, ``twist_deg`` and the whole rotation angle of the tip face), the
+smallest ``J`` over every element's quadrature points at every level, and the wall-stress
+limit of `fea.pressure_limit`. With two or more meshes at one angle it prints the relative
+change of the tip travel between the two finest (and a Richardson estimate with three).
+Results are appended as JSON lines to ``--out``::
 
-    .venv/bin/python benchmarks/bench_large_bending.py --thetas 90,35,145 --sizes 6 \\
+    .venv/bin/python benchmarks/bench_large_bending.py --thetas 90,35,145 --sizes 4 \\
         --out /tmp/large_bending.jsonl
-    .venv/bin/python benchmarks/bench_large_bending.py --thetas 90 --sizes 6,4.5 \\
+    .venv/bin/python benchmarks/bench_large_bending.py --thetas 90 --sizes 6,4,3:2 \\
         --out /tmp/large_bending.jsonl
 """
 
@@ -25,8 +29,6 @@ from pathlib import Path
 
 import numpy as np
 
-PRESET = "large-bending"
-
 
 def run_case(case: dict) -> dict:
     """Solve one curve in this process and return its measurements."""
@@ -35,11 +37,11 @@ def run_case(case: dict) -> dict:
     from fea.pressure_limit import max_pressure_mpa
     from geometry import MeshSettings, design_preset, mesh_design
 
-    design = design_preset(PRESET, theta_deg=case["theta_deg"])
-    material = getattr(presets, presets.DESIGN_MATERIALS[PRESET])
-    mesh = MeshSettings(size_mm=case["size_mm"])
+    design = design_preset(case["preset"], theta_deg=case["theta_deg"])
+    material = getattr(presets, presets.DESIGN_MATERIALS[case["preset"]])
+    mesh = MeshSettings(size_mm=case["size_mm"], wall_size_mm=case["wall_size_mm"])
     solver = SolverSettings()
-    pressures = curve_pressures_mpa(case["p_max_mpa"], 0.05)
+    pressures = curve_pressures_mpa(case["p_max_mpa"], case["step_mpa"])
     t0 = time.perf_counter()
     spa = mesh_design(design, mesh)
     res = solve(spa, material, pressures[1:] * 1e6, settings=solver)
@@ -74,19 +76,31 @@ def _tip_rotations(res) -> np.ndarray:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--preset", default="large-bending",
+                    help="design preset (``default``: the reference, side by side)")
     ap.add_argument("--thetas", default="90,35,145")
-    ap.add_argument("--sizes", default="6")
-    ap.add_argument("--p-max", type=float, default=0.6)
+    ap.add_argument("--sizes", default="4",
+                    help="mesh sizes, mm, comma-separated; SIZE:WALL also sets wall_size_mm")
+    ap.add_argument("--p-max", type=float, default=None,
+                    help="MPa (default: the preset's, fea.presets.DESIGN_P_MAX_MPA)")
+    ap.add_argument("--step", type=float, default=0.1, help="spacing of the levels, MPa")
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--case", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.case:
         print(json.dumps(run_case(json.loads(args.case))))
         return 0
+    from fea.presets import DESIGN_P_MAX_MPA
+
+    p_max = DESIGN_P_MAX_MPA[args.preset] if args.p_max is None else args.p_max
+    meshes = [(float(a), float(b[0]) if b else None)
+              for a, *b in (s.split(":") for s in args.sizes.split(","))]
     rows = []
     for theta in (float(t) for t in args.thetas.split(",")):
-        for size in (float(s) for s in args.sizes.split(",")):
-            case = {"theta_deg": theta, "size_mm": size, "p_max_mpa": args.p_max,
+        for size, wall_size in meshes:
+            case = {"preset": args.preset, "theta_deg": theta, "size_mm": size,
+                    "wall_size_mm": wall_size,
+                    "p_max_mpa": p_max, "step_mpa": args.step,
                     "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
                     "load_before": Path("/proc/loadavg").read_text().split()[:3]}
             proc = subprocess.run([sys.executable, __file__, "--out", str(args.out), "--case",
@@ -97,7 +111,8 @@ def main(argv: list[str] | None = None) -> int:
             rows.append(row)
             with args.out.open("a") as fh:
                 fh.write(json.dumps(row) + "\n")
-            print(f"theta {theta:g} size {size:g}: {row.get('summary', row.get('error'))}; "
+            print(f"theta {theta:g} size {size:g} wall {wall_size}: "
+                  f"{row.get('summary', row.get('error'))}; "
                   f"travel {row.get('travel_mm')}, bend {row.get('bend_deg', [None])[-1]}, "
                   f"twist {row.get('twist_deg', [None])[-1]}, min J {row.get('min_J')}",
                   flush=True)
@@ -106,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
         if "travel_norm_mm" in r:
             by_theta.setdefault(r["theta_deg"], []).append(r)
     for theta, rs in by_theta.items():
-        rs.sort(key=lambda r: r["size_mm"])
+        rs.sort(key=lambda r: (r["size_mm"], r["wall_size_mm"] or r["size_mm"]))
         if len(rs) >= 2:
             a, b = (np.asarray(r["travel_mm"]) for r in rs[:2])
             print(f"theta {theta:g}: tip travel change {rs[1]['size_mm']:g} -> "

@@ -1,18 +1,20 @@
 """Named designs: ``--design NAME`` on the command line, `design_preset` in code.
 
 A preset fixes every dimension but ``theta_deg``. ``"default"`` is :class:`SPADesign`'s
-defaults. ``"large-bending"`` is a PneuNet-like actuator that bends past 90 deg within the
-study's 0.6 MPa with the soft NinjaFlex 85A fit (``fea.presets.LARGE_BENDING`` pairs the
-two): 0.6 mm side and top walls, chambers 25.4 mm tall on a 3 mm strain-limiting base (a
-thinner 1.5 mm base stretched and bent less), 17 chambers on a 7.6 mm pitch over 160 mm.
-Measured at theta = 90 and 0.6 MPa (benchmarks/RESULTS.md, "Large bending"): tip rotation
-92 / 98 / 109 deg and x travel -47 / -55 / -69 mm at ``MeshSettings(size_mm=6 / 4.5 / 3)``.
-NOT mesh-converged: the 0.6 mm walls get one quadratic element through their thickness and
-each refinement bends them more (3 mm is 11 % above 4.5 mm in tip travel). At theta = 35 and
-145 the tip twists (+-135 deg) more than it bends (10 deg; x travel -9 mm, 6 mm mesh).
+defaults. ``"large-bending"`` is a PneuNet-like actuator made to bend past 90 deg with the
+soft NinjaFlex 85A fit at its own maximum pressure (``fea.presets``: ``DESIGN_MATERIALS`` and
+``DESIGN_P_MAX_MPA`` pair it with TPU_85A_NINJAFLEX and 1.1 MPa, inside the wall-stress
+limit of `fea.pressure_limit`, 3.97 MPa at theta = 90): 160 x 20 x 30 mm, 1.0 mm side and
+top walls (the default design's, where H3's 0.6 mm walls got one element through their
+thickness), 16 chambers 6 x 18 x 25 mm on an 8 mm pitch (2 mm walls between them) over a
+3 mm strain-limiting base. Measured at theta = 90 and 1.1 MPa (benchmarks/RESULTS.md,
+"Large bending with 1.0 mm walls"): tip rotation 102 / 113 deg and x travel -58 / -72 mm at
+``MeshSettings(size_mm=6 / 4)``, no inverted element. NOT mesh-converged within 2 %: the
+bend grows faster than linearly with the pressure (37 deg at 0.6 MPa, 85-93 at 1.0 MPa), and
+the mesh difference grows with it (3 % at 0.6 MPa, 10 % at 1.1 MPa from 6 to 4 mm).
 
 >>> design_preset("large-bending", theta_deg=60.0).wall_thickness_mm
-0.6
+1.0
 >>> design_preset("default") == SPADesign()
 True
 """
@@ -33,10 +35,10 @@ DESIGN_PRESETS: dict[str, dict[str, float]] = {
         "length_mm": 160.0,
         "height_mm": 30.0,
         "base_thickness_mm": 3.0,
-        "wall_thickness_mm": 0.6,
-        "n_chambers": 17,
-        "chamber_gap_mm": 1.6,
-        "chamber_height_mm": 25.4,
+        "wall_thickness_mm": 1.0,
+        "n_chambers": 16,
+        "chamber_gap_mm": 2.0,
+        "chamber_height_mm": 25.0,
     },
 }
 

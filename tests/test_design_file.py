@@ -178,18 +178,21 @@ def test_a_wrong_study_design_names_the_key(design, match):
 
 
 def test_study_command_flags_override_the_configuration_design(tmp_path):
+    from geometry.presets import DESIGN_PRESETS
     from studies.cli import build_parser
     from studies.commands.study import _config
 
     toml = tmp_path / "s.toml"
     toml.write_text('design = "large-bending"\n[angles]\nscore = "35:145:55"\n')
     args = build_parser().parse_args(["study", "run", str(toml), "--out", str(tmp_path / "o"),
-                                      "--n-chambers", "16", "--material", "TPU_85A_NINJAFLEX"])
+                                      "--n-chambers", "15", "--material", "TPU_85A_NINJAFLEX"])
     cfg = _config(args)
-    assert cfg.design.n_chambers == 16 and cfg.design.wall_thickness_mm == 0.6
+    preset = DESIGN_PRESETS["large-bending"]
+    assert cfg.design.n_chambers == 15 != preset["n_chambers"]
+    assert cfg.design.wall_thickness_mm == preset["wall_thickness_mm"]
     assert cfg.material == "TPU_85A_NINJAFLEX"
     args = build_parser().parse_args(["study", "run", str(toml), "--out", str(tmp_path / "o")])
-    assert _config(args).design.n_chambers == 17
+    assert _config(args).design.n_chambers == preset["n_chambers"]
 
 
 # ---------------------------------------------------------------- the design reaches the FEA
@@ -245,6 +248,7 @@ def test_fea_dataset_keys_its_cache_and_metadata_by_design_and_material(tmp_path
 
 
 def test_bench_and_twin_table_solve_the_given_design(tmp_path, recorded):
+    from geometry.presets import DESIGN_PRESETS
     from studies.schema import read_dataset
 
     mat_path, soft = _material_file(tmp_path)
@@ -252,10 +256,11 @@ def test_bench_and_twin_table_solve_the_given_design(tmp_path, recorded):
     assert cli.main(["bench", "--out", str(out), "--cache-dir", str(tmp_path / "c"),
                      "--curve-thetas", "35:145:55", "--design", "large-bending",
                      "--material", str(mat_path), "--no-progress"]) == 0
-    assert {d.wall_thickness_mm for d, _ in recorded} == {0.6}
+    wall_mm = DESIGN_PRESETS["large-bending"]["wall_thickness_mm"]
+    assert {d.wall_thickness_mm for d, _ in recorded} == {wall_mm}
     assert {m for _, m in recorded} == {soft}
     _, meta = read_dataset(out)
-    assert meta["fea"]["design"]["wall_thickness_mm"] == 0.6
+    assert meta["fea"]["design"]["wall_thickness_mm"] == wall_mm
     assert meta["regenerate"].endswith(f"--material {mat_path} --design large-bending")
     recorded.clear()
     assert cli.main(["twin", "--make-table", "--table", str(tmp_path / "t.npz"),

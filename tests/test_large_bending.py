@@ -1,5 +1,5 @@
 """The large-bending design preset: feasible over the study's angles, inside the wall-stress
-limit at 0.6 MPa, and (slow) past 90 deg of tip rotation with >= 30 mm of x travel.
+limit at its p_max (1.1 MPa), and (slow) past 90 deg of tip rotation with >= 30 mm of x travel.
 
 Mesh convergence and the per-angle times are benchmarks/bench_large_bending.py's
 (benchmarks/RESULTS.md, "Large bending").
@@ -17,7 +17,7 @@ from fea.solver import solve
 from geometry import DESIGN_PRESETS, MeshSettings, design_preset, mesh_design
 from geometry.errors import DesignError
 
-P_MAX_MPA = 0.6
+P_MAX_MPA = presets.DESIGN_P_MAX_MPA["large-bending"]
 COARSE = MeshSettings(size_mm=6.0)
 
 
@@ -34,17 +34,19 @@ def test_preset_is_feasible_and_inside_the_wall_stress_limit(theta):
 
 def test_every_design_preset_names_a_material_preset():
     assert set(presets.DESIGN_MATERIALS) == set(DESIGN_PRESETS)
+    assert set(presets.DESIGN_P_MAX_MPA) == set(DESIGN_PRESETS)
+    assert presets.DESIGN_P_MAX_MPA["default"] == 0.6  # the source study's
     assert set(presets.DESIGN_MATERIALS.values()) <= set(presets.__all__)
     with pytest.raises(DesignError, match="did you mean 'large-bending'"):
         design_preset("large_bending")
 
 
 @pytest.mark.slow
-def test_large_bending_preset_turns_the_tip_past_90_deg_at_0_6_mpa():
+def test_large_bending_preset_turns_the_tip_past_90_deg_at_its_p_max():
     design = design_preset("large-bending", theta_deg=90.0)
     material = _material("large-bending")
     spa = mesh_design(design, COARSE)
-    levels = curve_pressures_mpa(P_MAX_MPA, 0.05)
+    levels = curve_pressures_mpa(P_MAX_MPA, 0.1)
     res = solve(spa, material, levels[1:] * 1e6)
     assert res.converged, res.summary()
     curve = curve_from_result(design, res, material, COARSE, SolverSettings(), spa.meta)
