@@ -51,7 +51,7 @@ BENCHES = (
            "--out", str(OUT / "sweep_results.json"))),
     Bench("cad_roundtrip", ("--sizes", "6,4"), ("--sizes", "6")),
     Bench("calibration", ("--variants", "--parts"), ("--profiles", "default")),
-    Bench("hybrid", (), ("--profiles", "default", "--sizes", "100")),
+    Bench("hybrid", (), None),  # trains ESNs at 3 sizes x 2 priors: ~10 min even reduced
     Bench("uncertainty", (), None),
     Bench("inverse", (), ("--n-static", "3", "--n-design", "2", "--n-track", "2")),
     Bench("alarms", (), ("--thetas", "60,120", "--seeds", "1")),
