@@ -5,11 +5,13 @@ MPa; ``--preset default`` times the default design (TPU_95A, 0.6 MPa) the same w
 ratio under the same load. One case per (theta, mesh), each in its own process (one at a
 time: the machine is shared); ``--sizes 4,3:2`` is a 4 mm mesh and a 3 mm one with 2 mm
 elements on the cavity walls (``MeshSettings.wall_size_mm``). Records the wall time of the
-curve (mesh + solve + curve, no cache), DOFs, Newton iterations, the tip travel at p_max, the
+curve (mesh + solve, no cache), DOFs, Newton iterations, the tip travel at p_max, the
 tip angles (``bend_deg``, ``twist_deg`` and the whole rotation angle of the tip face), the
 smallest ``J`` over every element's quadrature points at every level, and the wall-stress
 limit of `fea.pressure_limit`. With two or more meshes at one angle it prints the relative
 change of the tip travel between the two finest (and a Richardson estimate with three).
+A curve that stops early records the pressure it reached and the angles and the tip travel
+there (``p_reached_mpa``, ``travel_at_p_reached_mm``).
 Results are appended as JSON lines to ``--out``::
 
     .venv/bin/python benchmarks/bench_large_bending.py --thetas 90,35,145 --sizes 4 \\
@@ -33,7 +35,7 @@ import numpy as np
 def run_case(case: dict) -> dict:
     """Solve one curve in this process and return its measurements."""
     from fea import SolverSettings, presets, solve
-    from fea.curve import curve_from_result, curve_pressures_mpa
+    from fea.curve import curve_pressures_mpa
     from fea.pressure_limit import max_pressure_mpa
     from geometry import MeshSettings, design_preset, mesh_design
 
@@ -50,18 +52,23 @@ def run_case(case: dict) -> dict:
            "wall_time_s": wall, "solve_s": res.wall_time_s,
            "newton_iterations": res.newton_iterations,
            "p_limit_mpa": max_pressure_mpa(design, material)}
-    if not res.converged:
+    if res.n_converged == 0:
         return out
-    curve = curve_from_result(design, res, material, mesh, solver, spa.meta)
+    angles = res.tip_angles_deg(rest=True)
+    travel_mm = (res.tip_m[-1] - res.reference_tip_m) * 1e3
     rotation = [float(np.degrees(np.arccos(np.clip((np.trace(r) - 1) / 2, -1, 1))))
                 for r in _tip_rotations(res)]
     out.update({
-        "travel_mm": (curve.tip_mm[-1] - curve.tip_mm[0]).tolist(),
-        "travel_norm_mm": float(np.linalg.norm(curve.tip_mm[-1] - curve.tip_mm[0])),
-        "bend_deg": curve.bend_deg.tolist(), "twist_deg": curve.twist_deg.tolist(),
+        "p_reached_mpa": float(res.pressures_pa[res.n_converged - 1] / 1e6),
+        "bend_deg": angles[:, 0].tolist(), "twist_deg": angles[:, 1].tolist(),
         "rotation_deg_at_pmax": rotation[-1],
         "min_J": float(res.min_jacobian().min()),
     })
+    if res.converged:  # the travel of a whole curve only, so meshes compare at one pressure
+        out.update({"travel_mm": travel_mm.tolist(),
+                    "travel_norm_mm": float(np.linalg.norm(travel_mm))})
+    else:
+        out["travel_at_p_reached_mm"] = travel_mm.tolist()
     return out
 
 
