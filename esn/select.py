@@ -39,6 +39,7 @@ import optuna
 
 from esn.arx import arx_lags_by_cv
 from esn.cv import kfold_sequences
+from esn.errors import ESNError
 from esn.gram_cv import fold_readout, gram_cv_rmse
 from esn.metrics import rmse
 from esn.model import ESN
@@ -376,6 +377,11 @@ def select_model(
         if storage is not None:
             study = optuna.load_study(study_name=study_name, storage=storage)
         done = study.get_trials(deepcopy=False)
+        if not any(t.state == optuna.trial.TrialState.COMPLETE for t in done):
+            limit = f"the budget of {budget_s:g} s" if budget_s is not None else "the limit"
+            raise ESNError(
+                f"no ESN trial finished within {limit} ({len(done)} started, none "
+                "completed); give a larger budget (spatwin fit --budget) or more trials")
         best = study.best_trial
         params = {**_esn_params(best, space), "bias": True, "readout": "1_u_x",
                   "washout": warmup, "seed": seed}

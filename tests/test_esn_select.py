@@ -126,3 +126,12 @@ def test_two_workers_share_one_postgresql_study():
         study = optuna.load_study(study_name="pg", storage=url)
         assert len(study.trials) >= 8
         assert res.families["esn"].cv_rmse == pytest.approx(study.best_value)
+
+
+def test_a_budget_too_small_for_one_trial_is_one_clear_error():
+    """It was optuna's bare ``ValueError: Record does not exist.`` (seen under load)."""
+    from esn.errors import ESNError
+
+    X, Y = _nonlinear(n_seq=4, T=60)
+    with pytest.raises(ESNError, match=r"no ESN trial finished within the budget of 1e-09 s"):
+        select_model(X, Y, warmup=K, n_folds=2, budget_s=1e-9, storage=None, space=SMALL)
