@@ -19,7 +19,7 @@ measured outputs of a trial and is scored (RMSE, cm, mean of x and y) on the res
    asks for an extrapolation to an unseen chamber pair.)
 
     .venv/bin/python benchmarks/bench_softarm.py --holdout 5,9,13  # 600 s budget, 2 workers
-    .venv/bin/python benchmarks/bench_softarm.py --quick          # 60 s budget, N <= 300
+    .venv/bin/python benchmarks/bench_softarm.py --quick          # 120 s budget, N <= 300
 
 Prints a Markdown report (a section of benchmarks/RESULTS.md).
 """
@@ -82,7 +82,7 @@ def main() -> int:
     ap.add_argument("--budget-s", type=float, default=600.0)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--quick", action="store_true",
-                    help="60 s budget and reservoirs of at most 300 units")
+                    help="120 s budget and reservoirs of at most 300 units")
     ap.add_argument("--holdout", type=lambda v: [int(k) for k in v.split(",")], default=None,
                     help="trial numbers (1-based, e.g. 5,9,13) to hold out of a second "
                          "selection and score it on")
@@ -95,7 +95,7 @@ def main() -> int:
               "not part of the project; see the module docstring)")
         return 0
     X, Y = load_trials(args.data)
-    budget = 60.0 if args.quick else args.budget_s
+    budget = 120.0 if args.quick else args.budget_s
     space = SelectionSpace(n_reservoir=(50, 300)) if args.quick else SelectionSpace()
 
     with tempfile.TemporaryDirectory() as tmp:
