@@ -9,9 +9,11 @@ top walls (the default design's, where H3's 0.6 mm walls got one element through
 thickness), 16 chambers 6 x 18 x 25 mm on an 8 mm pitch (2 mm walls between them) over a
 3 mm strain-limiting base. Measured at theta = 90 and 1.1 MPa (benchmarks/RESULTS.md,
 "Large bending with 1.0 mm walls"): tip rotation 102 / 113 deg and x travel -58 / -72 mm at
-``MeshSettings(size_mm=6 / 4)``, no inverted element. NOT mesh-converged within 2 %: the
-bend grows faster than linearly with the pressure (37 deg at 0.6 MPa, 85-93 at 1.0 MPa), and
-the mesh difference grows with it (3 % at 0.6 MPa, 10 % at 1.1 MPa from 6 to 4 mm).
+``MeshSettings(size_mm=6 / 4)``, no inverted element. NOT mesh-converged within 2 %: tip travel
+changes 10.4 % from 6 to 4 mm and 4.4 % from 4 mm to 4 mm with 2 mm wall elements (bend 118
+deg); the bend grows faster than linearly with the pressure (38 deg at 0.6 MPa, 93 at 1.0) and
+the mesh difference with it. At theta = 35 and 145 the tip twists (147 deg at 1.0 MPa) and
+the solve stalls at 1.09 MPa, short of p_max.
 
 >>> design_preset("large-bending", theta_deg=60.0).wall_thickness_mm
 1.0
