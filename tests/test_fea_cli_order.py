@@ -1,4 +1,4 @@
-"""``spatwin fea --order 1`` meshes with linear tetrahedra, as it solves (it meshed quadratic)."""
+"""`spatwin fea`: --order reaches the mesh (it meshed quadratic), --pmax defaults to the preset's."""
 
 from fea.curve import ResponseCurve
 from studies import cli
@@ -12,3 +12,20 @@ def test_order_reaches_the_mesh(tmp_path):
     meta = ResponseCurve.load(tmp_path / "o" / "tip_curve.parquet").meta
     assert meta["mesh"]["order"] == 1
     assert meta["solver"]["order"] == 1 and meta["solver"]["mixed"] is False
+
+
+def test_pmax_defaults_to_the_design_presets():
+    import argparse
+
+    from studies.commands import fea as fea_cmd
+
+    parser = argparse.ArgumentParser()
+    fea_cmd.add_arguments(parser)
+
+    def pmax(*argv):
+        return fea_cmd.p_max_mpa(parser.parse_args(["--out", "o", *argv]))
+
+    assert pmax() == 0.6
+    assert pmax("--design", "large-bending") == 1.1
+    assert pmax("--design", "my-spa.json") == 0.6
+    assert pmax("--design", "large-bending", "--pmax", "0.5") == 0.5

@@ -37,9 +37,11 @@ log = logging.getLogger(__name__)
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--theta", type=theta_deg, default=None,
                         help="chamber angle, deg (35..145; default: the design's, 90)")
-    parser.add_argument("--pmax", type=positive_float, default=0.6,
-                        help="highest pressure, MPa (at most where the walls leave the "
-                             "material's fitted range: 4.2 MPa for the default design)")
+    parser.add_argument("--pmax", type=positive_float, default=None,
+                        help="highest pressure, MPa (default: the design preset's, "
+                             "fea.presets.DESIGN_P_MAX_MPA: 0.6, 1.1 for large-bending; at "
+                             "most where the walls leave the material's fitted range: 4.2 MPa "
+                             "for the default design)")
     parser.add_argument("--steps", type=positive_int, default=12,
                         help="recorded pressure levels")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
@@ -140,6 +142,7 @@ def run(args: argparse.Namespace) -> int:
 
     check_writable(args.out, flag="--out", folder=True)
     check_writable(args.mesh_cache, flag="--mesh-cache", folder=True)
+    args.pmax = p_max_mpa(args)
     material, material_info = load_material(args.material)
     body_force = _body_force(args, material_info)
     body = cad_body_from_args(args)
@@ -223,6 +226,16 @@ def _plot_blocked(blocked, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def p_max_mpa(args: argparse.Namespace) -> float:
+    """``--pmax`` (MPa), or the design preset's maximum pressure
+    (`fea.presets.DESIGN_P_MAX_MPA`); a design file or CAD body takes the default design's."""
+    from fea.presets import DESIGN_P_MAX_MPA
+
+    if args.pmax is not None:
+        return args.pmax
+    return DESIGN_P_MAX_MPA.get(args.design, DESIGN_P_MAX_MPA["default"])
 
 
 def _run_blocked(args, spa, material, material_info, solver, pressures, body_force) -> int:
