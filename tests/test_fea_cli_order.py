@@ -1,4 +1,4 @@
-"""`spatwin fea`: --order reaches the mesh (it meshed quadratic), --pmax defaults to the preset's."""
+"""`spatwin fea`: --order reaches the mesh (it meshed quadratic); --pmax defaults to the preset."""
 
 from fea.curve import ResponseCurve
 from studies import cli
