@@ -22,6 +22,7 @@ from studies.dynamic_prior import (
     holds_of,
     recording_holds,
 )
+from twin.errors import TwinError
 
 PRINTED = (35.0, 60.0, 120.0, 145.0)
 NODES = np.linspace(0.0, 0.6, 13)
@@ -121,10 +122,10 @@ def test_holds_default_to_the_time_to_the_next_command():
 
 
 def test_bad_input_is_refused_with_what_and_where():
-    with pytest.raises(CalibrationError, match="creep_fraction = 1.0"):
+    with pytest.raises(TwinError, match="creep_fraction = 1.0"):
         DynamicParams(creep_fraction=1.0)
     r = DynamicResponse(_surface(), HARD)
-    with pytest.raises(CalibrationError, match="sequence 0: pressure_mpa and the step times"):
+    with pytest.raises(TwinError, match="sequence 0: pressure_mpa and the step times"):
         r.tip_sequence(60.0, [0.1, 0.2], [0.0, 1.0, 2.0])
     with pytest.raises(CalibrationError, match="missing column"):
         recording_holds(pd.DataFrame({"theta_deg": [60.0]}))
