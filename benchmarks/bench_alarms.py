@@ -1,14 +1,20 @@
 """False alarms and detection delays of the twin's CUSUM detectors on the virtual bench.
 
     .venv/bin/python benchmarks/bench_alarms.py [--thetas 35:145:5] [--positions 150,200,250]
-        [--model esn|hybrid]
+        [--model settling|esn|hybrid]
 
-(SYNTHETIC: virtual-bench recordings.) The model is the study's fixed ESN (N = 300, spectral
-radius 0.95, sparsity 0.97, ridge 0.1, readout [1; u; x], seed 42) fitted on the shipped bench's
-36 training sequences at the four printed angles, or with ``--model hybrid`` the same ESN on
-the residual of the nominal FEA prior (:class:`twin.hybrid.HybridModel`, residual mode; the
-virtual bench is built from those same FEA curves, so the prior's angle trend is exact here);
-its predictive spread comes from a 5-fold CV by sequence on the same data; the simulator is the
+(SYNTHETIC: virtual-bench recordings.) The default model, ``settling``, is
+:class:`twin.settling.SettlingHybrid`: the study's fixed ESN (N = 300, spectral radius 0.95,
+sparsity 0.97, ridge 0.1, readout [1; u; x], seed 42) with the nominal FEA prior read at three
+play-operator pressures (radii 0, 0.02, 0.04 MPa) in its readout, lagged over each step's hold
+(settling 0.8 s, creep 30 s carrying 3 %; all chosen by CV on the training split,
+``benchmarks/bench_settling.py``); fitted on the shipped bench's 36 training sequences at the
+four printed angles. ``--model esn`` is that ESN alone (inputs pressure and angle, no hold),
+``--model hybrid`` the ESN on the residual of the nominal FEA prior
+(:class:`twin.hybrid.HybridModel`, residual mode). The virtual bench is built from the same
+FEA curves (and, for ``settling``, with the same forms: play hysteresis, two first-order
+stages), so the prior is favoured here; on a real rig it is only as good as the FEA. The
+predictive spread comes from a 5-fold CV by sequence on the same data; the simulator is the
 shipped FEA response table.
 
 1. False alarms: the bench's 16 test sequences (334 steps) recorded again at every angle
@@ -38,6 +44,7 @@ from twin import DetectorSettings, PredictiveSpread, ResponseTableSimulator, Twi
 from twin.faults import Fault, inject
 from twin.hybrid import HybridModel, prior_tip_mm
 from twin.replay import replay
+from twin.settling import SettlingHybrid
 
 REST_STEPS = 300
 MAX_DELAY = 20
@@ -61,13 +68,23 @@ class SteppedHybrid:
         return state, np.asarray(residual) + prior_tip_mm(self.hybrid.prior, np.asarray(u)[None])[0]
 
 
-def setup(kind: str = "esn"):
+def with_holds(df, X: list[np.ndarray]) -> list[np.ndarray]:
+    """The inputs of :func:`sequences_of` with each step's hold (s) as a third column."""
+    holds = [g["hold_s"].to_numpy(float) for _, g in df.sort_values(
+        ["theta_deg", "sequence_id", "step"]).groupby(["theta_deg", "sequence_id"], sort=True)]
+    return [np.column_stack([x, h]) for x, h in zip(X, holds, strict=True)]
+
+
+def setup(kind: str = "settling"):
     data, interp = shipped_bench()
-    X, Y, _, _ = sequences_of(data[data["split"] == "train"])
+    train = data[data["split"] == "train"]
+    X, Y, _, _ = sequences_of(train)
     model = ESN(n_reservoir=300, spectral_radius=0.95, sparsity=0.97, ridge=0.1,
                 readout="1_u_x", seed=42)
     if kind == "hybrid":
         model = HybridModel(model, prior=interp, mode="residual")
+    elif kind == "settling":
+        model, X = SettlingHybrid(model, prior=interp), with_holds(train, X)
     t0 = time.perf_counter()
     spread = PredictiveSpread.from_residuals(*cv_residuals(model, X, Y, n_folds=5, seed=0))
     cv_s = time.perf_counter() - t0
@@ -163,15 +180,18 @@ def main() -> None:
                         help="camera-noise seeds per angle of the clean runs")
     parser.add_argument("--positions", default="150,200,250",
                         help="test steps at which faults are injected (comma list)")
-    parser.add_argument("--model", choices=("esn", "hybrid"), default="esn",
-                        help="the study's ESN, or that ESN on the residual of the FEA prior")
+    parser.add_argument("--model", choices=("settling", "esn", "hybrid"), default="settling",
+                        help="the hold-aware hybrid (default), the study's ESN, or that ESN "
+                             "on the residual of the FEA prior")
     args = parser.parse_args()
     logging.disable(logging.WARNING)
     thetas = parse_thetas(args.thetas)
     positions = [int(p) for p in args.positions.split(",")]
     with threadpool_limits(1):
         model, spread, table, cv_s = setup(args.model)
-        name = "ESN N=300" if args.model == "esn" else "hybrid: FEA prior + ESN N=300 residual"
+        name = {"esn": "ESN N=300", "hybrid": "hybrid: FEA prior + ESN N=300 residual",
+                "settling": "SettlingHybrid: FEA prior at play pressures + ESN N=300, lagged "
+                            "over each hold"}[args.model]
         print(f"model: {name} on the bench's training split; spread from 5-fold CV "
               f"({cv_s:.1f} s): late-step sd x/y/z {np.median(spread.sd_mm, axis=0).round(2)} "
               f"mm, first-step factor {spread.start_factor[0].round(2)}")

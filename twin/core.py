@@ -90,8 +90,10 @@ class Twin:
 
     Parameters
     ----------
-    model : esn.ESN or esn.PerAxisESN
-        Fitted on inputs ``[pressure_mpa, theta_rad]`` and outputs ``[x_mm, y_mm, z_mm]``.
+    model : esn.ESN or esn.PerAxisESN, or a model with ``runner(theta_rad, fast=)``
+        Fitted on inputs ``[pressure_mpa, theta_rad]`` and outputs ``[x_mm, y_mm, z_mm]``. A
+        model with its own ``runner`` (:class:`twin.settling.SettlingHybrid`) is stepped by it;
+        a runner with ``needs_hold`` takes each step's hold (``step(..., hold_s=)``).
         With ``adapt=True`` the twin works on a deep copy, so the given model is never changed.
     simulator : Simulator
         E.g. :class:`twin.ResponseTableSimulator` or :class:`twin.LiveFEASimulator`.
@@ -149,7 +151,10 @@ class Twin:
             "measurement": ResidualDetector("measurement", spread, detector,
                                             nan_is_dropout=True),
         }
-        self._runner = make_runner(self.model, math.radians(self.theta_deg), fast=fast)
+        own_runner = getattr(self.model, "runner", None)  # a model that brings its own (hold)
+        self._runner = (own_runner(math.radians(self.theta_deg), fast=fast) if own_runner
+                        else make_runner(self.model, math.radians(self.theta_deg), fast=fast))
+        self._needs_hold = getattr(self._runner, "needs_hold", False)
         self._history = np.full((_MODEL_HISTORY, 3), np.nan)
         self.reset()
 
@@ -206,7 +211,8 @@ class Twin:
         """Fault onsets per channel and axis since the last reset."""
         return {name: dict(d.counts) for name, d in self.detectors.items()}
 
-    def step(self, pressure_mpa: float, measurement_mm: np.ndarray | None = None) -> TwinStep:
+    def step(self, pressure_mpa: float, measurement_mm: np.ndarray | None = None, *,
+             hold_s: float | None = None) -> TwinStep:
         """Advance the model and the simulator by one command.
 
         Parameters
@@ -216,6 +222,10 @@ class Twin:
         measurement_mm : array_like, shape (3,), optional
             Measured tip (x, y, z) in mm for this command; NaN entries (a camera dropout) give
             NaN residuals and no adaptation.
+        hold_s : float, optional
+            How long the command was held when the tip was measured, s (on the bench: the
+            step's hold). Needed by a model that settles over the hold
+            (:class:`twin.settling.SettlingHybrid`); ignored by the others.
 
         Returns
         -------
@@ -223,7 +233,13 @@ class Twin:
         """
         k = self.n_steps
         p = float(pressure_mpa)
-        y = self._runner.step(p)
+        if self._needs_hold:
+            if hold_s is None:
+                raise TwinError(f"{type(self.model).__name__} needs each step's hold: pass "
+                                "Twin.step(..., hold_s=...) (a run table's hold_s column)")
+            y = self._runner.step(p, float(hold_s))
+        else:
+            y = self._runner.step(p)
         self._history[k % _MODEL_HISTORY] = y
         reading = self.simulator.request(k, p, self.theta_deg)
         if reading.step >= 0 and k - reading.step < _MODEL_HISTORY:

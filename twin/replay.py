@@ -1,7 +1,8 @@
 """Replay of a recorded (or bench) run through a twin, into a tidy log table.
 
 The run is the project's tidy table (one row per actuation step: ``sequence_id``, ``step``,
-``time_s``, ``pressure_mpa`` and the measured ``x_mm``, ``y_mm``, ``z_mm``). Each sequence starts
+``time_s``, ``pressure_mpa`` and the measured ``x_mm``, ``y_mm``, ``z_mm``; a ``hold_s``
+column, if present, goes to :meth:`twin.Twin.step` as each step's hold). Each sequence starts
 from rest (:meth:`twin.Twin.start_sequence`); the step count and the detectors' learned normal
 carry on.
 With ``realtime`` the replay keeps the recorded pace (``time_s`` differences, scaled by
@@ -88,6 +89,7 @@ def replay(
     t_s = run["time_s"].to_numpy(dtype=float)
     p = run["pressure_mpa"].to_numpy(dtype=float)
     meas = run[list(_MEASURED)].to_numpy(dtype=float) if use_meas else None
+    hold = run["hold_s"].to_numpy(dtype=float) if "hold_s" in run.columns else None
     triples = np.full((n, len(_TRIPLES), 3), np.nan)
     ints = np.zeros((n, 4), dtype=np.int64)  # twin_step, sim_step, lag_steps, n_alarms
     lag_s = np.full(n, np.nan)
@@ -107,7 +109,8 @@ def replay(
             if wait > 0.0:
                 time.sleep(wait)
         t0 = time.perf_counter()
-        out = twin.step(p[i], None if meas is None else meas[i])
+        out = twin.step(p[i], None if meas is None else meas[i],
+                        hold_s=None if hold is None else hold[i])
         latency_us[i] = (time.perf_counter() - t0) * 1e6
         triples[i, 0], triples[i, 1], triples[i, 3] = (
             out.model_mm, out.simulator_mm, out.residual_sim_mm)
