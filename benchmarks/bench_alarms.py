@@ -36,7 +36,13 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from esn import ESN
-from studies.bench_faults import REST_SEQUENCE_ID, bench_responder, bench_run, shipped_bench
+from studies.bench_faults import (
+    REST_SEQUENCE_ID,
+    bench_responder,
+    bench_run,
+    shipped_bench,
+    with_holds,
+)
 from studies.generalisation import sequences_of
 from studies.shipped import read_curves_table
 from studies.sweep import parse_thetas
@@ -66,13 +72,6 @@ class SteppedHybrid:
     def step(self, state, u):
         state, residual = self.hybrid.learner_.step(state, u)
         return state, np.asarray(residual) + prior_tip_mm(self.hybrid.prior, np.asarray(u)[None])[0]
-
-
-def with_holds(df, X: list[np.ndarray]) -> list[np.ndarray]:
-    """The inputs of :func:`sequences_of` with each step's hold (s) as a third column."""
-    holds = [g["hold_s"].to_numpy(float) for _, g in df.sort_values(
-        ["theta_deg", "sequence_id", "step"]).groupby(["theta_deg", "sequence_id"], sort=True)]
-    return [np.column_stack([x, h]) for x, h in zip(X, holds, strict=True)]
 
 
 def setup(kind: str = "settling"):

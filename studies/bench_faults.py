@@ -26,7 +26,7 @@ from studies.curves import AngleInterpolatedCurves
 from studies.shipped import bench_dataset_path, read_curves_table
 
 __all__ = ["REST_SEQUENCE_ID", "bench_run", "bench_responder", "bench_samples", "parse_fault",
-           "shipped_bench"]
+           "shipped_bench", "with_holds"]
 
 #: ``sequence_id`` of the rest period placed before a run's sequences (theirs then move up by 1).
 REST_SEQUENCE_ID = 0
@@ -116,25 +116,49 @@ def parse_fault(text: str):
     return Fault(kind, int(step), axis=axis or "y")
 
 
-def bench_samples(run: pd.DataFrame, *, rate_hz: float, repeat: bool = False) -> Iterator:
+def with_holds(table: pd.DataFrame, X: list[np.ndarray]) -> list[np.ndarray]:
+    """The inputs ``X`` of :func:`studies.scoring.sequences_of` on ``table`` with each step's
+    hold (``hold_s``, s) as a third column: ``[pressure_mpa, theta_rad, hold_s]`` (the
+    inputs of :class:`twin.settling.SettlingHybrid`)."""
+    if "hold_s" not in table.columns:
+        raise ValueError(f"the table has no hold_s column (it has {list(table.columns)}); a "
+                         "model told each step's hold needs it")
+    groups = table.sort_values(["theta_deg", "sequence_id", "step"]).groupby(
+        ["theta_deg", "sequence_id"], sort=True)
+    holds = [g["hold_s"].to_numpy(float) for _, g in groups]
+    return [np.column_stack([x, h]) for x, h in zip(X, holds, strict=True)]
+
+
+def bench_samples(run: pd.DataFrame, *, rate_hz: float, repeat: bool = False,
+                  clock: str = "rate") -> Iterator:
     """The rows of ``run`` as a rig's samples (:class:`twin.stream.Sample`), one per row.
 
-    The rig's clock ticks at ``rate_hz`` (``t = n / rate_hz``); ``seq`` counts the sequences
-    (on through repeats); the measured tip is sent when the run has ``x_mm, y_mm, z_mm``.
-    With ``repeat`` the run starts over when it ends (a long session).
+    ``clock="rate"``: the rig's clock ticks at ``rate_hz`` (``t = n / rate_hz``);
+    ``"recorded"``: ``t`` is the recorded end of each step's hold (the run's ``hold_s``
+    summed over the rows, on through repeats), so a twin whose model needs each step's hold
+    takes it as the time since the previous sample (:func:`twin.session.run_live`). The run is
+    then played faster than it was recorded (``rate_hz`` samples per second of wall clock,
+    1-12 s of rig time each), so the rig's clock runs ahead and no sample can be late.
+    ``seq`` counts the sequences (on through repeats); the measured tip is sent when the run
+    has ``x_mm, y_mm, z_mm``. With ``repeat`` the run starts over when it ends (a long
+    session).
     """
     from twin.stream import Sample
 
+    if clock not in ("rate", "recorded"):
+        raise ValueError(f"clock must be 'rate' or 'recorded', got {clock!r}")
     p = run["pressure_mpa"].to_numpy(dtype=float)
+    ends = np.cumsum(run["hold_s"].to_numpy(dtype=float)) if clock == "recorded" else None
     tips = (run[["x_mm", "y_mm", "z_mm"]].to_numpy(dtype=float)
             if {"x_mm", "y_mm", "z_mm"} <= set(run.columns) else None)
     sid = run["sequence_id"].to_numpy()
     starts = np.r_[True, sid[1:] != sid[:-1]]
     n = seq = 0
-    for _ in itertools.count() if repeat else range(1):
+    for lap in itertools.count() if repeat else range(1):
         for i in range(len(run)):
             if starts[i] and n:
                 seq += 1
             tip = None if tips is None else tuple(tips[i].tolist())
-            yield Sample(n, n / rate_hz, float(p[i]), tip, seq)
+            t = n / rate_hz if ends is None else lap * ends[-1] + ends[i]
+            yield Sample(n, float(t), float(p[i]), tip, seq)
             n += 1

@@ -97,6 +97,8 @@ def test_the_online_runner_equals_the_batch_prediction(fitted, fast: bool) -> No
     runner = model.runner(x[0, 1], fast=fast)
     online = np.array([runner.step(p, h) for p, h in x[:, [0, 2]]])
     np.testing.assert_allclose(online, model.predict([x])[0], atol=1e-3)
+    single = model.astype("float32").runner(x[0, 1], fast=fast)
+    np.testing.assert_allclose([single.step(p, h) for p, h in x[:, [0, 2]]], online, atol=1e-2)
     runner.reset()
     np.testing.assert_allclose(runner.step(x[0, 0], x[0, 2]), online[0], atol=1e-12)
     with pytest.raises(TwinError, match="hold"):
@@ -141,3 +143,40 @@ def test_the_twin_runs_it_with_each_steps_hold_and_finds_a_stiffening(fitted) ->
         twin.step(0.3, None)
     with pytest.raises(ValueError, match="adapt=True"):
         Twin(model, _Still(), THETA, adapt=True)
+
+
+def test_a_saved_model_loads_and_predicts_the_same(fitted, tmp_path) -> None:
+    model, X, _ = fitted
+    loaded = SettlingHybrid.load(model.save(tmp_path / "m"))
+    np.testing.assert_allclose(loaded.predict([X[0]])[0], model.predict([X[0]])[0], atol=1e-9)
+    (tmp_path / "m" / "settling.json").write_text("{}")
+    with pytest.raises(TwinError, match="not a saved SettlingHybrid"):
+        SettlingHybrid.load(tmp_path / "m")
+
+
+def test_a_live_session_takes_each_hold_from_the_recorded_clock(fitted) -> None:
+    """Samples on the recorded clock (the end of each hold): the live loop's holds, the time
+    since the previous sample, give the model tips of the replay of the same run."""
+    from studies.bench_faults import bench_samples
+    from twin.session import LIVE_COLUMNS, run_live
+    from twin.stream import StreamStats
+
+    model, _, _ = fitted
+    run = bench_run(THETA, seed=10).iloc[:60]
+
+    class Receiver:
+        stats = StreamStats()
+
+        def samples(self):
+            for sample in bench_samples(run, rate_hz=100.0, clock="recorded"):
+                yield sample, 0.0
+
+    rows: list[str] = []
+    run_live(Twin(model, _Still(), THETA), Receiver(), log=rows)
+    first = LIVE_COLUMNS.index("model_x_mm")
+    live = np.array([[float(v) for v in r.split(",")[first:first + 3]] for r in rows])
+    replayed = replay(Twin(model, _Still(), THETA), run, progress=False)
+    np.testing.assert_allclose(live, replayed[["model_x_mm", "model_y_mm", "model_z_mm"]],
+                               atol=1e-4)
+    with pytest.raises(ValueError, match="clock"):
+        next(bench_samples(run, rate_hz=100.0, clock="wall"))

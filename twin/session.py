@@ -5,6 +5,10 @@ step (a new ``seq`` starts a new sequence from rest), logged as one CSV row
 (:data:`LIVE_COLUMNS`, by :class:`twin.livelog.LineLog`) and pushed to the dashboard's state.
 Its latency is the time from the datagram's arrival to the end of that work. A sample whose
 pressure the simulator would refuse (outside its table) is counted as rejected, not stepped.
+Each sample is the tip at the end of its command's hold, the command given at the previous
+sample (at rig time 0 for the first): a model that needs each step's hold
+(:class:`twin.settling.SettlingHybrid`) gets ``t_s`` minus the previous accepted sample's
+``t_s`` (never below 0).
 """
 
 from __future__ import annotations
@@ -88,6 +92,7 @@ def run_live(twin: Twin, receiver: Any, *, log: Any = None, board: Any = None
     latency: list[float] = []
     events: list[str] = []
     last_seq = None
+    last_t = 0.0  # rig time of the previous sample (when this one's command was given)
     first = last = math.nan
     nan3 = (math.nan, math.nan, math.nan)
     for sample, arrival in receiver.samples():
@@ -100,7 +105,8 @@ def run_live(twin: Twin, receiver: Any, *, log: Any = None, board: Any = None
         if last_seq is not None and sample.seq != last_seq:
             twin.start_sequence()
         last_seq = sample.seq
-        out = twin.step(sample.pressure_mpa, sample.tip_mm)
+        hold_s, last_t = max(sample.t_s - last_t, 0.0), sample.t_s
+        out = twin.step(sample.pressure_mpa, sample.tip_mm, hold_s=hold_s)
         model = out.model_mm.tolist()
         meas = nan3 if out.measurement_mm is None else out.measurement_mm.tolist()
         res_meas = nan3 if out.residual_meas_mm is None else out.residual_meas_mm.tolist()

@@ -31,9 +31,12 @@ online at a fixed angle for :class:`twin.Twin` (``Twin.step(p, tip, hold_s=...)`
 from __future__ import annotations
 
 import copy
+import dataclasses
+import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Self
 
 import numpy as np
@@ -43,8 +46,13 @@ from esn.ridge import RidgeAccumulator
 from twin.errors import TwinError
 from twin.fast import FastESNStepper, is_fast_steppable
 
-__all__ = ["Relaxation", "SettlingHybrid", "SettlingRunner", "play_operators"]
+__all__ = ["SETTLING_FILE", "Relaxation", "SettlingHybrid", "SettlingRunner",
+           "play_operators"]
 
+#: The header file of a saved :class:`SettlingHybrid` folder.
+SETTLING_FILE = "settling.json"
+_FORMAT = "spa-twin.settling"
+_VERSION = 1
 _GRID_MPA = 0.0005  # spacing of the prior's line at a fixed angle in the online runner
 
 
@@ -197,6 +205,77 @@ class SettlingHybrid(ParamsMixin, RegressorMixin):
         """Tips (T_i, 3) mm of sequences of inputs (T_i, 3) ``[p, theta_rad, hold_s]``."""
         check_is_fitted(self, "readout_")
         return [self._lagged(x) @ self.readout_.T for x in self._check(X_list)]
+
+    def save(self, folder: str | Path) -> Path:
+        """Write the fitted model into ``folder`` (created): ``settling.json`` (format,
+        radii, relaxation, readout), the reservoir (``learner.npz``, :func:`esn.save_model`)
+        and the prior's curves (``prior.npz``; the prior must be an
+        :class:`fea.surface.AngleInterpolatedCurves` of curves with ``pressures_mpa`` and
+        ``tip_mm``). Written in place (stage the folder for atomicity)."""
+        from esn.io import save_model
+
+        check_is_fitted(self, "readout_")
+        curves = getattr(self.prior, "curves", None)
+        if curves is None:
+            raise TwinError(f"only a prior of fea.surface.AngleInterpolatedCurves can be saved, "
+                            f"got {type(self.prior).__name__}")
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        save_model(self.learner_, folder / "learner.npz")
+        arrays = {}
+        for k, (theta, c) in enumerate(curves.items()):
+            arrays[f"theta{k}"] = np.array(theta)
+            arrays[f"pressures{k}"] = np.asarray(c.pressures_mpa, float)
+            arrays[f"tip{k}"] = np.asarray(c.tip_mm, float)
+        np.savez(folder / "prior.npz", **arrays)
+        meta = {"format": _FORMAT, "version": _VERSION, "n_curves": len(curves),
+                "radii_mpa": list(self.radii_mpa),
+                "relaxation": dataclasses.asdict(self._lag),
+                "pressure_max_mpa": self.pressure_max_mpa_,
+                "readout": self.readout_.tolist()}
+        (folder / SETTLING_FILE).write_text(json.dumps(meta))
+        return folder
+
+    @classmethod
+    def load(cls, folder: str | Path) -> SettlingHybrid:
+        """Read a model written by :meth:`save`."""
+        from esn.io import load_model
+        from fea.curve import ResponseCurve
+        from fea.surface import AngleInterpolatedCurves
+
+        folder = Path(folder)
+        try:
+            meta = json.loads((folder / SETTLING_FILE).read_text())
+            with np.load(folder / "prior.npz") as data:
+                curves = {}
+                for k in range(meta["n_curves"]):
+                    p = data[f"pressures{k}"]
+                    theta = float(data[f"theta{k}"])
+                    curves[theta] = ResponseCurve(theta, p, data[f"tip{k}"], np.zeros(len(p)))
+            if meta.get("format") != _FORMAT or meta.get("version") != _VERSION:
+                raise ValueError(f"format {meta.get('format')!r} version "
+                                 f"{meta.get('version')!r}, expected {_FORMAT!r} {_VERSION}")
+            learner = load_model(folder / "learner.npz")
+            model = cls(learner, prior=AngleInterpolatedCurves(curves),
+                        radii_mpa=tuple(meta["radii_mpa"]),
+                        relaxation=Relaxation(**meta["relaxation"]))
+            readout = np.array(meta["readout"], dtype=float)
+            if readout.shape != (3, learner.n_features_ + 3 * len(model.radii_mpa)):
+                raise ValueError(f"readout shape {readout.shape} does not fit the reservoir")
+        except (OSError, KeyError, TypeError, ValueError) as exc:
+            raise TwinError(f"{folder}: not a saved SettlingHybrid ({exc}); save it again "
+                            "with SettlingHybrid.save") from None
+        model.learner_, model.readout_ = learner, readout
+        model.pressure_max_mpa_ = float(meta["pressure_max_mpa"])
+        return model
+
+    def astype(self, dtype: str) -> SettlingHybrid:
+        """A copy whose reservoir computes in ``dtype`` (``esn.ESN.astype``; the readout and
+        the lag stay float64)."""
+        check_is_fitted(self, "readout_")
+        out = copy.copy(self)
+        out.learner_ = self.learner_.astype(dtype)
+        return out
 
     def runner(self, theta_rad: float, *, fast: bool = True) -> SettlingRunner:
         """The online runner of this fitted model at one angle (what :class:`twin.Twin` uses)."""

@@ -45,6 +45,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="inject a fault at a step of the run: leak, stiffening, offset, "
                              "dropout, marker_swap (repeatable)")
     stream.add_argument("--format", choices=("json", "binary"), default="json")
+    stream.add_argument("--clock", choices=("rate", "recorded"), default="rate",
+                        help="rig time of the samples: n / rate (default), or the recorded end "
+                             "of each step's hold, for a twin whose model needs the holds "
+                             "(twin.settling; the run then plays faster than recorded)")
     stream.add_argument("--duration", type=positive_float, default=None,
                         help="stop after this many seconds (the run repeats until then); "
                              "default: play the run once")
@@ -128,7 +132,8 @@ def _stream(args: argparse.Namespace) -> int:
     run = bench_run(args.theta, rest_steps=args.rest_steps, seed=args.seed)
     for text in args.fault:
         run = inject(run, parse_fault(text), bench_responder(args.theta))
-    samples = bench_samples(run, rate_hz=args.rate, repeat=args.duration is not None)
+    samples = bench_samples(run, rate_hz=args.rate, repeat=args.duration is not None,
+                            clock=args.clock)
     sent = play(samples, args.stream, rate_hz=args.rate, fmt=args.format,
                 duration_s=args.duration)
     print(f"streamed {sent} samples of a bench run at theta = {args.theta:g} deg "

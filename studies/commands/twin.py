@@ -39,7 +39,9 @@ _THETA_TOL_DEG = 1e-6
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--theta", type=theta_deg, help="actuator angle, deg (35..145)")
-    parser.add_argument("--model", type=Path, help="saved ESN/PerAxisESN (.npz)")
+    parser.add_argument("--model", type=Path,
+                        help="saved ESN/PerAxisESN (.npz), or a saved hold-aware hybrid "
+                             "(folder with settling.json, twin.settling.SettlingHybrid.save)")
     parser.add_argument("--replay", type=Path, help="run to replay: tidy table (.parquet/.csv)")
     parser.add_argument("--table", type=Path, default=DEFAULT_TABLE,
                         help=f"response table (.npz) (default {DEFAULT_TABLE})")
@@ -197,10 +199,22 @@ def _select(run, theta: float, sequences: str | None):
     return rows
 
 
+def _load_model(path: Path):
+    """A saved hold-aware hybrid (folder with settling.json) or an esn model file."""
+    from esn import load_model
+    from twin.settling import SETTLING_FILE, SettlingHybrid
+
+    if (path / SETTLING_FILE).is_file():
+        return SettlingHybrid.load(path)
+    return load_model(path)
+
+
 def _check_model(model, path: Path) -> None:
     """Refuse a model that cannot step beside the simulator (the twin's contract)."""
     from twin.errors import ModelKindError
 
+    if callable(getattr(model, "runner", None)):  # steps itself (twin.settling)
+        return
     fix = ("give a saved ESN or PerAxisESN fitted on [pressure_mpa, theta_rad] -> tip "
            "[x_mm, y_mm, z_mm] (e.g. out/generalisation/models/ESN-tuned.npz)")
     if not (callable(getattr(model, "step", None))
@@ -249,6 +263,10 @@ def _spread(args: argparse.Namespace, model):
     if "split" in data.columns:
         data = data[data["split"] == "train"]
     X, Y, _, _ = sequences_of(data)
+    if callable(getattr(model, "runner", None)):  # a hold-aware model: [p, theta, hold_s]
+        from studies.bench_faults import with_holds
+
+        X = with_holds(data, X)
     if len(X) < 5:
         raise ValueError(f"--train {args.train}: a 5-fold CV needs >= 5 sequences, it has "
                          f"{len(X)}")
@@ -311,7 +329,6 @@ def _rms(values) -> str:
 
 def _listen(args: argparse.Namespace) -> int:
     """The live twin: samples from --listen, log appended each second, optional dashboard."""
-    from esn import load_model
     from twin import Twin
     from twin.dashboard import BoardState, DashboardServer, parse_bind
     from twin.livelog import LineLog
@@ -321,7 +338,7 @@ def _listen(args: argparse.Namespace) -> int:
     if args.dashboard:
         parse_bind(args.dashboard)
     out = args.out or Path("out") / f"twin-live-{args.theta:g}"
-    model = load_model(args.model)
+    model = _load_model(args.model)
     _check_model(model, args.model)
     if args.dtype != "float64":
         model = model.astype(args.dtype)
@@ -371,7 +388,6 @@ def run(args: argparse.Namespace) -> int:
     _missing(args)
     if args.listen:
         return _listen(args)
-    from esn import load_model
     from studies.atomic import check_writable, output_set
     from studies.schema import read_dataset
     from studies.study_sources import recordings_source
@@ -380,7 +396,7 @@ def run(args: argparse.Namespace) -> int:
 
     out = args.out or Path("out") / f"twin-{args.theta:g}"
     check_writable(out, flag="--out", folder=True)
-    model = load_model(args.model)
+    model = _load_model(args.model)
     _check_model(model, args.model)
     if args.dtype != "float64":
         model = model.astype(args.dtype)
