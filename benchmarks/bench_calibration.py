@@ -26,15 +26,29 @@ Rows:
 - ``--parts``: what limits the closure: the same calibration and the nominal FEA scored again
   against the truth with one bench effect switched off at a time (per-print variation,
   hysteresis, Mullins, rate-dependent settling, all settling and creep), a second table;
+- ``calibrated FEA + dynamics``: the calibrated dynamic FEA response
+  (:func:`studies.dynamic_prior.fit_dynamic`: the scale, a power-law pressure warp, play
+  hysteresis, a two-stage relaxation over each hold with rate-dependent settling, and Mullins
+  softening; constants shared by the angles, a tip offset per printed angle, fitted by least
+  squares on every training sample; no FEA solve), every test sequence run from rest at each
+  unseen angle. Its forms are the ones the bench makes its data with (on the bench the fit
+  can be close to exact by construction: the row measures identifiability from four printed
+  angles and transfer across angles, not the forms' adequacy for a real actuator). With
+  ``--variants`` also without Mullins, without rate dependence, and with the creep time
+  constant kept <= 60 s;
+- ``average print (oracle)``: the bench's own truth for the average print (no per-print
+  stiffness or offset draw) in the true frame: the best any model of the recordings can do
+  at an unseen print (a dynamic model can reach it, a static one cannot);
 - ``static floor``: the best ANY static map tip(theta, p) could do on that set of samples: at
   each unseen angle and commanded pressure the mean of the truth itself (an oracle that knows
   each unseen print). What is left is the dynamics a quasi-static FEA cannot hold (hysteresis,
   settling, creep, Mullins).
 
 "closes" is ``1 - RMSE / RMSE(nominal)`` per axis and for the 3D distance; "of closable" is
-the same over the gap the static floor leaves, ``(nominal - model) / (nominal - floor)``.
+the same over the gap the static floor leaves, ``(nominal - model) / (nominal - floor)`` (above
+100 % for a model with dynamics, which the static floor does not bound).
 
-    .venv/bin/python benchmarks/bench_calibration.py --variants --parts   # no solve, a minute
+    .venv/bin/python benchmarks/bench_calibration.py --variants --parts   # no solve, minutes
     .venv/bin/python benchmarks/bench_calibration.py --nonlinear --profiles hard \
         --thetas 50,75,90,105,130     # FEA solves: 3 ratios x 4 printed angles + 5
 
@@ -56,7 +70,8 @@ import pandas as pd
 from fea.presets import TPU_95A
 from studies.bench import bench_settings, bench_truth
 from studies.bench_params import PRINTED_THETAS_DEG, BenchEffects, BenchParams
-from studies.calibration import calibrate, position_rmse, settled_rows
+from studies.calibration import calibrate, position_rmse
+from studies.dynamic_prior import fit_dynamic
 from studies.schema import read_dataset
 from studies.shipped import bench_curves, bench_dataset_path
 
@@ -66,6 +81,8 @@ _POSITION = ["x_mm", "y_mm", "z_mm"]
 #: Hold of the "holds >= 4 s" variant, s, and the first step of the "from step 6" one.
 _LONG_HOLD_S = 4.0
 _FIRST_STEP = 6
+#: Shortest hold whose end counts as settled, s (the calibration's ``min_hold_s``).
+_SETTLED_HOLD_S = 2.0
 
 
 def unseen_angles(interp, only: list[float] | None = None) -> list[float]:
@@ -74,38 +91,67 @@ def unseen_angles(interp, only: list[float] | None = None) -> list[float]:
             if t not in PRINTED_THETAS_DEG and (only is None or t in only)]
 
 
-def unseen_truth(df: pd.DataFrame, meta: dict, interp, thetas: list[float]
-                 ) -> dict[str, pd.DataFrame]:
-    """The bench truth of every test sequence at every angle of ``thetas``, as tidy tables
-    (``theta_deg, pressure_mpa, x_mm, y_mm, z_mm``, mm and MPa) of ``all`` samples and of the
-    ``settled`` ones (:func:`studies.calibration.settled_rows`)."""
+def unseen_truth(df: pd.DataFrame, meta: dict, interp, thetas: list[float], *,
+                 average: bool = False) -> pd.DataFrame:
+    """The bench truth of every test sequence at every angle of ``thetas``, one tidy table
+    (``theta_deg, sequence_id, step, time_s, hold_s, pressure_mpa, x_mm, y_mm, z_mm``, mm, MPa,
+    s) with a ``settled`` column: the samples :func:`studies.calibration.settled_rows` takes
+    (the end of a step held >= 2 s). ``average``: the truth of the average print (no
+    per-print stiffness or offset draw), an oracle reference."""
     params, effects, seed = bench_settings(meta)
+    if average:
+        effects = dataclasses.replace(effects, print_stiffness_sd=0.0, print_offset_mm=0.0)
     test = df[df["split"] == "test"].sort_values(["sequence_id", "step"])
     frames = []
     for theta in thetas:
         for _, g in test.groupby("sequence_id", sort=True):
             truth = bench_truth(interp, theta, g["pressure_mpa"], g["hold_s"], params,
                                 profile=effects, seed=seed)
-            frames.append(g[["sequence_id", "step", "hold_s", "pressure_mpa"]].assign(
+            frames.append(g[["sequence_id", "step", "time_s", "hold_s", "pressure_mpa"]].assign(
                 theta_deg=float(theta), **dict(zip(_POSITION, truth.T, strict=True))))
     table = pd.concat(frames, ignore_index=True)
-    settled = pd.concat([settled_rows(g) for _, g in table.groupby("theta_deg", sort=True)],
-                        ignore_index=True)
-    return {"all": table[["theta_deg", "pressure_mpa", *_POSITION]], "settled": settled}
+    return table.assign(settled=(table["hold_s"] >= _SETTLED_HOLD_S)
+                        & (table["pressure_mpa"] > 0))
 
 
-def score(curves, truth: pd.DataFrame) -> dict[str, float]:
-    """Pooled RMSE per axis and 3D (mm) of ``curves.tip_at`` against the truth table."""
-    return position_rmse(np.vstack([
-        curves.tip_at(t, g["pressure_mpa"].to_numpy()) - g[_POSITION].to_numpy()
-        for t, g in truth.groupby("theta_deg", sort=True)]))
+def static_tips(curves, truth: pd.DataFrame) -> np.ndarray:
+    """Tips (n, 3) mm of a static map ``curves.tip_at(theta, p)`` at the truth's rows."""
+    out = np.empty((len(truth), 3))
+    for t, g in truth.groupby("theta_deg", sort=True):
+        out[truth.index.get_indexer(g.index)] = curves.tip_at(t, g["pressure_mpa"].to_numpy())
+    return out
 
 
-def static_floor(truth: pd.DataFrame) -> dict[str, float]:
-    """RMSE (mm) of the per-angle, per-pressure mean of the truth (the best static map)."""
-    key = [truth["theta_deg"], truth["pressure_mpa"].round(6)]
-    mean = truth.groupby(key)[_POSITION].transform("mean")
-    return position_rmse((truth[_POSITION] - mean).to_numpy())
+def dynamic_tips(response, truth: pd.DataFrame) -> np.ndarray:
+    """Tips (n, 3) mm of a :class:`studies.dynamic_prior.DynamicResponse` at the truth's
+    rows: every sequence run from rest at each angle, read at the end of every hold."""
+    out = np.empty((len(truth), 3))
+    groups = [g for _, g in truth.groupby(["theta_deg", "sequence_id"], sort=True)]
+    tips = response.tip_sequences([g["theta_deg"].iloc[0] for g in groups],
+                                  [g["pressure_mpa"].to_numpy() for g in groups],
+                                  [g["time_s"].to_numpy() for g in groups],
+                                  [g["hold_s"].to_numpy() for g in groups])
+    for g, tip in zip(groups, tips, strict=True):
+        out[truth.index.get_indexer(g.index)] = tip
+    return out
+
+
+def scores(tips: np.ndarray, truth: pd.DataFrame) -> dict[str, dict[str, float]]:
+    """Pooled RMSE per axis and 3D (mm) of tips (n, 3) against the truth, on ``all`` samples
+    and the ``settled`` ones."""
+    err = tips - truth[_POSITION].to_numpy()
+    return {"all": position_rmse(err), "settled": position_rmse(err[truth["settled"]])}
+
+
+def static_floors(truth: pd.DataFrame) -> dict[str, dict[str, float]]:
+    """RMSE (mm) of the per-angle, per-pressure mean of the truth (the best static map), on
+    ``all`` samples and on the ``settled`` ones (each its own mean)."""
+    def floor(t: pd.DataFrame) -> dict[str, float]:
+        mean = t.groupby([t["theta_deg"], t["pressure_mpa"].round(6)])[_POSITION].transform(
+            "mean")
+        return position_rmse((t[_POSITION] - mean).to_numpy())
+
+    return {"all": floor(truth), "settled": floor(truth[truth["settled"]])}
 
 
 def training_variants(train: pd.DataFrame) -> dict[str, tuple[pd.DataFrame, float]]:
@@ -121,6 +167,17 @@ def training_variants(train: pd.DataFrame) -> dict[str, tuple[pd.DataFrame, floa
     return {"": (train, 2.0), f", holds >= {_LONG_HOLD_S:g} s": (train, _LONG_HOLD_S),
             f", from step {_FIRST_STEP}": (train[train["step"] >= _FIRST_STEP], 2.0),
             ", rising = falling": (pd.concat(balanced), 2.0)}
+
+
+def dynamic_variants(variants: bool) -> dict[str, dict]:
+    """The dynamic calibrations to run: name suffix -> :func:`fit_dynamic` keywords (every
+    effect; with ``variants`` also without Mullins, without rate dependence, and with the creep
+    time constant kept within a sequence's length)."""
+    runs = {"": {}}
+    if variants:
+        runs |= {", no Mullins": {"mullins": False}, ", no rate dependence": {"rate": False},
+                 ", creep tau <= 60 s": {"creep_tau_max_s": 60.0}}
+    return runs
 
 
 def effects_off(params: BenchParams, effects: BenchEffects
@@ -147,17 +204,15 @@ def limits(df: pd.DataFrame, meta: dict, interp, thetas: list[float], curves) ->
         truth = unseen_truth(df, {**meta, "bench_params": p.to_dict(),
                                   "bench_effects": e.to_dict()}, interp, thetas)
         cells = []
+        nominal, calibrated = scores(static_tips(interp, truth), truth), scores(
+            static_tips(curves, truth), truth)
+        floor = static_floors(truth)
         for s in SAMPLES:
-            n, c, f = (score(interp, truth[s])["3d"], score(curves, truth[s])["3d"],
-                       static_floor(truth[s])["3d"])
+            n, c, f = nominal[s]["3d"], calibrated[s]["3d"], floor[s]["3d"]
             cells.append(f"{n:.3f} / {c:.3f} ({100 * (1 - c / n):.0f} %) / {f:.3f} "
                          f"({100 * (1 - f / n):.0f} %)")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return lines
-
-
-def _scores(curves, truth: dict[str, pd.DataFrame]) -> dict[str, dict[str, float]]:
-    return {k: score(curves, truth[k]) for k in SAMPLES}
 
 
 def run_profile(profile: str, nonlinear: bool, variants: bool, parts: bool, workers: int,
@@ -169,7 +224,8 @@ def run_profile(profile: str, nonlinear: bool, variants: bool, parts: bool, work
     thetas = unseen_angles(interp, only)
     truth = unseen_truth(df, meta, interp, thetas)
     final = sorted(set(PRINTED_THETAS_DEG) | set(thetas))
-    rows = [{"model": "nominal FEA", **_scores(interp, truth), "solves": 0, "time_s": None}]
+    rows = [{"model": "nominal FEA", **scores(static_tips(interp, truth), truth), "solves": 0,
+             "time_s": None}]
     notes, extra = [], []
     fits = training_variants(df[df["split"] == "train"])
     runs = [(("scale",), "")] + ([(("scale", "nonlinear"), "")] if nonlinear else [])
@@ -189,8 +245,8 @@ def run_profile(profile: str, nonlinear: bool, variants: bool, parts: bool, work
                 executor.shutdown()
         wall = time.perf_counter() - t0
         label = f"calibrated, {' + '.join(params)}{name}"
-        rows.append({"model": label, **_scores(cal.curves, truth), "solves": cal.n_solves,
-                     "time_s": wall})
+        rows.append({"model": label, **scores(static_tips(cal.curves, truth), truth),
+                     "solves": cal.n_solves, "time_s": wall})
         if parts and params == ("scale",) and not name and profile != "default":
             extra += [f"**{profile} profile: what limits the closure (the same {label} and static "
                       "floor, truth with one effect off; the rows do not add up)**", "",
@@ -204,11 +260,29 @@ def run_profile(profile: str, nonlinear: bool, variants: bool, parts: bool, work
                      + " / ".join(f"{cal.residual_mm[a]:.3f}" for a in AXES)
                      + f" mm on {cal.n_rows} settled samples (nominal "
                      + " / ".join(f"{cal.nominal_residual_mm[a]:.3f}" for a in AXES) + ")")
-    rows.append({"model": "static floor (oracle)", **{k: static_floor(truth[k]) for k in SAMPLES},
-                 "solves": None, "time_s": None})
+    for name, kwargs in dynamic_variants(variants).items():
+        t0 = time.perf_counter()
+        dyn = fit_dynamic(fits[""][0], interp, **kwargs)
+        rows.append({"model": f"calibrated FEA + dynamics{name}",
+                     **scores(dynamic_tips(dyn.response, truth), truth), "solves": 0,
+                     "time_s": time.perf_counter() - t0})
+        notes.append(f"{profile}, calibrated FEA + dynamics{name}: " + ", ".join(
+            f"{k} {v:.4g}" for k, v in dyn.response.params.to_dict().items()
+            if k in dyn.fitted) + "; recording offset (mean of the printed angles') "
+            + " / ".join(f"{v:+.3f}" for v in dyn.response.recording_offset_mm)
+            + " mm; residual at the printed angles x/y/z/3d "
+            + " / ".join(f"{dyn.residual_mm[a]:.3f}" for a in AXES)
+            + f" mm on {dyn.n_rows} samples (static start "
+            + " / ".join(f"{dyn.static_residual_mm[a]:.3f}" for a in AXES)
+            + f"); {dyn.n_evals} evaluations")
+    average = unseen_truth(df, meta, interp, thetas, average=True)
+    rows.append({"model": "average print (oracle)", **scores(
+        average[_POSITION].to_numpy(), truth), "solves": None, "time_s": None})
+    rows.append({"model": "static floor (oracle)", **static_floors(truth), "solves": None,
+                 "time_s": None})
     for r in rows:
         r["profile"] = profile
-    counts = {k: len(v) for k, v in truth.items()}
+    counts = {"all": len(truth), "settled": int(truth["settled"].sum())}
     notes.insert(0, f"{profile}: {len(thetas)} unseen angles, {counts['all']} samples, "
                     f"{counts['settled']} settled")
     return rows, notes, extra
