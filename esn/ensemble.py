@@ -6,23 +6,20 @@ given) and, for models with a ``seed`` (ESN reservoirs, LSTM weights), with its 
 prediction is the members' mean ``m``; their standard deviation ``s`` is the raw spread.
 
 The raw spread of a few members is too narrow (it does not see the error every member shares),
-so the interval is calibrated on the training data alone by a normalised split-conformal rule::
+so the interval is calibrated on the training data alone by a normalised split-conformal rule
+(:mod:`esn.conformal`)::
 
     interval = m -+ q * (s + s0)
 
-For every fold of a cross-validation — k-fold by sequence, or (``calibration="groups"``) leave
-one group out (e.g. the angle of each sequence: the errors are then those of an unseen
-group) — an ensemble of the same settings is trained on the other folds and predicts the
-held-out sequences. Per output column, ``s0`` is a tenth of the median held-out spread (so
-that a point where the members agree still gets a width) and ``q`` the conformal quantile of
-``|y - m| / (s + s0)`` over every held-out step (the ``ceil((n + 1) level)`` -th smallest), so
-that a share ``level`` of the held-out steps falls inside: the interval of a new measurement.
-
-With a known measurement noise ``noise_sd`` (a sensor's jitter, e.g. a camera tracking a
-static marker) the interval is for the noise-free output instead: the held-out residuals hold
-the model's error and the noise, independent, so ``q`` is scaled by
-``sqrt(1 - noise_sd**2 / sd_r**2)``, ``sd_r`` their robust standard deviation
-(1.4826 x median absolute residual, blind to tracking outliers).
+For every fold of the ``calibration`` scheme an ensemble of the same settings is trained on the
+other sequences and predicts the held-out ones; per output column ``s0`` is a tenth of the
+median held-out spread and ``q`` the conformal quantile of ``|y - m| / (s + s0)`` over every
+held-out step. Schemes: ``"k-fold"`` by sequence (a new sequence of a seen group),
+``"groups"`` (leave one group out: a new group), ``"interior"`` (leave out each group strictly
+inside the range of the numeric group labels: a new group between trained ones), or several
+joined by ``+`` (``"k-fold+interior"``: the larger ``q`` per output). With a known measurement
+noise ``noise_sd`` in the training outputs, ``q`` is shrunk so that the interval is for the
+noise-free output (:func:`esn.conformal.noise_factor`).
 
 Any model with ``fit(X_list, Y_list)`` and ``predict(X_list, warmup=...)`` works: ESN,
 PerAxisESN, ARX, WindowedLinear, Standardized, the LSTM (pass ``times``).
@@ -46,16 +43,16 @@ from typing import Any, Self
 
 import numpy as np
 
+from esn.conformal import SCHEMES, HeldOut, combined_scale, interior_labels
 from esn.cv import kfold_sequences
 from esn.estimator import ParamsMixin, check_is_fitted, clone
 from esn.sequences import as_sequences, check_pairs
 
-__all__ = ["CALIBRATIONS", "Ensemble", "conformal_quantile", "reseeded"]
+__all__ = ["CALIBRATIONS", "Ensemble", "reseeded"]
 
-#: Folds of the interval's calibration: k-fold by sequence, or leave one group out.
-CALIBRATIONS = ("k-fold", "groups")
-_FLOOR_SHARE = 0.1  # s0 as a share of the median held-out spread
-_MAD = 1.4826  # median absolute value -> standard deviation of a normal distribution
+#: Calibrations of the interval: one scheme of :data:`esn.conformal.SCHEMES` or several joined
+#: by ``+`` (these are the ones with a use; any combination is accepted).
+CALIBRATIONS = ("k-fold", "groups", "interior", "k-fold+interior")
 
 Arrays = list[np.ndarray]
 
@@ -80,14 +77,6 @@ def reseeded(model: Any, key: int) -> Any:
     return clone(model, **params)
 
 
-def conformal_quantile(scores: np.ndarray, level: float) -> np.ndarray:
-    """Split-conformal quantile per column of ``scores`` (n, k): the ``ceil((n + 1) level)``-th
-    smallest (the largest if that exceeds n)."""
-    s = np.sort(np.asarray(scores, dtype=float), axis=0)
-    rank = min(int(np.ceil((len(s) + 1) * level)), len(s))
-    return s[rank - 1]
-
-
 def _pick(seqs: Arrays | None, idx: np.ndarray) -> Arrays | None:
     return None if seqs is None else [seqs[i] for i in idx]
 
@@ -106,9 +95,11 @@ class Ensemble(ParamsMixin):
         every member sees them all and only the seeds differ.
     level : float
         Share of held-out steps the interval is calibrated to hold, in (0, 1).
-    calibration : {"k-fold", "groups"}
-        Folds of the calibration: k-fold by sequence, or leave one group out (``fit``'s
-        ``groups``; the errors of an unseen group).
+    calibration : str
+        Folds of the calibration: ``"k-fold"`` by sequence, ``"groups"`` (leave one of
+        ``fit``'s ``groups`` out), ``"interior"`` (leave out each group strictly inside the
+        range of the numeric labels), or schemes joined by ``+`` (the larger ``q`` per output;
+        module docstring, :mod:`esn.conformal`).
     n_folds : int
         Folds of the k-fold calibration.
     noise_sd : float or sequence of float
@@ -127,11 +118,13 @@ class Ensemble(ParamsMixin):
         ``s0``: a tenth of the median held-out member spread, in the outputs' units (1 where
         the members agree everywhere: the interval is then a constant ``q``).
     scale_ : ndarray (n_out,)
-        ``q``: conformal factor on ``s + s0`` (noise removed when ``noise_sd`` > 0).
+        ``q``: conformal factor on ``s + s0`` (noise removed when ``noise_sd`` > 0), the
+        largest of the schemes'.
     calibration_ : dict
-        ``folds`` (``"groups"`` or ``"k-fold"``), ``n_folds``, ``n_steps`` held out, the
-        held-out ``rmse`` and robust ``sd`` per output and the ``noise_factor`` applied to
-        ``q`` per output.
+        ``folds`` (the ``calibration``), ``n_folds`` and ``n_steps`` held out (over every
+        scheme), and per scheme (``schemes``: name -> dict) its ``n_folds``, ``n_steps``,
+        held-out ``rmse`` and robust ``sd``, ``noise_factor`` and ``scale`` per output
+        (:func:`esn.conformal.combined_scale`); ``held_out_groups`` of a group scheme.
     n_inputs_, n_outputs_ : int
     """
 
@@ -154,8 +147,11 @@ class Ensemble(ParamsMixin):
             raise ValueError(f"level must be in (0, 1), got {self.level!r}")
         if np.any(np.asarray(self.noise_sd, float) < 0):
             raise ValueError(f"noise_sd must be >= 0, got {self.noise_sd!r}")
-        if self.calibration not in CALIBRATIONS:
-            raise ValueError(f"calibration must be one of {', '.join(CALIBRATIONS)}, got "
+        parts = str(self.calibration).split("+")
+        if not isinstance(self.calibration, str) or set(parts) - set(SCHEMES) \
+                or len(set(parts)) < len(parts):
+            raise ValueError(f"calibration must be one of {', '.join(SCHEMES)} or several "
+                             f"joined by '+' (e.g. {CALIBRATIONS[-1]!r}), got "
                              f"{self.calibration!r}")
 
     def _fit_members(self, X: Arrays, Y: Arrays, times: Arrays | None,
@@ -172,6 +168,43 @@ class Ensemble(ParamsMixin):
             out.append(reseeded(self.estimator, k).fit([X[i] for i in idx],
                                                         [Y[i] for i in idx], **kw))
         return out
+
+    def _folds(self, scheme: str, g: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(train, held-out) sequence indices of every fold of ``scheme``."""
+        if scheme == "k-fold":
+            return kfold_sequences(len(g), self.n_folds, seed=self.seed)
+        if scheme == "groups":
+            labels = np.unique(g).tolist()
+            if len(labels) < 2:
+                raise ValueError(f"calibration {self.calibration!r} needs groups with at least "
+                                 f"2 labels, got {labels}")
+        else:
+            try:
+                g = np.asarray(g, dtype=float)
+                labels = interior_labels(g)
+            except (TypeError, ValueError):
+                raise ValueError(f"calibration {self.calibration!r} needs numeric group "
+                                 f"labels (e.g. angles), got {np.unique(g).tolist()}") from None
+            if not labels:
+                raise ValueError(f"calibration {self.calibration!r} needs groups with at least "
+                                 f"3 labels (one inside the range), got "
+                                 f"{np.unique(g).tolist()}")
+        return [(np.flatnonzero(g != lab), np.flatnonzero(g == lab)) for lab in labels]
+
+    def _held_out(self, folds: list[tuple[np.ndarray, np.ndarray]], X: Arrays, Y: Arrays,
+                  T: Arrays | None, g: np.ndarray) -> HeldOut:
+        """Residuals and spreads of an ensemble of these settings trained without, and
+        predicting, each fold's held-out sequences."""
+        true_past = getattr(self.estimator, "protocol", None) == "A"
+        resid, spread = [], []
+        for train, val in folds:
+            members = self._fit_members(_pick(X, train), _pick(Y, train), _pick(T, train),
+                                        g[train])
+            preds = self._member_predictions(members, _pick(X, val), _pick(T, val), None,
+                                             _pick(Y, val) if true_past else None)
+            resid.append(np.concatenate(_pick(Y, val)) - preds.mean(axis=0))
+            spread.append(preds.std(axis=0))
+        return HeldOut(np.concatenate(resid), np.concatenate(spread))
 
     @staticmethod
     def _member_predictions(members: list[Any], X: Arrays, times: Arrays | None,
@@ -194,8 +227,9 @@ class Ensemble(ParamsMixin):
         X_list, Y_list : lists of (T_i, n_in) and (T_i, n_out) arrays
         groups : sequence, optional
             One label per sequence (e.g. its angle). Resamples are drawn within each group;
-            ``calibration="groups"`` leaves one group out at a time (at least 2 groups).
-            None: one group.
+            the ``"groups"`` scheme leaves one group out at a time (at least 2 groups), the
+            ``"interior"`` one each group strictly inside the range of the labels (numeric,
+            at least 3). None: one group.
         times : list of (T_i,) arrays, optional
             Step times, passed to the members' ``fit`` and ``predict`` (the LSTM's).
         """
@@ -208,35 +242,19 @@ class Ensemble(ParamsMixin):
             raise ValueError(f"groups must have one label per sequence ({len(X)}), "
                              f"got {len(g)}")
         T = None if times is None else [np.asarray(t, float) for t in times]
-        labels = np.unique(g)
-        if self.calibration == "groups":
-            if len(labels) < 2:
-                raise ValueError("calibration='groups' needs groups with at least 2 labels, "
-                                 f"got {labels.tolist()}")
-            folds = [(np.flatnonzero(g != lab), np.flatnonzero(g == lab)) for lab in labels]
-        else:
-            folds = kfold_sequences(len(X), self.n_folds, seed=self.seed)
-        true_past = getattr(self.estimator, "protocol", None) == "A"
-        resid, spread = [], []
-        for train, val in folds:
-            members = self._fit_members(_pick(X, train), _pick(Y, train), _pick(T, train),
-                                        g[train])
-            preds = self._member_predictions(members, _pick(X, val), _pick(T, val), None,
-                                             _pick(Y, val) if true_past else None)
-            resid.append(np.abs(np.concatenate(_pick(Y, val)) - preds.mean(axis=0)))
-            spread.append(preds.std(axis=0))
-        r, s = np.concatenate(resid), np.concatenate(spread)
-        floor = _FLOOR_SHARE * np.median(s, axis=0)
-        self.spread_floor_ = np.where(floor > 0, floor, 1.0)  # identical members: 1 unit
-        sd_r = _MAD * np.median(r, axis=0)
-        noise = np.broadcast_to(np.asarray(self.noise_sd, float), sd_r.shape)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            factor = np.sqrt(np.clip(1.0 - noise**2 / sd_r**2, 0.0, 1.0))
-        factor = np.where(noise > 0, factor, 1.0)
-        self.scale_ = conformal_quantile(r / (s + self.spread_floor_), self.level) * factor
-        self.calibration_ = {"folds": self.calibration, "n_folds": len(folds),
-                             "n_steps": len(r), "rmse": np.sqrt(np.mean(r**2, axis=0)).tolist(),
-                             "sd": sd_r.tolist(), "noise_factor": factor.tolist()}
+        held, info = {}, {}
+        for scheme in self.calibration.split("+"):
+            folds = self._folds(scheme, g)
+            held[scheme] = self._held_out(folds, X, Y, T, g)
+            info[scheme] = {"n_folds": len(folds)}
+            if scheme != "k-fold":
+                info[scheme]["held_out_groups"] = [g[val[0]].item() for _, val in folds]
+        self.scale_, self.spread_floor_, summary = combined_scale(
+            held, level=self.level, noise_sd=self.noise_sd)
+        self.calibration_ = {
+            "folds": self.calibration, "n_folds": sum(i["n_folds"] for i in info.values()),
+            "n_steps": sum(len(h.residual) for h in held.values()),
+            "schemes": {k: {**info[k], **summary[k]} for k in held}}
         self.members_ = self._fit_members(X, Y, T, g)
         self.n_inputs_, self.n_outputs_ = X[0].shape[1], Y[0].shape[1]
         return self

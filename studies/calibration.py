@@ -66,8 +66,8 @@ from studies.curves import AngleInterpolatedCurves, CurveLike
 from studies.errors import StudiesError
 
 __all__ = ["CALIBRATION_PARAMS", "Calibration", "CalibrationError", "ScaledCurve", "calibrate",
-           "calibrated_material", "position_rmse", "rest_zero_offset", "rest_zeroed",
-           "settled_rows"]
+           "RestZero", "calibrated_material", "position_rmse", "rest_zero_offset",
+           "rest_zeroed", "settled_rows", "significant_rest_zero"]
 
 logger = logging.getLogger(__name__)
 
@@ -406,14 +406,94 @@ def rest_zero_offset(recordings: pd.DataFrame,
     numpy.ndarray
         The offset (3,) mm in x, y, z (recorded minus true frame, at the rest pose).
     """
+    offsets = _rest_offsets(recordings, curves, min_hold_s)
+    offset = offsets.mean(axis=0)
+    logger.info("rest-zero offset %s mm (mean of %d printed angles' offsets)",
+                np.round(offset, 3), len(offsets))
+    return offset
+
+
+def _rest_offsets(recordings: pd.DataFrame,
+                  curves: AngleInterpolatedCurves | Mapping[float, CurveLike],
+                  min_hold_s: float) -> NDArray:
+    """Per printed angle (sorted) the fitted tip offset (n_angles, 3) mm of
+    :func:`rest_zero_offset`."""
     known = _curves_of(curves)
     rows = settled_rows(recordings, min_hold_s=min_hold_s)
     printed = _printed_angles(rows, known)
-    fit = _fit_scale({t: known[t] for t in printed}, rows, 1.0, fit_offsets=True)
-    offset = fit.offsets.mean(axis=0)
-    logger.info("rest-zero offset %s mm (mean of %d printed angles' offsets)",
-                np.round(offset, 3), len(printed))
-    return offset
+    return _fit_scale({t: known[t] for t in printed}, rows, 1.0, fit_offsets=True).offsets
+
+
+@dataclass(frozen=True)
+class RestZero:
+    """A rest-zero offset tested against its own uncertainty (:func:`significant_rest_zero`).
+
+    Attributes
+    ----------
+    offset_mm
+        What to subtract (3,) mm: the estimate on the axes where it is significant, 0 on
+        the others.
+    estimate_mm, stderr_mm, t
+        The estimate (3,) mm (:func:`rest_zero_offset`), its standard error (3,) mm (the
+        spread of the per-angle offsets over sqrt(n)) and their ratio (3,).
+    critical_t
+        Student-t quantile the ``|t|`` had to exceed (two-sided, n - 1 degrees of freedom).
+    """
+
+    offset_mm: NDArray
+    estimate_mm: NDArray
+    stderr_mm: NDArray
+    t: NDArray
+    critical_t: float
+
+
+def significant_rest_zero(recordings: pd.DataFrame,
+                          curves: AngleInterpolatedCurves | Mapping[float, CurveLike], *,
+                          level: float = 0.95, min_hold_s: float = 2.0) -> RestZero:
+    """:func:`rest_zero_offset`, kept only on the axes where it is significant.
+
+    The estimate is the mean of the n printed angles' offsets; each holds the tracker's zero
+    error (common to every angle) plus that print's own offset and what the scaled FEA misses
+    at that angle (which differ from angle to angle). Their spread is what the estimate does
+    not know, so its standard error is ``sd / sqrt(n)`` (sd over the angles, n - 1 degrees of
+    freedom), and an axis is zeroed only when ``|mean| / (sd / sqrt(n))`` exceeds the
+    Student-t quantile ``t(1 - (1 - level) / 2, n - 1)``: a one-sample t-test of "the offset
+    common to every print is 0". A camera bias shows as a shift shared by all angles (hard
+    bench: x and z, t = 6.7 and -7.6 against 3.18 for four angles at 0.95); a mean of
+    offsets that scatter about 0 from angle to angle is FEA misfit and print variation,
+    which zeroing would only move into every recording (default bench: t = -2.0 / 0.1 / 0.6,
+    nothing zeroed; benchmarks/RESULTS.md).
+
+    Parameters
+    ----------
+    recordings, curves, min_hold_s
+        As for :func:`rest_zero_offset`; recordings at >= 2 printed angles.
+    level
+        Confidence of the test, in (0, 1).
+
+    Returns
+    -------
+    RestZero
+    """
+    from scipy.stats import t as student_t
+
+    if not 0.0 < level < 1.0:
+        raise CalibrationError(f"rest-zero level must be in (0, 1), got {level!r}")
+    offsets = _rest_offsets(recordings, curves, min_hold_s)
+    n = len(offsets)
+    if n < 2:
+        raise CalibrationError("testing a rest-zero offset needs recordings at >= 2 printed "
+                               f"angles (its spread over them), got {n}; use "
+                               "rest_zero_offset without the test")
+    mean = offsets.mean(axis=0)
+    stderr = offsets.std(axis=0, ddof=1) / np.sqrt(n)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(stderr > 0, mean / stderr, np.inf * np.sign(mean))
+    critical = float(student_t.ppf(0.5 + level / 2.0, n - 1))
+    offset = np.where(np.abs(t) > critical, mean, 0.0)
+    logger.info("rest-zero estimate %s mm, t %s (critical %.2f): subtracting %s mm",
+                np.round(mean, 3), np.round(t, 2), critical, np.round(offset, 3))
+    return RestZero(offset, mean, stderr, t, critical)
 
 
 def rest_zeroed(recordings: pd.DataFrame, offset_mm: ArrayLike) -> pd.DataFrame:

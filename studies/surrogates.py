@@ -16,7 +16,12 @@ study configuration file; :data:`KINDS` lists the kinds and their parameters wit
 - ``hybrid``: the FEA prior plus a learned ESN (:class:`twin.hybrid.HybridModel`). ``prior``:
   ``"nominal"`` (the nominal FEA curves shipped with the bench, the curves the bench was made
   from) or ``"calibrated"`` (those curves for the stiffness scale calibrated on the training
-  recordings, :func:`studies.hybrid_prior.calibrated_prior`); ``mode``: ``"residual"`` (the
+  recordings, :func:`studies.hybrid_prior.calibrated_prior`) or ``"dynamic"`` (the calibrated
+  dynamic FEA response fitted to them, :func:`studies.hybrid_prior.dynamic_prior`: the model
+  then takes each step's hold from the step times, ``Surrogate.needs_holds``, and learns and
+  predicts in the frame the calibration found: the recordings minus the printed angles' mean
+  offset, the camera's zero error) or ``"dynamic-unzeroed"`` (the same in the recordings'
+  frame); ``mode``: ``"residual"`` (the
   ESN learns recording - prior), ``"input"`` (the prior is an extra ESN input) or ``"auto"``
   (the one with the lower CV RMSE on the training sequences); the ESN's ``sizes`` (picked by
   CV as for ``esn``), ``spectral_radius``, ``sparsity``, ``ridge`` and ``n_folds``.
@@ -25,7 +30,8 @@ An entry may carry ``ensemble=EnsembleSpec(members, bootstrap, noise_mm)`` (in a
 ``ensemble = {members = 8, bootstrap = true}``; every kind but ``lstm``): the model is then an
 :class:`esn.Ensemble` of ``members`` copies over reservoir seeds and bootstrap resamples of the
 training sequences, its prediction the members' mean, with a 90 % interval for the noise-free
-tip calibrated on the training data only (5-fold CV by sequence; the camera noise
+tip calibrated on the training data only (the larger of the 5-fold CV by sequence's and the
+leave-one-interior-printed-angle-out's conformal factor, per axis; the camera noise
 ``noise_mm`` removed, taken from the data's metadata by :func:`resolve_entry`, which the study
 applies to every entry before training; see :mod:`esn.ensemble` and benchmarks/RESULTS.md).
 
@@ -153,7 +159,8 @@ KINDS: dict[str, dict[str, Param]] = {
     "arx": {"lags": Param((1, 2, 3, 4, 6, 8, 10), low=1), "warmup": Param(10, low=1),
             "n_folds": Param(4, low=2), "ridge": Param(0.0, low=0)},
     "esn-table1": {},
-    "hybrid": {"prior": Param("nominal", choices=("nominal", "calibrated")),
+    "hybrid": {"prior": Param("nominal", choices=("nominal", "calibrated", "dynamic",
+                                                    "dynamic-unzeroed")),
                "mode": Param("auto", choices=("residual", "input", "auto")),
                **_esn_params((100, 300))},
 }
@@ -344,12 +351,30 @@ class Surrogate:
     train_time_s: float = 0.0
     info: dict = field(default_factory=dict)
 
+    @property
+    def needs_holds(self) -> bool:
+        """Whether the model takes every step's hold as a third input (a hybrid with a
+        dynamic prior, :mod:`twin.hybrid`; or an ensemble of them)."""
+        from twin.hybrid import takes_holds
+
+        model = getattr(self.model, "estimator", self.model)  # an ensemble's template
+        return takes_holds(getattr(model, "prior", None))
+
+    def inputs(self, X: Arrays, times: Arrays) -> Arrays:
+        """The model's inputs: ``X`` (T_i, 2), with the holds from the step times (T_i,) s
+        as a third column if :attr:`needs_holds`."""
+        if not self.needs_holds:
+            return X
+        from studies.hybrid_prior import with_holds
+
+        return with_holds(X, times)
+
     def predict(self, X: Arrays, times: Arrays, Y_true: Arrays) -> Arrays:
         """Tip (T_i, 3) mm for each sequence's inputs (T_i, 2) and step times (T_i,) s."""
         if hasattr(self.model, "protocol"):  # the LSTM takes times (and A the true past)
             return self.model.predict(X, times, y_true_past=Y_true if self.needs_true_past
                                       else None)
-        return self.model.predict(X)
+        return self.model.predict(self.inputs(X, times))
 
     @property
     def has_interval(self) -> bool:
@@ -362,7 +387,7 @@ class Surrogate:
         bounds None for a model without an interval); arguments as :meth:`predict`."""
         if not self.has_interval:
             return self.predict(X, times, Y_true), None, None
-        return self.model.predict_interval(X)
+        return self.model.predict_interval(self.inputs(X, times))
 
     def save(self, folder: Path) -> Path:
         """Write the model under ``folder`` (:func:`studies.surrogate_files.save_model_file`:
@@ -418,17 +443,21 @@ def _table1_esn(X: Arrays, Y: Arrays, e: ModelEntry) -> list[Surrogate]:
 def _hybrid(X: Arrays, Y: Arrays, T: Arrays, e: ModelEntry, seed: int) -> list[Surrogate]:
     """FEA prior + fixed-parameter ESN; the ESN's size and (``mode="auto"``) the mode picked
     together by cross-validation on the training sequences."""
-    from studies.hybrid_prior import calibrated_prior, nominal_prior
+    from studies.hybrid_prior import calibrated_prior, dynamic_prior, nominal_prior, with_holds
     from twin.hybrid import MODES, HybridModel
 
     start = time.perf_counter()
     info = {"prior": e.get("prior")}
     if e.get("prior") == "nominal":
         prior = nominal_prior()
-    else:
+    elif e.get("prior") == "calibrated":
         prior, cal = calibrated_prior(X, Y, T)
         info["calibration"] = {"scale": cal.scale, "residual_mm": cal.residual_mm,
                                "nominal_residual_mm": cal.nominal_residual_mm}
+    else:
+        prior, cal = dynamic_prior(X, Y, T, zero=e.get("prior") == "dynamic")
+        info["dynamic"] = cal.record()
+        X = with_holds(X, T)
     modes = MODES if e.get("mode") == "auto" else (e.get("mode"),)
     candidates = {(mode, n): HybridModel(_fixed_esn_template(e, n, seed), prior=prior,
                                          mode=mode)
@@ -442,13 +471,21 @@ def _hybrid(X: Arrays, Y: Arrays, T: Arrays, e: ModelEntry, seed: int) -> list[S
 
 def _ensembled(s: Surrogate, X: Arrays, Y: Arrays, spec: EnsembleSpec, seed: int) -> Surrogate:
     """``s`` with its model replaced by an ensemble of its kind (its chosen settings), the
-    interval calibrated by 5-fold CV by sequence (leaving a printed angle out is far too
-    pessimistic with four: holding out 60 deg leaves a 35-120 deg gap, and the held-out x RMSE
-    is ten times that at the unseen angles; see benchmarks/RESULTS.md)."""
+    interval calibrated on both errors an unseen angle has (``calibration="k-fold+interior"``,
+    :mod:`esn.conformal`): a new sequence (5-fold CV by sequence) and a new print between
+    printed angles (each printed angle strictly inside the printed range held out in turn:
+    60 and 120 deg of the bench's four). The end angles are not held out: that is an
+    extrapolation 25 deg past every trained angle, with 2-10x the interior held-out error,
+    and every angle the study scores lies inside the printed range (benchmarks/RESULTS.md).
+    With fewer than three printed angles there is no interior one: k-fold alone. The
+    settings of ``s`` (its size, mode, lags) were chosen on all the training sequences, the
+    held-out angle's among them."""
     start = time.perf_counter()
-    ens = Ensemble(clone(s.model), members=spec.members, bootstrap=spec.bootstrap,
-                   level=INTERVAL_LEVEL, n_folds=5, noise_sd=spec.noise_mm or 0.0, seed=seed)
     groups = [float(np.round(np.rad2deg(x[0, 1]), 6)) for x in X]
+    calibration = "k-fold+interior" if len(set(groups)) >= 3 else "k-fold"
+    ens = Ensemble(clone(s.model), members=spec.members, bootstrap=spec.bootstrap,
+                   level=INTERVAL_LEVEL, calibration=calibration, n_folds=5,
+                   noise_sd=spec.noise_mm or 0.0, seed=seed)
     ens.fit(X, Y, groups=groups)
     info = dict(s.info, interval={"level": INTERVAL_LEVEL, **dataclasses.asdict(spec),
                                   **ens.calibration_,
@@ -576,7 +613,7 @@ def train_entry(entry: ModelEntry, X: Sequence[np.ndarray], Y: Sequence[np.ndarr
     else:
         out = _lstms(X, Y, T, entry, seed, progress)
     if entry.ensemble is not None:
-        out = [_ensembled(s, X, Y, entry.ensemble, seed) for s in out]
+        out = [_ensembled(s, s.inputs(X, T), Y, entry.ensemble, seed) for s in out]
     for m in out:
         logger.info("trained %s in %.1f s", m.name, m.train_time_s)
     return out

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from esn import ARX, ESN, Ensemble, PerAxisESN, load_ensemble, save_ensemble
-from esn.ensemble import conformal_quantile, reseeded
+from esn.ensemble import reseeded
+from esn.estimator import ParamsMixin
 
 NOISE = 0.2
 
@@ -39,6 +40,7 @@ def test_the_interval_holds_about_90_percent_of_new_measurements():
     _, lo, hi = ens.predict_interval(Xn)
     assert 0.85 < _inside(lo, hi, Yn) < 0.95
     assert ens.calibration_["folds"] == "k-fold" and ens.calibration_["n_steps"] == 20 * 60
+    assert ens.calibration_["schemes"]["k-fold"]["n_folds"] == 5
 
 
 def test_with_the_known_noise_the_interval_is_for_the_noise_free_output():
@@ -46,9 +48,9 @@ def test_with_the_known_noise_the_interval_is_for_the_noise_free_output():
     Xn, _, truth = _system(40, seed=1)
     plain = Ensemble(ARX(na=1, nb=1), members=5, seed=3).fit(X, Y)
     clean = Ensemble(ARX(na=1, nb=1), members=5, noise_sd=NOISE, seed=3).fit(X, Y)
-    sd = clean.calibration_["sd"][0]
-    factor = np.sqrt(1.0 - NOISE**2 / sd**2)
-    assert clean.calibration_["noise_factor"][0] == pytest.approx(factor)
+    kfold = clean.calibration_["schemes"]["k-fold"]
+    factor = np.sqrt(1.0 - NOISE**2 / kfold["sd"][0] ** 2)
+    assert kfold["noise_factor"][0] == pytest.approx(factor)
     np.testing.assert_allclose(clean.scale_, plain.scale_ * factor)
     _, lo, hi = plain.predict_interval(Xn)
     assert _inside(lo, hi, truth) > 0.97  # a measurement's interval is too wide for truth
@@ -89,16 +91,64 @@ def test_same_seed_same_interval_and_bootstrap_draws_within_groups():
     assert by_group.fit(X, Y, groups=groups).calibration_["n_folds"] == 3
 
 
-def test_conformal_quantile_is_the_finite_sample_rank():
-    scores = np.arange(1.0, 11.0)[:, None]  # 10 scores: rank ceil(11 * 0.9) = 10
-    assert conformal_quantile(scores, 0.9)[0] == 10.0
-    assert conformal_quantile(scores, 0.5)[0] == 6.0
+class _NearestGroup(ParamsMixin):
+    """Toy model: the mean output of the trained group whose label (input column 0) is
+    nearest. Exact on a trained group, off by a new group's own offset on a new one."""
+
+    def __init__(self, *, seed: int = 0) -> None:
+        self.seed = seed
+
+    def fit(self, X_list, Y_list):
+        labels = np.array([x[0, 0] for x in X_list])
+        self.labels_ = np.unique(labels)
+        self.means_ = np.array([np.concatenate([y for y, lab in zip(Y_list, labels, strict=True)
+                                                if lab == u]).mean(axis=0)
+                                for u in self.labels_])
+        return self
+
+    def predict(self, X_list, warmup=None):
+        return [np.repeat(self.means_[[np.argmin(np.abs(self.labels_ - x[0, 0]))]], len(x),
+                          axis=0) for x in X_list]
+
+
+def _groups(labels, rng, n_seq: int = 4, T: int = 20):
+    """Per group label an offset ~ N(0, 1) (a print's own offset): inputs (the label), noisy
+    outputs (noise 0.2), the noise-free ones and one group label per sequence."""
+    X, Y, truth, groups = [], [], [], []
+    for label in labels:
+        offset = rng.normal(0.0, 1.0)
+        for _ in range(n_seq):
+            X.append(np.full((T, 1), label))
+            truth.append(np.full((T, 1), offset))
+            Y.append(truth[-1] + rng.normal(0.0, 0.2, (T, 1)))
+            groups.append(label)
+    return X, Y, truth, groups
+
+
+def test_interior_groups_calibrate_the_interval_for_new_groups_that_kfold_never_sees():
+    rng = np.random.default_rng(0)
+    X, Y, _, groups = _groups(np.arange(15.0), rng)
+    Xn, _, truth, _ = _groups(np.arange(14.0) + 0.5, rng)  # 14 new groups between them
+    coverage = {}
+    for calibration in ("k-fold", "k-fold+interior"):
+        ens = Ensemble(_NearestGroup(), members=4, calibration=calibration, noise_sd=0.2,
+                       seed=0).fit(X, Y, groups=groups)
+        _, lo, hi = ens.predict_interval(Xn)
+        coverage[calibration] = _inside(lo, hi, truth)
+    assert coverage["k-fold"] < 0.2  # new sequences of trained groups: the noise alone
+    assert coverage["k-fold+interior"] > 0.85
+    schemes = ens.calibration_["schemes"]
+    assert schemes["interior"]["held_out_groups"] == list(np.arange(1.0, 14.0))
+    assert ens.calibration_["n_folds"] == 5 + 13
+    np.testing.assert_array_equal(ens.scale_, np.maximum(schemes["k-fold"]["scale"],
+                                                         schemes["interior"]["scale"]))
 
 
 @pytest.mark.parametrize("kwargs, match", [
     ({"members": 0}, "members must be an integer >= 1"),
     ({"level": 1.0}, r"level must be in \(0, 1\)"),
-    ({"calibration": "angles"}, "calibration must be one of k-fold, groups"),
+    ({"calibration": "angles"}, "calibration must be one of k-fold, groups, interior"),
+    ({"calibration": "k-fold+k-fold"}, "or several joined by"),
     ({"noise_sd": -0.1}, "noise_sd must be >= 0"),
 ])
 def test_bad_settings_are_refused_with_their_name(kwargs, match):
@@ -111,6 +161,10 @@ def test_group_calibration_needs_two_groups_and_one_label_per_sequence():
     X, Y, _ = _system(6, seed=0)
     with pytest.raises(ValueError, match="at least 2 labels"):
         Ensemble(ARX(na=1, nb=1), calibration="groups").fit(X, Y)
+    with pytest.raises(ValueError, match="at least 3 labels"):
+        Ensemble(ARX(na=1, nb=1), calibration="interior").fit(X, Y, groups=[0, 0, 0, 1, 1, 1])
+    with pytest.raises(ValueError, match="numeric group labels"):
+        Ensemble(ARX(na=1, nb=1), calibration="interior").fit(X, Y, groups=list("aabbcc"))
     with pytest.raises(ValueError, match="one label per sequence"):
         Ensemble(ARX(na=1, nb=1)).fit(X, Y, groups=[0, 1])
 

@@ -1,0 +1,138 @@
+"""Split-conformal calibration of an ensemble's interval from held-out folds.
+
+An ensemble (:class:`esn.Ensemble`) predicts a mean ``m`` and a member spread ``s`` per output.
+Its interval ``m -+ q (s + s0)`` is calibrated on held-out predictions: models of the same
+settings, trained without some sequences, predict them. For one set of folds (a *scheme*) the
+normalised score of a held-out step is ``|y - m| / (s + s0)`` and ``q`` is its split-conformal
+quantile (the ``ceil((n + 1) level)``-th smallest of n), per output column, so that a share
+``level`` of the held-out steps falls inside.
+
+**Schemes.** Which errors the interval is for decides which folds calibrate it:
+
+- ``"k-fold"``: k-fold by sequence. The errors of a new sequence of a group seen in training.
+- ``"groups"``: leave one group out (one label of ``groups`` at a time). The errors of a new
+  group, also one outside the range of those trained on.
+- ``"interior"``: leave out, one at a time, each group whose (numeric) label lies strictly
+  inside the range of the labels. The errors of a new group BETWEEN trained ones: the held-out
+  group still has trained groups on both sides (an interpolation, not an extrapolation).
+
+Several schemes combine to the larger ``q`` per output (:func:`combined_scale`): a new input
+that is both a new sequence and a new group must be covered for both kinds of error the
+training data shows.
+
+**Why the normalised score.** With a spread that grows where the members disagree (far from
+the trained groups), ``q`` of the normalised score changes less between schemes than that of
+the absolute error ``|y - m|``: measured on the spa-twin bench, interior leave-one-angle-out
+over k-fold was 0.35-1.7 for the normalised ``q`` and 1.0-5.9 for the absolute one
+(benchmarks/RESULTS.md), so a ``q`` calibrated on held-out groups carries to new ones.
+
+**Known noise.** With a measurement noise of known standard deviation ``noise_sd`` in the
+held-out targets (a camera's jitter), the residuals hold the model's error and the noise,
+independent, so ``q`` is scaled by ``sqrt(1 - noise_sd**2 / sd_r**2)`` (:func:`noise_factor`;
+``sd_r`` their robust standard deviation, 1.4826 x median absolute residual, blind to tracking
+outliers): the interval is then for the noise-free output.
+
+>>> import numpy as np
+>>> rng = np.random.default_rng(0)
+>>> spread = rng.uniform(0.5, 2.0, (2000, 1))
+>>> held = HeldOut(rng.normal(0.0, 1.0, (2000, 1)) * spread, spread)
+>>> q = scheme_scale(held, floor=np.zeros(1), level=0.9, noise_sd=0.0)
+>>> bool(abs(q[0] - 1.645) < 0.1)  # residual / spread is a standard normal
+True
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["SCHEMES", "HeldOut", "combined_scale", "conformal_quantile", "interior_labels",
+           "noise_factor", "scheme_scale", "spread_floor"]
+
+#: The fold schemes of the calibration (module docstring).
+SCHEMES = ("k-fold", "groups", "interior")
+_FLOOR_SHARE = 0.1  # s0 as a share of the median held-out spread
+_MAD = 1.4826  # median absolute value -> standard deviation of a normal distribution
+
+
+@dataclass(frozen=True)
+class HeldOut:
+    """Held-out predictions of one scheme, every held-out step of every fold stacked.
+
+    Attributes
+    ----------
+    residual : ndarray (n, k)
+        Target minus the ensemble mean, in the outputs' units.
+    spread : ndarray (n, k)
+        The members' standard deviation at the same steps.
+    """
+
+    residual: NDArray
+    spread: NDArray
+
+    def rmse(self) -> NDArray:
+        """Root mean square residual (k,)."""
+        return np.sqrt(np.mean(self.residual**2, axis=0))
+
+    def robust_sd(self) -> NDArray:
+        """1.4826 x median absolute residual (k,): the sd of a normal, blind to outliers."""
+        return _MAD * np.median(np.abs(self.residual), axis=0)
+
+
+def conformal_quantile(scores: NDArray, level: float) -> NDArray:
+    """Split-conformal quantile per column of ``scores`` (n, k): the ``ceil((n + 1) level)``-th
+    smallest (the largest if that exceeds n)."""
+    s = np.sort(np.asarray(scores, dtype=float), axis=0)
+    rank = min(int(np.ceil((len(s) + 1) * level)), len(s))
+    return s[rank - 1]
+
+
+def interior_labels(groups: Sequence) -> list:
+    """The distinct labels strictly between the smallest and the largest (numeric labels)."""
+    labels = np.unique(np.asarray(groups, dtype=float))
+    return labels[1:-1].tolist()
+
+
+def spread_floor(spreads: Sequence[NDArray]) -> NDArray:
+    """``s0`` (k,): a tenth of the median held-out spread over every scheme's steps (so that a
+    point where the members agree still gets a width); 1 where the members agree everywhere
+    (the interval is then a constant ``q``)."""
+    floor = _FLOOR_SHARE * np.median(np.concatenate(spreads), axis=0)
+    return np.where(floor > 0, floor, 1.0)
+
+
+def noise_factor(held: HeldOut, noise_sd: float | NDArray) -> NDArray:
+    """``sqrt(1 - noise_sd^2 / sd_r^2)`` per output (k,), clipped to [0, 1]; 1 where
+    ``noise_sd`` is 0 (module docstring)."""
+    sd_r = held.robust_sd()
+    noise = np.broadcast_to(np.asarray(noise_sd, float), sd_r.shape)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        factor = np.sqrt(np.clip(1.0 - noise**2 / sd_r**2, 0.0, 1.0))
+    return np.where(noise > 0, factor, 1.0)
+
+
+def scheme_scale(held: HeldOut, *, floor: NDArray, level: float,
+                 noise_sd: float | NDArray) -> NDArray:
+    """``q`` (k,) of one scheme: the conformal quantile of ``|r| / (s + s0)`` times the noise
+    factor."""
+    scores = np.abs(held.residual) / (held.spread + floor)
+    return conformal_quantile(scores, level) * noise_factor(held, noise_sd)
+
+
+def combined_scale(held: Mapping[str, HeldOut], *, level: float,
+                   noise_sd: float | NDArray) -> tuple[NDArray, NDArray, dict]:
+    """``q`` (k,) and ``s0`` (k,) of several schemes (their larger ``q`` per output), and a
+    summary per scheme (``n_steps``, held-out ``rmse`` and robust ``sd``, ``noise_factor``
+    and ``scale`` per output, as lists)."""
+    floor = spread_floor([h.spread for h in held.values()])
+    scales, info = [], {}
+    for name, h in held.items():
+        q = scheme_scale(h, floor=floor, level=level, noise_sd=noise_sd)
+        scales.append(q)
+        info[name] = {"n_steps": len(h.residual), "rmse": h.rmse().tolist(),
+                      "sd": h.robust_sd().tolist(),
+                      "noise_factor": noise_factor(h, noise_sd).tolist(), "scale": q.tolist()}
+    return np.max(scales, axis=0), floor, info
