@@ -1,12 +1,13 @@
-"""The hybrid model's FEA prior: the nominal curves shipped with the bench, or those curves for
-the material calibrated on the training recordings (:mod:`studies.calibration`).
+"""The hybrid model's FEA prior: the nominal curves shipped with the bench, those curves for
+the material calibrated on the training recordings (:mod:`studies.calibration`), or the
+calibrated dynamic FEA response fitted to them (:mod:`studies.dynamic_prior`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["calibrated_prior", "nominal_prior"]
+__all__ = ["calibrated_prior", "dynamic_prior", "nominal_prior", "recordings_of", "with_holds"]
 
 Arrays = list[np.ndarray]
 
@@ -18,6 +19,29 @@ def nominal_prior():
 
     path = bench_dataset_path()
     return bench_curves(read_dataset(path)[1], path)
+
+
+def recordings_of(X: Arrays, Y: Arrays, T: Arrays):
+    """Tidy recordings of sequences: inputs (T_i, 2) ``[pressure_mpa, theta_rad]`` (extra
+    columns ignored), tips (T_i, 3) mm and step times (T_i,) s; a step's hold is the time to
+    the next one (NaN for a sequence's last: unknown)."""
+    import pandas as pd
+
+    return pd.concat([pd.DataFrame({
+        "sequence_id": i, "step": np.arange(len(x)), "time_s": t,
+        "theta_deg": np.round(np.rad2deg(x[:, 1]), 6), "pressure_mpa": x[:, 0],
+        "hold_s": np.append(np.diff(t), np.nan),
+        "x_mm": y[:, 0], "y_mm": y[:, 1], "z_mm": y[:, 2]})
+        for i, (x, y, t) in enumerate(zip(X, Y, T, strict=True))], ignore_index=True)
+
+
+def with_holds(X: Arrays, T: Arrays) -> Arrays:
+    """Inputs (T_i, 2) with every step's hold (s) as a third column, from the step times
+    (T_i,) s (:func:`twin.dynamic.holds_of`: a sequence's last hold is the median of the
+    others): the inputs of a hybrid with a dynamic prior."""
+    from twin.dynamic import holds_of
+
+    return [np.column_stack([x[:, :2], holds_of(t)]) for x, t in zip(X, T, strict=True)]
 
 
 def calibrated_prior(X: Arrays, Y: Arrays, T: Arrays):
@@ -33,20 +57,34 @@ def calibrated_prior(X: Arrays, Y: Arrays, T: Arrays):
     ``p / scale``, and PCHIP is unchanged by a scaling of its abscissa, so this is the same
     curve (to round-off) in a form a saved hybrid keeps.
     """
-    import pandas as pd
-
     from fea import TPU_95A, ResponseCurve
     from fea.surface import AngleInterpolatedCurves
     from studies.calibration import calibrate
 
-    rec = pd.concat([pd.DataFrame({
-        "sequence_id": i, "step": np.arange(len(x)),
-        "theta_deg": np.round(np.rad2deg(x[:, 1]), 6), "pressure_mpa": x[:, 0],
-        "hold_s": np.append(np.diff(t), np.nan),
-        "x_mm": y[:, 0], "y_mm": y[:, 1], "z_mm": y[:, 2]})
-        for i, (x, y, t) in enumerate(zip(X, Y, T, strict=True))], ignore_index=True)
     nominal = nominal_prior().curves
-    cal = calibrate(rec, nominal, TPU_95A, ("scale",))
+    cal = calibrate(recordings_of(X, Y, T), nominal, TPU_95A, ("scale",))
     curves = {t: ResponseCurve(t, c.pressures_mpa * cal.scale, c.tip_mm, c.cavity_volume_mm3)
               for t, c in nominal.items()}
     return AngleInterpolatedCurves(curves), cal
+
+
+def dynamic_prior(X: Arrays, Y: Arrays, T: Arrays, *, zero: bool = True):
+    """The calibrated dynamic FEA response (:func:`studies.dynamic_prior.fit_dynamic`: the
+    calibrated scale, hysteresis, relaxation, rate-dependent settling and Mullins softening,
+    shared by the angles, with a tip offset per printed angle) fitted to the training
+    sequences (arguments as :func:`calibrated_prior`; a sequence's last step, whose hold is
+    unknown, is not fitted) over the nominal curves shipped with the bench.
+
+    ``zero``: keep the mean of the printed angles' offsets as the response's
+    ``recording_offset_mm`` (the camera's zero error, with the prints' mean offset), which a
+    :class:`twin.hybrid.HybridModel` then subtracts from its training recordings; False sets
+    it to 0 (the hybrid learns in the recordings' frame). Returns the response and the
+    :class:`studies.dynamic_prior.DynamicCalibration`.
+    """
+    from studies.dynamic_prior import fit_dynamic
+
+    cal = fit_dynamic(recordings_of(X, Y, T), nominal_prior())
+    response = cal.response
+    if not zero:
+        response = type(response)(response.surface, response.params)
+    return response, cal

@@ -185,3 +185,79 @@ def test_the_calibrated_prior_is_the_scaled_nominal_curve_in_a_savable_form():
     for theta, curve in nominal_prior().curves.items():
         np.testing.assert_allclose(prior.tip_at(theta, p), ScaledCurve(curve, cal.scale).tip_at(p),
                                    rtol=0, atol=1e-12)
+
+
+def _dynamic(offset=(0.4, -0.1, 0.2)):
+    """A dynamic prior over the arc curves: stiffer, with hysteresis, settling and creep, and
+    the frame offset of the recordings it was fitted to."""
+    from twin.dynamic import DynamicParams, DynamicResponse
+
+    params = DynamicParams(scale=1.1, hysteresis_mpa=0.03, settle_tau_s=1.0,
+                           creep_fraction=0.05, creep_tau_s=20.0)
+    return DynamicResponse(_prior(), params, offset)
+
+
+def _timed_runs(prior, thetas, n_per: int = 3, seed: int = 0):
+    """Inputs [p, theta_rad, hold_s] and the prior's own tips plus its recording offset."""
+    rng = np.random.default_rng(seed)
+    X, Y = [], []
+    for t in thetas:
+        for _ in range(n_per):
+            p, hold = rng.choice(np.arange(0.1, 0.61, 0.05), 25), rng.uniform(1.0, 8.0, 25)
+            X.append(np.column_stack([p, np.full(len(p), np.deg2rad(t)), hold]))
+            Y.append(prior.tip_sequence(t, p, None, hold_s=hold) + prior.recording_offset_mm)
+    return X, Y
+
+
+def test_a_perfect_dynamic_prior_leaves_nothing_to_learn_and_predicts_in_its_frame():
+    prior = _dynamic()
+    X, Y = _timed_runs(prior, PRINTED)
+    model = HybridModel(ARX(na=1, nb=1, ridge=1e-9), prior=prior).fit(X, Y)
+    assert model.n_inputs_ == 3
+    Xu, Yu = _timed_runs(prior, (90.0,), seed=1)
+    np.testing.assert_allclose(np.concatenate(model.predict(Xu)),
+                               np.concatenate(Yu) - prior.recording_offset_mm, atol=1e-6)
+    warm = model.predict(Xu[:1], warmup=[Yu[0][:3]])[0]
+    np.testing.assert_allclose(warm[:3], Yu[0][:3] - prior.recording_offset_mm, atol=1e-9)
+
+
+def test_a_dynamic_prior_needs_the_holds():
+    prior = _dynamic()
+    X, Y = _timed_runs(prior, PRINTED)
+    with pytest.raises(TwinError, match="inputs \\[pressure_mpa, theta_rad, hold_s\\]"):
+        HybridModel(ARX(), prior=prior).fit([x[:, :2] for x in X], Y)
+    mixed = [np.vstack([X[0][:3], X[-1][:3]])]
+    with pytest.raises(TwinError, match="one angle per sequence"):
+        HybridModel(ARX(), prior=prior).fit(mixed, [Y[0][:6]])
+
+
+def test_a_saved_dynamic_hybrid_is_format_2_and_predicts_the_same(tmp_path):
+    import json
+
+    prior = _dynamic()
+    X, Y = _timed_runs(prior, PRINTED)
+    m = HybridModel(ESN(n_reservoir=20, seed=1), prior=prior).fit(X, Y)
+    back = HybridModel.load(m.save(tmp_path / "dyn"))
+    assert json.loads((tmp_path / "dyn" / "hybrid.json").read_text())["version"] == 2
+    np.testing.assert_array_equal(back.predict(X[:3])[2], m.predict(X[:3])[2])
+    np.testing.assert_array_equal(back.prior.recording_offset_mm, prior.recording_offset_mm)
+    static = HybridModel(ARX(), prior=_prior()).fit(*_runs(PRINTED))
+    assert json.loads((static.save(tmp_path / "s") / "hybrid.json").read_text())["version"] == 1
+
+
+@pytest.mark.slow  # the dynamic calibration and a CV of the residual ESN: ~10 s
+def test_the_study_trains_a_hybrid_on_the_dynamic_prior():
+    from studies.schema import read_dataset
+    from studies.scoring import sequences_of
+    from studies.shipped import bench_dataset_path
+
+    df, _ = read_dataset(bench_dataset_path("hard"))
+    X, Y, T, _ = sequences_of(df[df["split"] == "train"])
+    entry = ModelEntry("Hybrid", "hybrid", (("prior", "dynamic"), ("mode", "residual"),
+                                            ("sizes", (20,)), ("n_folds", 2)))
+    (s,) = train_entry(entry, X, Y, T, seed=0)
+    assert s.needs_holds and s.info["dynamic"]["params"]["hysteresis_mpa"] > 0.02
+    offset = np.array(s.info["dynamic"]["recording_offset_mm"])
+    assert offset[0] == pytest.approx(0.83, abs=0.1)  # the hard bench's camera, x
+    P = s.predict(X, T, Y)
+    assert np.sqrt(np.mean((np.concatenate(P) + offset - np.concatenate(Y)) ** 2)) < 0.5
