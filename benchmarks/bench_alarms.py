@@ -1,13 +1,13 @@
 """False alarms and detection delays of the twin's CUSUM detectors on the virtual bench.
 
     .venv/bin/python benchmarks/bench_alarms.py [--thetas 35:145:5] [--positions 150,200,250]
-        [--model settling|esn|hybrid]
+        [--model settling|esn|hybrid] [--split test|train]
 
 (SYNTHETIC: virtual-bench recordings.) The default model, ``settling``, is
 :class:`twin.settling.SettlingHybrid`: the study's fixed ESN (N = 300, spectral radius 0.95,
 sparsity 0.97, ridge 0.1, readout [1; u; x], seed 42) with the nominal FEA prior read at three
-play-operator pressures (radii 0, 0.02, 0.04 MPa) in its readout, lagged over each step's hold
-(settling 0.8 s, creep 30 s carrying 3 %; all chosen by CV on the training split,
+play-operator pressures (radii 0, 0.04, 0.08 MPa) in its readout, lagged over each step's hold
+(settling 0.8 s, creep 30 s carrying 8 %; all chosen by CV on the training split,
 ``benchmarks/bench_settling.py``); fitted on the shipped bench's 36 training sequences at the
 four printed angles. ``--model esn`` is that ESN alone (inputs pressure and angle, no hold),
 ``--model hybrid`` the ESN on the residual of the nominal FEA prior
@@ -130,7 +130,7 @@ def false_alarms(model, spread, table, thetas, settings=None, split="test", seed
 
 
 def delays(model, spread, table, thetas, positions, settings=None, split="test") -> None:
-    print(f"\n## Faults injected at test steps {positions} of every angle's run "
+    print(f"\n## Faults injected at {split} steps {positions} of every angle's run "
           f"({len(thetas)} angles): delay to the first fault alarm of the measurement channel")
     print("| fault | runs | detected | within 20 steps | delay median | p90 | max | "
           "false before injection | angles with a delay > 20 |")
@@ -178,7 +178,11 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=3,
                         help="camera-noise seeds per angle of the clean runs")
     parser.add_argument("--positions", default="150,200,250",
-                        help="test steps at which faults are injected (comma list)")
+                        help="steps at which faults are injected (comma list)")
+    parser.add_argument("--split", choices=("test", "train"), default="test",
+                        help="replay the bench's test sequences (default) or its training "
+                             "ones (where settings are chosen, e.g. --thetas 40:145:15 "
+                             "--positions 150,350,550)")
     parser.add_argument("--model", choices=("settling", "esn", "hybrid"), default="settling",
                         help="the hold-aware hybrid (default), the study's ESN, or that ESN "
                              "on the residual of the FEA prior")
@@ -196,8 +200,8 @@ def main() -> None:
               f"mm, first-step factor {spread.start_factor[0].round(2)}")
         print(f"detector: {DetectorSettings()}")
         t0 = time.perf_counter()
-        false_alarms(model, spread, table, thetas, seeds=args.seeds)
-        delays(model, spread, table, thetas, positions)
+        false_alarms(model, spread, table, thetas, seeds=args.seeds, split=args.split)
+        delays(model, spread, table, thetas, positions, split=args.split)
         print(f"\n(took {time.perf_counter() - t0:.0f} s)")
 
 

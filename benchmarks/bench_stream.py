@@ -1,13 +1,17 @@
 """A live twin fed at 100 Hz for minutes: dropped packets, latency, dashboard update rate.
 
     .venv/bin/python benchmarks/bench_stream.py [--minutes 10] [--rate 100] [--format json]
+        [--model settling|esn]
     .venv/bin/python benchmarks/bench_stream.py --minutes 0.5 --screenshot docs/dashboard.png
 
 Three processes, as on a rig: ``spatwin twin --listen udp://127.0.0.1:PORT --dashboard
-127.0.0.1:PORT2`` (the twin: the study's fixed ESN N = 300 fitted on the shipped bench's training
-split, the shipped FEA table, the CV spread from ``--train``), ``spatwin bench --stream ...
---rate R --duration S`` (the shipped bench's 16 test sequences at theta = 60, SYNTHETIC,
-repeated for S seconds) and this script, which reads the dashboard's event stream (SSE) the
+127.0.0.1:PORT2`` (the twin: by default the hold-aware hybrid of ``bench_alarms.py``,
+:class:`twin.settling.SettlingHybrid` on the study's fixed ESN N = 300, or with ``--model esn``
+that ESN alone, fitted on the shipped bench's training split; the shipped FEA table; the CV
+spread from ``--train``), ``spatwin bench --stream ... --rate R --duration S`` (the shipped
+bench's 16 test sequences at theta = 60, SYNTHETIC, repeated for S seconds; for the hybrid on
+the recorded clock, ``--clock recorded``, so that each sample's hold reaches the twin) and this
+script, which reads the dashboard's event stream (SSE) the
 whole time and counts its updates per second. The twin's own summary gives the packets
 (received, dropped, late, malformed) and its latency (datagram arrival -> step done, logged and
 on the board). ``--screenshot`` also opens the page in headless Chromium near the end (with a
@@ -41,22 +45,29 @@ def free_port(kind: int) -> int:
         return s.getsockname()[1]
 
 
-def make_inputs(folder: Path) -> tuple[Path, Path]:
+def make_inputs(folder: Path, kind: str = "settling") -> tuple[Path, Path]:
     """The model (fitted on the bench's training split) and the response table."""
     from esn import ESN, save_model
-    from studies.bench_faults import shipped_bench
+    from studies.bench_faults import shipped_bench, with_holds
     from studies.generalisation import sequences_of
     from studies.shipped import read_curves_table
     from twin import ResponseTableSimulator
+    from twin.settling import SettlingHybrid
 
-    data, _ = shipped_bench()
-    X, Y, _, _ = sequences_of(data[data["split"] == "train"])
-    model = ESN(n_reservoir=300, spectral_radius=0.95, sparsity=0.97, ridge=0.1,
-                readout="1_u_x", seed=42).fit(X, Y)
-    save_model(model, folder / "model.npz")
+    data, interp = shipped_bench()
+    train = data[data["split"] == "train"]
+    X, Y, _, _ = sequences_of(train)
+    esn = ESN(n_reservoir=300, spectral_radius=0.95, sparsity=0.97, ridge=0.1,
+              readout="1_u_x", seed=42)
+    if kind == "settling":
+        path = SettlingHybrid(esn, prior=interp).fit(with_holds(train, X), Y).save(
+            folder / "model")
+    else:
+        path = folder / "model.npz"
+        save_model(esn.fit(X, Y), path)
     curves = read_curves_table(ROOT / "studies" / "data" / "bench_curves.parquet")
     ResponseTableSimulator.from_curves(list(curves.values())).save(folder / "table.npz")
-    return folder / "model.npz", folder / "table.npz"
+    return path, folder / "table.npz"
 
 
 def watch(url: str, stop: threading.Event, counts: list[float], breaks: list[str]) -> None:
@@ -105,11 +116,13 @@ def main() -> None:
     parser.add_argument("--rate", type=float, default=100.0)
     parser.add_argument("--format", choices=("json", "binary"), default="json")
     parser.add_argument("--screenshot", type=Path, default=None)
+    parser.add_argument("--model", choices=("settling", "esn"), default="settling",
+                        help="the hold-aware hybrid (default) or the study's ESN alone")
     args = parser.parse_args()
     duration = args.minutes * 60.0
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        model, table = make_inputs(folder)
+        model, table = make_inputs(folder, args.model)
         udp, http = free_port(socket.SOCK_DGRAM), free_port(socket.SOCK_STREAM)
         twin = subprocess.Popen(
             [*SPATWIN, "twin", "--listen", f"udp://127.0.0.1:{udp}", "--theta", "60",
@@ -133,7 +146,8 @@ def main() -> None:
         sender = subprocess.Popen(
             [*SPATWIN, "bench", "--stream", f"udp://127.0.0.1:{udp}", "--rate",
              f"{args.rate:g}", "--theta", "60", "--duration", f"{duration:g}", "--format",
-             args.format, *faults], cwd=ROOT, stdout=subprocess.PIPE, text=True)
+             args.format, "--clock", "recorded" if args.model == "settling" else "rate",
+             *faults], cwd=ROOT, stdout=subprocess.PIPE, text=True)
         t_start = time.perf_counter()
         if args.screenshot:
             time.sleep(max(0.0, duration - 12.0))
@@ -146,7 +160,8 @@ def main() -> None:
     times = np.array(updates)
     live = times[(times > times[0] + 5.0) & (times < times[-1] - 5.0)] if times.size else times
     seconds = np.bincount(np.floor(live - live[0]).astype(int)) if live.size else np.zeros(1)
-    print(f"## Live twin streamed at {args.rate:g} Hz for {args.minutes:g} min ({args.format})")
+    print(f"## Live twin streamed at {args.rate:g} Hz for {args.minutes:g} min ({args.format}, "
+          f"model {args.model})")
     print(f"sender: {sent}")
     print(out.strip())
     print(f"dashboard: {times.size} updates read over the session; per whole second (first and "

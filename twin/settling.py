@@ -60,6 +60,9 @@ _GRID_MPA = 0.0005  # spacing of the prior's line at a fixed angle in the online
 class Relaxation:
     """Two first-order stages over a step's hold: fast settling and slow creep.
 
+    The defaults are the 5-fold CV choice on the shipped bench's training split
+    (``benchmarks/bench_settling.py``).
+
     Attributes
     ----------
     settle_tau_s, creep_tau_s : float
@@ -70,7 +73,7 @@ class Relaxation:
 
     settle_tau_s: float = 0.8
     creep_tau_s: float = 30.0
-    creep_fraction: float = 0.03
+    creep_fraction: float = 0.08
 
     def __post_init__(self) -> None:
         if not (self.settle_tau_s > 0 and self.creep_tau_s > 0
@@ -127,7 +130,8 @@ class SettlingHybrid(ParamsMixin, RegressorMixin):
         ``tip_at(theta_deg, pressure_mpa (k,)) -> (k, 3)`` mm, e.g.
         :class:`fea.surface.AngleInterpolatedCurves` of the nominal FEA curves.
     radii_mpa : tuple of float
-        Play-operator radii (>= 0), MPa, at which the prior is read.
+        Play-operator radii (>= 0), MPa, at which the prior is read (default: the 5-fold CV
+        choice on the shipped bench's training split, ``benchmarks/bench_settling.py``).
     relaxation : Relaxation
 
     Attributes
@@ -140,7 +144,7 @@ class SettlingHybrid(ParamsMixin, RegressorMixin):
         The highest training command (the online runner's prior line ends there).
     """
 
-    def __init__(self, learner: Any, *, prior: Any, radii_mpa: tuple = (0.0, 0.02, 0.04),
+    def __init__(self, learner: Any, *, prior: Any, radii_mpa: tuple = (0.0, 0.04, 0.08),
                  relaxation: Relaxation | None = None) -> None:
         self.learner = learner
         self.prior = prior
@@ -169,8 +173,9 @@ class SettlingHybrid(ParamsMixin, RegressorMixin):
         return np.hstack([self.prior.tip_at(theta_deg, plays[:, j])
                           for j in range(plays.shape[1])])
 
-    def _lagged(self, x: np.ndarray) -> np.ndarray:
-        """Lagged features [z; f] (T, n) of one sequence x (T, 3)."""
+    def static_features(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The readout's features ``[z; f]`` of one sequence ``x`` (T, 3) before the lag, (T, n),
+        and at rest, (n,) (needs the fitted reservoir ``learner_``)."""
         learner = self.learner_
         theta_deg = math.degrees(float(x[0, 1]))
         state, Z = learner.initial_state(), []
@@ -180,7 +185,11 @@ class SettlingHybrid(ParamsMixin, RegressorMixin):
         rest_u = np.array([0.0, x[0, 1]])
         rest = np.concatenate([learner.features(learner.initial_state(), rest_u),
                                self._prior_rows(theta_deg, np.zeros(1))[0]])
-        F = np.hstack([np.array(Z), self._prior_rows(theta_deg, x[:, 0])])
+        return np.hstack([np.array(Z), self._prior_rows(theta_deg, x[:, 0])]), rest
+
+    def _lagged(self, x: np.ndarray) -> np.ndarray:
+        """Lagged features (T, n) of one sequence x (T, 3): what the readout maps to the tip."""
+        F, rest = self.static_features(x)
         return self._lag.filter(F, x[:, 2], rest)
 
     def fit(self, X_list: Sequence[np.ndarray], Y_list: Sequence[np.ndarray]) -> Self:
@@ -209,25 +218,21 @@ class SettlingHybrid(ParamsMixin, RegressorMixin):
     def save(self, folder: str | Path) -> Path:
         """Write the fitted model into ``folder`` (created): ``settling.json`` (format,
         radii, relaxation, readout), the reservoir (``learner.npz``, :func:`esn.save_model`)
-        and the prior's curves (``prior.npz``; the prior must be an
-        :class:`fea.surface.AngleInterpolatedCurves` of curves with ``pressures_mpa`` and
-        ``tip_mm``). Written in place (stage the folder for atomicity)."""
+        and the prior's curves (``prior_K.parquet``, :meth:`fea.ResponseCurve.save`; the
+        prior must be an :class:`fea.surface.AngleInterpolatedCurves` of
+        :class:`fea.ResponseCurve` s). Written in place (stage the folder for atomicity)."""
         from esn.io import save_model
 
         check_is_fitted(self, "readout_")
-        curves = getattr(self.prior, "curves", None)
-        if curves is None:
-            raise TwinError(f"only a prior of fea.surface.AngleInterpolatedCurves can be saved, "
-                            f"got {type(self.prior).__name__}")
+        curves = list(getattr(self.prior, "curves", {}).values())
+        if not curves or not all(callable(getattr(c, "save", None)) for c in curves):
+            raise TwinError(f"only a prior of fea.surface.AngleInterpolatedCurves over "
+                            f"fea.ResponseCurve s can be saved, got {type(self.prior).__name__}")
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         save_model(self.learner_, folder / "learner.npz")
-        arrays = {}
-        for k, (theta, c) in enumerate(curves.items()):
-            arrays[f"theta{k}"] = np.array(theta)
-            arrays[f"pressures{k}"] = np.asarray(c.pressures_mpa, float)
-            arrays[f"tip{k}"] = np.asarray(c.tip_mm, float)
-        np.savez(folder / "prior.npz", **arrays)
+        for k, curve in enumerate(curves):
+            curve.save(folder / f"prior_{k}.parquet")
         meta = {"format": _FORMAT, "version": _VERSION, "n_curves": len(curves),
                 "radii_mpa": list(self.radii_mpa),
                 "relaxation": dataclasses.asdict(self._lag),
@@ -246,17 +251,13 @@ class SettlingHybrid(ParamsMixin, RegressorMixin):
         folder = Path(folder)
         try:
             meta = json.loads((folder / SETTLING_FILE).read_text())
-            with np.load(folder / "prior.npz") as data:
-                curves = {}
-                for k in range(meta["n_curves"]):
-                    p = data[f"pressures{k}"]
-                    theta = float(data[f"theta{k}"])
-                    curves[theta] = ResponseCurve(theta, p, data[f"tip{k}"], np.zeros(len(p)))
+            curves = [ResponseCurve.load(folder / f"prior_{k}.parquet")
+                      for k in range(meta["n_curves"])]
             if meta.get("format") != _FORMAT or meta.get("version") != _VERSION:
                 raise ValueError(f"format {meta.get('format')!r} version "
                                  f"{meta.get('version')!r}, expected {_FORMAT!r} {_VERSION}")
             learner = load_model(folder / "learner.npz")
-            model = cls(learner, prior=AngleInterpolatedCurves(curves),
+            model = cls(learner, prior=AngleInterpolatedCurves({c.theta_deg: c for c in curves}),
                         radii_mpa=tuple(meta["radii_mpa"]),
                         relaxation=Relaxation(**meta["relaxation"]))
             readout = np.array(meta["readout"], dtype=float)
