@@ -84,16 +84,22 @@ def lstm_ensemble(members: int, noise_mm: float, seed: int):
 
 
 def coverage_rows(name: str, profile: str, ens, Yt, P, lo, hi, train_s: float) -> list[dict]:
-    """Per axis: the kept interval's coverage and mean width, the mean's RMSE, and the
-    coverage of the same ensemble's interval with each scheme's factor alone."""
+    """Per axis: the kept interval's coverage and mean width, the mean's RMSE, the coverage of
+    the same ensemble's interval with each scheme's factor alone, and (with both schemes) the
+    interior over the k-fold factor of the normalised and of the absolute score."""
     y, p, lo, hi = (np.concatenate(a) for a in (Yt, P, lo, hi))
     half, err = (hi - lo) / 2.0, np.abs(y - p)
     schemes = ens.calibration_["schemes"]
     by_scheme = {k: err <= half * np.asarray(v["scale"]) / ens.scale_
                  for k, v in schemes.items()}
+    ratio = {}
+    if {"k-fold", "interior"} <= set(schemes):
+        ratio = {f"ratio {key}": np.asarray(schemes["interior"][key])
+                 / np.asarray(schemes["k-fold"][key]) for key in ("scale", "absolute_scale")}
     return [{"profile": profile, "model": name, "axis": a, "coverage": (err <= half)[:, i].mean(),
              "width_mm": 2.0 * half[:, i].mean(), "rmse_mm": np.sqrt((err[:, i] ** 2).mean()),
-             "train_s": train_s, **{f"coverage {k}": v[:, i].mean() for k, v in by_scheme.items()}}
+             "train_s": train_s, **{f"coverage {k}": v[:, i].mean() for k, v in by_scheme.items()},
+             **{k: v[i] for k, v in ratio.items()}}
             for i, a in enumerate(AXES)]
 
 
@@ -102,9 +108,7 @@ def zeroed(kind: str | None, train, meta: dict):
     ``"tested"`` the significant axes of the estimate, else :func:`bench_hybrid.rest_zero`."""
     if kind != "tested":
         return rest_zero(kind, train, meta)
-    rz = significant_rest_zero(train, bench_curves(meta, meta["path"]))
-    logging.info("rest-zero estimate %s mm, t %s: subtracting %s mm", rz.estimate_mm.round(3),
-                 rz.t.round(2), rz.offset_mm.round(3))
+    rz = significant_rest_zero(train, bench_curves(meta, meta["path"]))  # logs its test
     return rest_zeroed(train, rz.offset_mm), rz.offset_mm
 
 
@@ -175,6 +179,15 @@ def main() -> int:
               + "".join(" / ".join(f"{x.get(f'coverage {k}', np.nan):.3f}" for x in r) + " | "
                         for k in alone)
               + " / ".join(f"{x['rmse_mm']:.3f}" for x in r) + f" | {r[0]['train_s']:.0f} |")
+    print("\nInterior over k-fold factor per axis x / y / z (how far each score's calibration "
+          "moves from seen to unseen angles; nearer 1 carries better):\n")
+    print("| profile | model | normalised score | absolute score |\n|---|---|---|---|")
+    for i in range(0, len(rows), 3):
+        r = rows[i:i + 3]
+        if "ratio scale" in r[0]:
+            print(f"| {r[0]['profile']} | {r[0]['model']} | "
+                  + " / ".join(f"{x['ratio scale']:.2f}" for x in r) + " | "
+                  + " / ".join(f"{x['ratio absolute_scale']:.2f}" for x in r) + " |")
     return 0
 
 

@@ -22,9 +22,10 @@ training data shows.
 
 **Why the normalised score.** With a spread that grows where the members disagree (far from
 the trained groups), ``q`` of the normalised score changes less between schemes than that of
-the absolute error ``|y - m|``: measured on the spa-twin bench, interior leave-one-angle-out
-over k-fold was 0.35-1.7 for the normalised ``q`` and 1.0-5.9 for the absolute one
-(benchmarks/RESULTS.md), so a ``q`` calibrated on held-out groups carries to new ones.
+the absolute error ``|y - m|`` (each scheme's ``absolute_scale`` in :func:`combined_scale`'s
+summary): on the spa-twin bench, interior leave-one-angle-out over k-fold is 0.3-1.7 for the
+normalised ``q`` and 1.0-5.9 for the absolute one (benchmarks/RESULTS.md), so a ``q``
+calibrated on held-out groups carries further to new ones.
 
 **Known noise.** With a measurement noise of known standard deviation ``noise_sd`` in the
 held-out targets (a camera's jitter), the residuals hold the model's error and the noise,
@@ -125,8 +126,10 @@ def scheme_scale(held: HeldOut, *, floor: NDArray, level: float,
 def combined_scale(held: Mapping[str, HeldOut], *, level: float,
                    noise_sd: float | NDArray) -> tuple[NDArray, NDArray, dict]:
     """``q`` (k,) and ``s0`` (k,) of several schemes (their larger ``q`` per output), and a
-    summary per scheme (``n_steps``, held-out ``rmse`` and robust ``sd``, ``noise_factor``
-    and ``scale`` per output, as lists)."""
+    summary per scheme (``n_steps``, held-out ``rmse`` and robust ``sd``, ``noise_factor``,
+    ``scale`` and ``absolute_scale`` per output, as lists). ``absolute_scale`` is the
+    noise-corrected conformal quantile of ``|r|`` itself, in the outputs' units: the half-width
+    an absolute score would give, kept to compare how each score carries across schemes."""
     floor = spread_floor([h.spread for h in held.values()])
     scales, info = [], {}
     for name, h in held.items():
@@ -134,5 +137,7 @@ def combined_scale(held: Mapping[str, HeldOut], *, level: float,
         scales.append(q)
         info[name] = {"n_steps": len(h.residual), "rmse": h.rmse().tolist(),
                       "sd": h.robust_sd().tolist(),
-                      "noise_factor": noise_factor(h, noise_sd).tolist(), "scale": q.tolist()}
+                      "noise_factor": noise_factor(h, noise_sd).tolist(), "scale": q.tolist(),
+                      "absolute_scale": (conformal_quantile(np.abs(h.residual), level)
+                                         * noise_factor(h, noise_sd)).tolist()}
     return np.max(scales, axis=0), floor, info

@@ -52,3 +52,4 @@ def test_combined_scale_is_the_larger_per_output_with_one_floor():
     np.testing.assert_allclose(q, [info["interior"]["scale"][0], info["k-fold"]["scale"][1]])
     assert q[0] == pytest.approx(1.645 * 2.0 / 1.1, rel=0.05)
     assert info["k-fold"]["n_steps"] == 4000
+    assert info["interior"]["absolute_scale"][0] == pytest.approx(1.645 * 2.0, rel=0.05)
