@@ -21,7 +21,9 @@ with ``adapt=True`` the model's readout follows the measurements (recursive leas
 its lag reported. :func:`replay` streams a recorded run through a twin into a log table;
 :mod:`twin.stream` takes live samples over UDP and :mod:`twin.dashboard` shows them in a
 browser. :class:`HybridModel` (:mod:`twin.hybrid`) is a surrogate made of the FEA response as a
-prior and a learned model of what it lacks (residual, or the prior as an extra input).
+prior and a learned model of what it lacks (residual, or the prior as an extra input);
+:class:`SettlingHybrid` (:mod:`twin.settling`) is told each step's hold (``Twin.step(...,
+hold_s=)``): the FEA prior through play hysteresis, an ESN, and a two-stage viscoelastic lag.
 """
 
 from twin.adapt import ReadoutAdapter
@@ -35,6 +37,7 @@ from twin.inverse_force import ForceInverseResult, force_inverse
 from twin.live import LiveFEASimulator, fea_tip_mm
 from twin.replay import LOG_COLUMNS, replay
 from twin.rls import RecursiveLeastSquares
+from twin.settling import Relaxation, SettlingHybrid
 from twin.simulator import Simulator, SimulatorReading
 from twin.spread import PredictiveSpread, cv_residuals
 from twin.table import ResponseTableSimulator
@@ -52,9 +55,11 @@ __all__ = [
     "LiveFEASimulator",
     "ReadoutAdapter",
     "RecursiveLeastSquares",
+    "Relaxation",
     "PredictiveSpread",
     "ResidualDetector",
     "ResponseTableSimulator",
+    "SettlingHybrid",
     "Simulator",
     "SimulatorReading",
     "Twin",
