@@ -188,8 +188,9 @@ def _gap(t3: pd.DataFrame, learned: list[str], meta: dict,
     return text
 
 
-def _hybrid(by_theta: pd.DataFrame | None, cfg: GeneralisationConfig) -> str:
-    """How far each hybrid is below the best pure ESN at the angles never trained on."""
+def _hybrid(by_theta: pd.DataFrame | None, cfg: GeneralisationConfig, meta: dict) -> str:
+    """How far each hybrid is below the best pure ESN at the angles never trained on (and,
+    on synthetic data, what a dynamic prior's figure measures)."""
     if by_theta is None:
         return ""
     source = "bench-truth" if (by_theta["source"] == "bench-truth").any() else "fea"
@@ -208,7 +209,17 @@ def _hybrid(by_theta: pd.DataFrame | None, cfg: GeneralisationConfig) -> str:
         parts.append(f"{name} is {_triple(hybrid[0])} from `{source}` at the {hybrid[1]} "
                      f"angles never trained on, {_triple(lower, '%', '.0f')} below the best "
                      f"pure ESN there ({_triple(best)}: {' / '.join(which)})")
-    return "; ".join(parts) + "." if parts else ""
+    text = "; ".join(parts) + "." if parts else ""
+    dynamic = [e.name for e in cfg.model_entries
+               if e.kind == "hybrid" and e.get("prior").startswith("dynamic")]
+    if text and dynamic and meta.get("synthetic"):
+        text += (f" {_names(dynamic)}'s prior, the calibrated dynamic FEA response (play "
+                 "hysteresis, two relaxation stages, a power-law pressure warp, Mullins "
+                 "softening), has the very forms the bench makes its SYNTHETIC recordings "
+                 "with, so its fit can be close to exact by construction: the figure measures "
+                 "how well those constants are identified from the printed angles and carried "
+                 "to the others, not how well the forms fit a real actuator.")
+    return text
 
 
 def _reversal(t3: pd.DataFrame, cfg: GeneralisationConfig, recorded: str,
@@ -287,7 +298,7 @@ def reading_the_table(t3: pd.DataFrame, cfg: GeneralisationConfig, recorded: str
              for s in dict.fromkeys(t3["source"])]
     paras = ["\n".join(lines)]
     paras += [p for p in (_untuned(t3, cfg), _gap(t3, learned, meta, by_theta),
-                          _hybrid(by_theta, cfg), _intervals(by_theta, learned),
+                          _hybrid(by_theta, cfg, meta), _intervals(by_theta, learned),
                           _reversal(t3, cfg, recorded, meta))
               if p]
     return "## Reading the table\n\n" + "\n\n".join(paras) + "\n"

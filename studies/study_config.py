@@ -40,7 +40,7 @@ Files named in it (data, design, material) are read relative to the working fold
 
 >>> cfg = load_config(config_path("quick"))
 >>> cfg.protocol, cfg.mode, [e.name for e in cfg.model_entries][4:]
-('printed-split', 'quick', ['ARX', 'ESN-table1', 'Hybrid'])
+('printed-split', 'quick', ['ARX', 'ESN-table1', 'Hybrid', 'Hybrid-dynamic'])
 """
 
 from __future__ import annotations

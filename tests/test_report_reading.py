@@ -128,6 +128,17 @@ def test_the_hybrid_is_compared_with_the_best_pure_esn_at_the_unseen_angles(quic
            "2.000 mm: ESN-tuned / ESN-tuned / ESN-tuned)" in text
 
 
+def test_a_dynamic_prior_hybrid_is_said_to_share_the_bench_s_forms(quick):
+    by = pd.concat([_by_theta(m, "bench-truth", {90.0: (v, np.nan)})
+                    for m, v in (("Hybrid-dynamic", 0.5), ("ESN-tuned", 2.0))])
+    t3 = _t3({("bench-truth", m): (1.0, 1.0, 1.0) for m in ("Hybrid-dynamic", "ESN-tuned")})
+    text = reading_the_table(t3, quick, "bench", BENCH, by)
+    assert "Hybrid-dynamic is 0.500 / 0.500 / 0.500 mm" in text
+    assert "has the very forms the bench makes its SYNTHETIC recordings with" in text
+    real = reading_the_table(t3, quick, "experiment", {**BENCH, "synthetic": False}, by)
+    assert "very forms" not in real
+
+
 def test_every_bench_profile_is_described_in_the_header():
     from studies.bench_params import BENCH_PROFILES
     from studies.report_header import PROFILES

@@ -46,11 +46,11 @@ def test_quick_toml_is_the_quick_study_as_it_was_coded():
     cfg = load_config(config_path("quick"))
     n = len(before.entries())
     assert cfg.model_entries[:n] == before.entries()
-    assert [e.kind for e in cfg.model_entries[n:]] == ["arx", "esn-table1", "hybrid"]
+    assert [e.kind for e in cfg.model_entries[n:]] == ["arx", "esn-table1", "hybrid", "hybrid"]
     assert cfg.seed_list == (42,) and cfg.workers == 2 and cfg.protocol == "printed-split"
     paper = load_config(config_path("paper"))
     assert paper.model_entries[:n] == SurrogateConfig().entries()
-    assert [e.kind for e in paper.model_entries[n:]] == ["arx", "esn-table1", "hybrid"]
+    assert [e.kind for e in paper.model_entries[n:]] == ["arx", "esn-table1", "hybrid", "hybrid"]
     assert paper.model_entries[-1].ensemble.members == 16
 
 
