@@ -180,3 +180,24 @@ def test_a_live_session_takes_each_hold_from_the_recorded_clock(fitted) -> None:
                                atol=1e-4)
     with pytest.raises(ValueError, match="clock"):
         next(bench_samples(run, rate_hz=100.0, clock="wall"))
+
+
+def test_spatwin_twin_replays_a_saved_model_with_its_holds(fitted, tmp_path, capsys) -> None:
+    """``spatwin twin --model FOLDER`` runs a saved SettlingHybrid on a bench run: the CV spread
+    from --train gets the holds, the replay passes them, and a clean run raises no alarm."""
+    from studies import cli
+    from studies.shipped import read_curves_table
+    from twin import ResponseTableSimulator
+
+    model, _, _ = fitted
+    folder = model.save(tmp_path / "model")
+    curves = read_curves_table("studies/data/bench_curves.parquet")
+    table = ResponseTableSimulator.from_curves(list(curves.values())).save(tmp_path / "t.npz")
+    run = tmp_path / "run.parquet"
+    bench_run(THETA, seed=11).to_parquet(run)
+    code = cli.main(["twin", "--theta", f"{THETA:g}", "--model", str(folder), "--replay",
+                     str(run), "--table", str(table), "--train", "studies/data/bench.parquet",
+                     "--out", str(tmp_path / "out"), "--no-progress"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "fault alarms: simulator 0, measurement 0" in out
