@@ -74,7 +74,8 @@ class SteppedHybrid:
         return state, np.asarray(residual) + prior_tip_mm(self.hybrid.prior, np.asarray(u)[None])[0]
 
 
-def setup(kind: str = "settling"):
+def unfitted(kind: str = "settling"):
+    """The model of ``kind`` (unfitted) and its training sequences: inputs X, tips Y."""
     data, interp = shipped_bench()
     train = data[data["split"] == "train"]
     X, Y, _, _ = sequences_of(train)
@@ -84,6 +85,11 @@ def setup(kind: str = "settling"):
         model = HybridModel(model, prior=interp, mode="residual")
     elif kind == "settling":
         model, X = SettlingHybrid(model, prior=interp), with_holds(train, X)
+    return model, X, Y
+
+
+def setup(kind: str = "settling"):
+    model, X, Y = unfitted(kind)
     t0 = time.perf_counter()
     spread = PredictiveSpread.from_residuals(*cv_residuals(model, X, Y, n_folds=5, seed=0))
     cv_s = time.perf_counter() - t0

@@ -47,24 +47,19 @@ def free_port(kind: int) -> int:
 
 def make_inputs(folder: Path, kind: str = "settling") -> tuple[Path, Path]:
     """The model (fitted on the bench's training split) and the response table."""
-    from esn import ESN, save_model
-    from studies.bench_faults import shipped_bench, with_holds
-    from studies.generalisation import sequences_of
+    from bench_alarms import unfitted
+
+    from esn import save_model
     from studies.shipped import read_curves_table
     from twin import ResponseTableSimulator
-    from twin.settling import SettlingHybrid
 
-    data, interp = shipped_bench()
-    train = data[data["split"] == "train"]
-    X, Y, _, _ = sequences_of(train)
-    esn = ESN(n_reservoir=300, spectral_radius=0.95, sparsity=0.97, ridge=0.1,
-              readout="1_u_x", seed=42)
+    model, X, Y = unfitted(kind)
+    model.fit(X, Y)
     if kind == "settling":
-        path = SettlingHybrid(esn, prior=interp).fit(with_holds(train, X), Y).save(
-            folder / "model")
+        path = model.save(folder / "model")
     else:
         path = folder / "model.npz"
-        save_model(esn.fit(X, Y), path)
+        save_model(model, path)
     curves = read_curves_table(ROOT / "studies" / "data" / "bench_curves.parquet")
     ResponseTableSimulator.from_curves(list(curves.values())).save(folder / "table.npz")
     return path, folder / "table.npz"
