@@ -70,6 +70,9 @@ def entries(members: int, calibrated: bool) -> list[ModelEntry]:
     if calibrated:
         out.append(ModelEntry("Hybrid-calibrated", "hybrid",
                               (("prior", "calibrated"), ("n_folds", 3)), ens))
+        out.append(ModelEntry("Hybrid-dynamic", "hybrid", (("prior", "dynamic"),
+                                                           ("mode", "residual"),
+                                                           ("n_folds", 3)), ens))
     return out
 
 
@@ -122,6 +125,8 @@ def run_profile(profile: str, args) -> list[dict]:
     Xt, Yt, Tt, _ = sequences_of(truth)
     rows = []
     for e in [] if args.lstm_only else entries(args.members, args.calibrated):
+        if args.models and e.name not in args.models:
+            continue
         e = resolve_entry(e, meta)
         t0 = time.perf_counter()
         (s,) = train_entry(e, X, Y, T, seed=args.seed)
@@ -148,7 +153,10 @@ def main() -> int:
     ap.add_argument("--members", type=int, default=8)
     ap.add_argument("--lstm-members", type=int, default=4)
     ap.add_argument("--calibrated", action="store_true",
-                    help="also the hybrid on the calibrated prior (studies.calibration)")
+                    help="also the hybrids on the calibrated and the dynamic prior "
+                         "(studies.hybrid_prior)")
+    ap.add_argument("--models", nargs="+", default=None,
+                    help="only these model names (default: all)")
     ap.add_argument("--lstm-only", action="store_true", help="only the LSTM ensemble")
     ap.add_argument("--seed", type=int, default=42)
     ap.add_argument("--rest-zero", choices=(*REST_ZERO, "tested"), default=None,
