@@ -23,7 +23,7 @@ training data shows.
 **Why the normalised score.** With a spread that grows where the members disagree (far from
 the trained groups), ``q`` of the normalised score changes less between schemes than that of
 the absolute error ``|y - m|`` (each scheme's ``absolute_scale`` in :func:`combined_scale`'s
-summary): on the spa-twin bench, interior leave-one-angle-out over k-fold is 0.4-1.7 for the
+summary): on the spa-twin bench, interior leave-one-angle-out over k-fold is 0.36-1.7 for the
 normalised ``q`` of the ESNs and hybrids and 1.0-5.9 for their absolute one (the linear
 baselines: about equal, 1.0-1.7 both; benchmarks/RESULTS.md), so a ``q`` calibrated on
 held-out groups carries further to new ones.
