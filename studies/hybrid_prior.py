@@ -68,23 +68,19 @@ def calibrated_prior(X: Arrays, Y: Arrays, T: Arrays):
     return AngleInterpolatedCurves(curves), cal
 
 
-def dynamic_prior(X: Arrays, Y: Arrays, T: Arrays, *, zero: bool = True):
+def dynamic_prior(X: Arrays, Y: Arrays, T: Arrays):
     """The calibrated dynamic FEA response (:func:`studies.dynamic_prior.fit_dynamic`: the
     calibrated scale, hysteresis, relaxation, rate-dependent settling and Mullins softening,
     shared by the angles, with a tip offset per printed angle) fitted to the training
     sequences (arguments as :func:`calibrated_prior`; a sequence's last step, whose hold is
     unknown, is not fitted) over the nominal curves shipped with the bench.
 
-    ``zero``: keep the mean of the printed angles' offsets as the response's
-    ``recording_offset_mm`` (the camera's zero error, with the prints' mean offset), which a
-    :class:`twin.hybrid.HybridModel` then subtracts from its training recordings; False sets
-    it to 0 (the hybrid learns in the recordings' frame). Returns the response and the
-    :class:`studies.dynamic_prior.DynamicCalibration`.
+    Returns the response and the :class:`studies.dynamic_prior.DynamicCalibration`. The
+    response's ``recording_offset_mm`` is the mean of the printed angles' offsets (the
+    camera's zero error, with the prints' mean offset): subtract it from the tips a hybrid
+    learns to have it predict in the frame the calibration found.
     """
     from studies.dynamic_prior import fit_dynamic
 
     cal = fit_dynamic(recordings_of(X, Y, T), nominal_prior())
-    response = cal.response
-    if not zero:
-        response = type(response)(response.surface, response.params)
-    return response, cal
+    return cal.response, cal

@@ -455,9 +455,12 @@ def _hybrid(X: Arrays, Y: Arrays, T: Arrays, e: ModelEntry, seed: int) -> list[S
         info["calibration"] = {"scale": cal.scale, "residual_mm": cal.residual_mm,
                                "nominal_residual_mm": cal.nominal_residual_mm}
     else:
-        prior, cal = dynamic_prior(X, Y, T, zero=e.get("prior") == "dynamic")
+        prior, cal = dynamic_prior(X, Y, T)
         info["dynamic"] = cal.record()
         X = with_holds(X, T)
+        if e.get("prior") == "dynamic":  # learn in the frame the calibration found
+            info["recording_offset_mm"] = prior.recording_offset_mm.tolist()
+            Y = [y - prior.recording_offset_mm for y in Y]
     modes = MODES if e.get("mode") == "auto" else (e.get("mode"),)
     candidates = {(mode, n): HybridModel(_fixed_esn_template(e, n, seed), prior=prior,
                                          mode=mode)
@@ -612,8 +615,10 @@ def train_entry(entry: ModelEntry, X: Sequence[np.ndarray], Y: Sequence[np.ndarr
         out = _arx(X, Y, entry, seed)
     else:
         out = _lstms(X, Y, T, entry, seed, progress)
-    if entry.ensemble is not None:
-        out = [_ensembled(s, s.inputs(X, T), Y, entry.ensemble, seed) for s in out]
+    if entry.ensemble is not None:  # in the model's inputs and frame (a dynamic hybrid's)
+        out = [_ensembled(s, s.inputs(X, T), [y - np.asarray(s.info.get(
+            "recording_offset_mm", np.zeros(3))) for y in Y], entry.ensemble, seed)
+            for s in out]
     for m in out:
         logger.info("trained %s in %.1f s", m.name, m.train_time_s)
     return out

@@ -198,27 +198,27 @@ def _dynamic(offset=(0.4, -0.1, 0.2)):
 
 
 def _timed_runs(prior, thetas, n_per: int = 3, seed: int = 0):
-    """Inputs [p, theta_rad, hold_s] and the prior's own tips plus its recording offset."""
+    """Inputs [p, theta_rad, hold_s] and the prior's own tips."""
     rng = np.random.default_rng(seed)
     X, Y = [], []
     for t in thetas:
         for _ in range(n_per):
             p, hold = rng.choice(np.arange(0.1, 0.61, 0.05), 25), rng.uniform(1.0, 8.0, 25)
             X.append(np.column_stack([p, np.full(len(p), np.deg2rad(t)), hold]))
-            Y.append(prior.tip_sequence(t, p, None, hold_s=hold) + prior.recording_offset_mm)
+            Y.append(prior.tip_sequence(t, p, None, hold_s=hold))
     return X, Y
 
 
-def test_a_perfect_dynamic_prior_leaves_nothing_to_learn_and_predicts_in_its_frame():
+def test_a_perfect_dynamic_prior_leaves_nothing_to_learn():
     prior = _dynamic()
     X, Y = _timed_runs(prior, PRINTED)
     model = HybridModel(ARX(na=1, nb=1, ridge=1e-9), prior=prior).fit(X, Y)
     assert model.n_inputs_ == 3
     Xu, Yu = _timed_runs(prior, (90.0,), seed=1)
-    np.testing.assert_allclose(np.concatenate(model.predict(Xu)),
-                               np.concatenate(Yu) - prior.recording_offset_mm, atol=1e-6)
+    np.testing.assert_allclose(np.concatenate(model.predict(Xu)), np.concatenate(Yu),
+                               atol=1e-6)
     warm = model.predict(Xu[:1], warmup=[Yu[0][:3]])[0]
-    np.testing.assert_allclose(warm[:3], Yu[0][:3] - prior.recording_offset_mm, atol=1e-9)
+    np.testing.assert_allclose(warm[:3], Yu[0][:3], atol=1e-9)
 
 
 def test_a_dynamic_prior_needs_the_holds():
@@ -257,7 +257,7 @@ def test_the_study_trains_a_hybrid_on_the_dynamic_prior():
                                             ("sizes", (20,)), ("n_folds", 2)))
     (s,) = train_entry(entry, X, Y, T, seed=0)
     assert s.needs_holds and s.info["dynamic"]["params"]["hysteresis_mpa"] > 0.02
-    offset = np.array(s.info["dynamic"]["recording_offset_mm"])
+    offset = np.array(s.info["recording_offset_mm"])  # what the hybrid learned without
     assert offset[0] == pytest.approx(0.83, abs=0.1)  # the hard bench's camera, x
     P = s.predict(X, T, Y)
     assert np.sqrt(np.mean((np.concatenate(P) + offset - np.concatenate(Y)) ** 2)) < 0.5

@@ -19,10 +19,10 @@ angles never printed. Which mode is better depends on the data: the study's ``hy
 **A prior with dynamics.** A prior with ``tip_sequences(theta_deg, pressures, times, holds)``
 (the calibrated dynamic FEA response, :class:`twin.dynamic.DynamicResponse`) answers whole
 sequences from rest and needs every step's hold: the inputs are then ``u = [pressure_mpa,
-theta_rad, hold_s]`` per step (the learner still sees ``[pressure_mpa, theta_rad]``). If the
-prior carries ``recording_offset_mm`` (3,) mm, the frame offset of the recordings it was
-fitted to (a camera's zero error), the learner is trained on the recordings minus that offset,
-so the hybrid predicts in the prior's (true) frame.
+theta_rad, hold_s]`` per step (the learner still sees ``[pressure_mpa, theta_rad]``). The
+hybrid learns in the frame of the tips it is given: to learn in the frame the prior's
+calibration found, subtract its ``recording_offset_mm`` from them first (the study's
+``hybrid`` kind does, :mod:`studies.surrogates`).
 
 >>> import numpy as np
 >>> from esn import ARX
@@ -194,10 +194,6 @@ class HybridModel(ParamsMixin, RegressorMixin):
             return prior_sequences_mm(self.prior, X)
         return [prior_tip_mm(self.prior, x) for x in X]
 
-    def _offset(self) -> np.ndarray:
-        """The recordings' frame offset (3,) mm the prior carries (0 if none)."""
-        return np.asarray(getattr(self.prior, "recording_offset_mm", np.zeros(3)), float)
-
     def _inputs(self, X: Arrays, F: Arrays) -> Arrays:
         U = [x[:, :2] for x in X]
         if self.mode == "residual":
@@ -227,7 +223,6 @@ class HybridModel(ParamsMixin, RegressorMixin):
         self._check(X)
         F = self._priors(X)
         self.prior_mean_, self.prior_scale_ = column_moments(F)
-        Y = [y - self._offset() for y in Y]
         target = [y - f for y, f in zip(Y, F, strict=True)] if self.mode == "residual" else Y
         self.learner_ = clone(self.learner).fit(self._inputs(X, F), target)
         self.n_inputs_, self.n_outputs_ = self._width(), 3
@@ -235,15 +230,13 @@ class HybridModel(ParamsMixin, RegressorMixin):
 
     def predict(self, X_list: np.ndarray | Sequence[np.ndarray], *,
                 warmup: np.ndarray | Sequence[np.ndarray] | None = None) -> Arrays:
-        """Tip (T_i, 3) mm per sequence (in the prior's frame); ``warmup`` (list of (K_i, 3)
-        measured tips) warm-starts the learner (:mod:`esn.warmstart`)."""
+        """Tip (T_i, 3) mm per sequence; ``warmup`` (list of (K_i, 3) measured tips) warm
+        -starts the learner (:mod:`esn.warmstart`)."""
         check_is_fitted(self, "learner_")
         X = as_sequences(X_list, "X_list", np.float64)
         self._check(X)
         W = check_warmup(warmup, [len(x) for x in X], 3)
         F = self._priors(X)
-        if W is not None:
-            W = [w - self._offset() for w in W]
         if self.mode == "input":
             return self.learner_.predict(self._inputs(X, F), warmup=W)
         if W is not None:
