@@ -10,8 +10,7 @@ the position is that map relaxed by the two stages, ``y_k = L[s]_k`` (a fast sta
 ``settle_tau_s`` carrying ``1 - creep_fraction``, a creep of ``creep_tau_s``; every trial
 starts settled at its first sample). The relaxation is linear, so ``y = W L[phi]``: for given
 ``(r, settle_tau_s, creep_tau_s, creep_fraction)`` the map ``W`` is one ridge regression on the
-lagged features. Those four constants are chosen by 5-fold CV over the trials (the radius with
-the hysteresis alone, then the relaxation's three on a grid at that radius), then
+lagged features. Those four constants are chosen on a grid by 5-fold CV over the trials, then
 every model is scored by leave-one-trial-out (13 folds, refitted per fold), free run, on the
 samples after the first ``WARMUP`` (the ARX anchor is warmed up on those 10 measured outputs;
 this model uses none of them). Rows:
@@ -127,8 +126,8 @@ def main() -> int:
     Phi = {r: [features(u, r) for u in X] for r in RADII}
     static, _ = choose(Phi, Y, T, [(0.0, None, None, None)], cv_folds)
     played, _ = choose(Phi, Y, T, [(r, None, None, None) for r in RADII], cv_folds)
-    relaxed, _ = choose(Phi, Y, T, [(played[0], *c) for c in itertools.product(
-        SETTLE_TAUS_S, CREEP_TAUS_S, CREEP_FRACTIONS)], cv_folds)
+    relaxed, _ = choose(Phi, Y, T, list(itertools.product(
+        RADII, SETTLE_TAUS_S, CREEP_TAUS_S, CREEP_FRACTIONS)), cv_folds)
     chosen = {"static map (quadratic in the pressures)": static,
               "static map + play hysteresis": played,
               "static map + hysteresis + two-stage relaxation": relaxed}
