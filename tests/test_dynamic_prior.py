@@ -111,6 +111,18 @@ def test_static_surface_is_the_calibrated_fea_read_at_p_over_scale():
     np.testing.assert_allclose(r.tip_at(70.0, p), surface.tip_at(70.0, p / 1.3), atol=1e-12)
 
 
+def test_a_response_keeps_its_record_and_its_fingerprint_follows_its_constants():
+    surface = _surface()
+    r = DynamicResponse(surface, HARD, (0.1, 0.2, 0.3))
+    back = DynamicResponse.from_record(surface, r.record())
+    assert back.params == r.params and back.fingerprint == r.fingerprint
+    np.testing.assert_array_equal(back.recording_offset_mm, [0.1, 0.2, 0.3])
+    other = DynamicResponse(surface, dataclasses.replace(HARD, settle_tau_s=0.9))
+    assert other.fingerprint != r.fingerprint  # the hybrid's prior cache keys on it
+    with pytest.raises(TwinError, match="not a dynamic response record"):
+        DynamicResponse.from_record(surface, {"kind": "dynamic"})
+
+
 def test_holds_default_to_the_time_to_the_next_command():
     np.testing.assert_allclose(holds_of([0.0, 2.0, 3.0, 7.0]), [2.0, 1.0, 4.0, 2.0])
     assert holds_of([5.0]).tolist() == [np.inf]
@@ -189,3 +201,13 @@ def test_on_the_hard_bench_it_closes_70_percent_of_the_nominal_gap_in_3d():
             nominal.append(interp.tip_at(theta, g["pressure_mpa"]) - truth)
     closes = 1 - position_rmse(np.vstack(err))["3d"] / position_rmse(np.vstack(nominal))["3d"]
     assert closes >= 0.70
+
+
+def test_the_walkthroughs_run():
+    import doctest
+
+    import studies.dynamic_prior
+    import twin.dynamic
+
+    for module in (twin.dynamic, studies.dynamic_prior):
+        assert doctest.testmod(module).failed == 0, module.__name__
