@@ -95,6 +95,15 @@ def test_dynamics_are_the_bench_s_on_a_linear_fea_curve():
                                    rtol=0, atol=1e-10)
 
 
+def test_mirror_angles_give_mirror_tips():
+    """theta and 180 - theta: x and z equal, y opposite (the toy curves are mirrored)."""
+    r = DynamicResponse(_surface(), HARD)
+    p, holds = _sequence(3)
+    a, b = (r.tip_sequence(t, p, None, hold_s=holds) for t in (70.0, 110.0))
+    np.testing.assert_allclose(a[:, [0, 2]], b[:, [0, 2]], atol=1e-9)
+    np.testing.assert_allclose(a[:, 1], -b[:, 1], atol=1e-9)
+
+
 def test_tip_sequences_of_unequal_lengths_equal_one_at_a_time():
     r = DynamicResponse(_surface(), HARD)
     seqs = [_sequence(s, n) for s, n in ((0, 5), (1, 17), (2, 11))]

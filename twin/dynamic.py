@@ -134,8 +134,8 @@ class DynamicParams:
             "mullins_cycles": self.mullins_cycles > 0, "p_ref_mpa": self.p_ref_mpa > 0}
         bad = [f"{k} = {getattr(self, k)!r}" for k, ok in rules.items() if not ok]
         if bad:
-            raise TwinError(f"DynamicParams: {', '.join(bad)} out of range (see the "
-                                   "class docstring for what each takes)")
+            raise TwinError(f"DynamicParams: {', '.join(bad)} out of range (see the class "
+                            "docstring for what each takes)")
 
     def to_dict(self) -> dict:
         """The constants as a plain dict (JSON)."""
@@ -182,7 +182,7 @@ class DynamicState:
     cycles: int = 0
 
 
-def holds_of(time_s: ArrayLike, hold_s: ArrayLike | None = None) -> NDArray:
+def holds_of(time_s: ArrayLike | None, hold_s: ArrayLike | None = None) -> NDArray:
     """Hold (T,) s of every step: ``hold_s`` if given, else the time to the next command,
     the last step the median of the others (a single step: infinite, i.e. settled)."""
     if hold_s is not None:
