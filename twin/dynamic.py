@@ -216,8 +216,8 @@ class DynamicResponse:
     recording_offset_mm
         Offset (3,) mm of the frame of the recordings the response was fitted to (the
         recorded minus the true position: a camera's zero error), which the response itself
-        leaves out; a hybrid subtracts it from its training recordings
-        (:class:`twin.hybrid.HybridModel`).
+        leaves out: add it to compare with those recordings (the study's dynamic hybrid
+        subtracts it from its training tips, :mod:`studies.surrogates`).
 
     Examples
     --------
@@ -283,8 +283,8 @@ class DynamicResponse:
     def _shares(self) -> tuple[float, float]:
         return 1.0 - self.params.creep_fraction, self.params.creep_fraction
 
-    def tip_sequence(self, theta_deg: float, pressure_mpa: ArrayLike, time_s: ArrayLike, *,
-                     hold_s: ArrayLike | None = None) -> NDArray:
+    def tip_sequence(self, theta_deg: float, pressure_mpa: ArrayLike,
+                     time_s: ArrayLike | None, *, hold_s: ArrayLike | None = None) -> NDArray:
         """Tip (T, 3) mm at the end of every hold of one sequence from rest (batch form).
 
         Parameters
@@ -294,7 +294,7 @@ class DynamicResponse:
         pressure_mpa
             Commands (T,) MPa.
         time_s
-            Step times (T,) s (when each command was given).
+            Step times (T,) s (when each command was given; unused if ``hold_s`` is given).
         hold_s
             Holds (T,) s; default :func:`holds_of` ``(time_s)`` (the last step's is then the
             median of the others).
@@ -314,7 +314,7 @@ class DynamicResponse:
         for i in range(n):
             if p[i].ndim != 1 or p[i].shape != holds[i].shape:
                 raise TwinError(f"sequence {i}: pressure_mpa and the step times must be "
-                                       f"(T,) alike, got {p[i].shape} and {holds[i].shape}")
+                                f"(T,) alike, got {p[i].shape} and {holds[i].shape}")
         lengths = [len(v) for v in p]
         width = max(lengths)
         # padded past each sequence's end (its last command held on): the response is causal
