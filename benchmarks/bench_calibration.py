@@ -192,25 +192,28 @@ def effects_off(params: BenchParams, effects: BenchEffects
             "settling and creep": (rep(params, settle_tau_s=0.0, creep_fraction=0.0), effects)}
 
 
-def limits(df: pd.DataFrame, meta: dict, interp, thetas: list[float], curves) -> list[str]:
-    """Markdown table: 3D RMSE (closes %) of the nominal FEA, ``curves`` and the static floor
-    against the truth as it is and with each effect of :func:`effects_off` switched off."""
+def limits(df: pd.DataFrame, meta: dict, interp, thetas: list[float], models: dict
+           ) -> list[str]:
+    """Markdown table: 3D RMSE (closes %) of the nominal FEA, each of ``models`` (label ->
+    function of a truth table giving tips (n, 3) mm) and the static floor against the truth as
+    it is and with each effect of :func:`effects_off` switched off."""
     params, effects, _ = bench_settings(meta)
     cases = {"none (the bench as it is)": (params, effects), **effects_off(params, effects)}
+    names = " / ".join(["nominal", *models, "floor"])
     lines = ["| effect switched off in the truth | "
-             + " | ".join(f"{s} 3D: nominal / calibrated / floor" for s in SAMPLES) + " |",
-             "|---|---|---|"]
+             + " | ".join(f"{s} 3D: {names}" for s in SAMPLES) + " |",
+             "|---|" + "---|" * len(SAMPLES)]
     for name, (p, e) in cases.items():
         truth = unseen_truth(df, {**meta, "bench_params": p.to_dict(),
                                   "bench_effects": e.to_dict()}, interp, thetas)
+        got = [scores(fn(truth), truth) for fn in models.values()]
+        nominal, floor = scores(static_tips(interp, truth), truth), static_floors(truth)
         cells = []
-        nominal, calibrated = scores(static_tips(interp, truth), truth), scores(
-            static_tips(curves, truth), truth)
-        floor = static_floors(truth)
         for s in SAMPLES:
-            n, c, f = nominal[s]["3d"], calibrated[s]["3d"], floor[s]["3d"]
-            cells.append(f"{n:.3f} / {c:.3f} ({100 * (1 - c / n):.0f} %) / {f:.3f} "
-                         f"({100 * (1 - f / n):.0f} %)")
+            n = nominal[s]["3d"]
+            cells.append(" / ".join([f"{n:.3f}"] + [
+                f"{v:.3f} ({100 * (1 - v / n):.0f} %)"
+                for v in [g[s]["3d"] for g in got] + [floor[s]["3d"]]]))
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return lines
 
@@ -247,10 +250,8 @@ def run_profile(profile: str, nonlinear: bool, variants: bool, parts: bool, work
         label = f"calibrated, {' + '.join(params)}{name}"
         rows.append({"model": label, **scores(static_tips(cal.curves, truth), truth),
                      "solves": cal.n_solves, "time_s": wall})
-        if parts and params == ("scale",) and not name and profile != "default":
-            extra += [f"**{profile} profile: what limits the closure (the same {label} and static "
-                      "floor, truth with one effect off; the rows do not add up)**", "",
-                      *limits(df, meta, interp, thetas, cal.curves), ""]
+        if params == ("scale",) and not name:
+            static_fit = cal
         c = cal.material.to_dict()
         notes.append(f"{profile}, {label}: scale {cal.scale:.4f}, ratio {cal.ratio:.4f}; "
                      f"c10 {c['c10_pa'] / 1e6:.5g}, c01 {c['c01_pa'] / 1e6:.5g}, "
@@ -260,9 +261,11 @@ def run_profile(profile: str, nonlinear: bool, variants: bool, parts: bool, work
                      + " / ".join(f"{cal.residual_mm[a]:.3f}" for a in AXES)
                      + f" mm on {cal.n_rows} settled samples (nominal "
                      + " / ".join(f"{cal.nominal_residual_mm[a]:.3f}" for a in AXES) + ")")
+    dynamic_fit = None
     for name, kwargs in dynamic_variants(variants).items():
         t0 = time.perf_counter()
         dyn = fit_dynamic(fits[""][0], interp, **kwargs)
+        dynamic_fit = dynamic_fit or dyn
         rows.append({"model": f"calibrated FEA + dynamics{name}",
                      **scores(dynamic_tips(dyn.response, truth), truth), "solves": 0,
                      "time_s": time.perf_counter() - t0})
@@ -275,6 +278,12 @@ def run_profile(profile: str, nonlinear: bool, variants: bool, parts: bool, work
             + f" mm on {dyn.n_rows} samples (static start "
             + " / ".join(f"{dyn.static_residual_mm[a]:.3f}" for a in AXES)
             + f"); {dyn.n_evals} evaluations")
+    if parts and profile != "default":
+        extra += [f"**{profile} profile: what limits the closure (calibrated, scale; calibrated "
+                  "FEA + dynamics; the static floor; truth with one effect off; the rows do not "
+                  "add up)**", "", *limits(df, meta, interp, thetas, {
+                      "calibrated": lambda t: static_tips(static_fit.curves, t),
+                      "dynamic": lambda t: dynamic_tips(dynamic_fit.response, t)}), ""]
     average = unseen_truth(df, meta, interp, thetas, average=True)
     rows.append({"model": "average print (oracle)", **scores(
         average[_POSITION].to_numpy(), truth), "solves": None, "time_s": None})
