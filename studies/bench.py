@@ -69,6 +69,7 @@ from studies.bench_params import (
 from studies.curves import AngleInterpolatedCurves, CurveLike, curves_for
 from studies.schema import content_id, validate
 from studies.sequences import split_sequences
+from twin import lag
 
 __all__ = [
     "BenchEffects",
@@ -95,14 +96,8 @@ def play_hysteresis(pressure_mpa: ArrayLike, params: BenchParams) -> NDArray:
     Rate-independent: only the order of the values matters. Exact for piecewise-constant
     (stepped) commands and for any path sampled finely enough between turning points.
     """
-    p = np.asarray(pressure_mpa, dtype=float)
     radii = params.hysteresis_mpa * np.arange(1, params.n_play + 1) / params.n_play
-    state = np.zeros_like(radii)
-    out = np.empty_like(p)
-    for i, value in enumerate(p):
-        state = np.maximum(value - radii, np.minimum(value + radii, state))
-        out[i] = state.mean()
-    return out
+    return lag.play_operators(pressure_mpa, radii).mean(axis=-1)
 
 
 def _warp(p_eff_mpa: NDArray, params: BenchParams) -> NDArray:
@@ -118,15 +113,6 @@ def _static(interp: AngleInterpolatedCurves, theta_deg: float, p_eff_mpa: NDArra
     return rest, u
 
 
-def _decay(dt_s: NDArray, tau_s: float | NDArray) -> NDArray:
-    if np.ndim(tau_s) == 0:
-        if tau_s == 0:
-            return np.zeros_like(dt_s)
-        return np.exp(-dt_s / tau_s)
-    positive = tau_s > 0
-    return np.where(positive, np.exp(-dt_s / np.where(positive, tau_s, 1.0)), 0.0)
-
-
 def _respond(targets: NDArray, holds_s: NDArray, step_of: NDArray, offset_s: NDArray,
              params: BenchParams, settle_tau_s: NDArray | None = None) -> NDArray:
     """Displacement (m, 3) at ``offset_s`` (m,) after the start of step ``step_of`` (m,).
@@ -140,14 +126,12 @@ def _respond(targets: NDArray, holds_s: NDArray, step_of: NDArray, offset_s: NDA
               (params.creep_fraction, params.creep_tau_s))
     total = np.zeros((len(step_of), 3))
     for share, tau in stages:
-        start = np.zeros_like(targets)  # stage state at the start of each step
-        end_decay = _decay(holds_s, tau)
-        for k in range(1, len(targets)):
-            prev_target = share * targets[k - 1]
-            start[k] = prev_target + (start[k - 1] - prev_target) * end_decay[k - 1]
-        goal = share * targets[step_of]
+        goals = share * targets
+        ends = lag.stage_ends(goals, lag.decay(holds_s, tau)[:, None], np.zeros(3))
+        start = np.vstack([np.zeros((1, 3)), ends[:-1]])  # the stage as each step begins
         point_tau = tau if np.ndim(tau) == 0 else tau[step_of]
-        total += goal + (start[step_of] - goal) * _decay(offset_s, point_tau)[:, None]
+        at_offset = lag.decay(offset_s, point_tau)[:, None]
+        total += lag.relax(start[step_of], goals[step_of], at_offset)
     return total
 
 
@@ -171,14 +155,9 @@ def mullins_factor(pressure_mpa: ArrayLike, effects: BenchEffects, p_ref_mpa: fl
     included), ``cycles`` the pressure peaks passed before this step (a rise followed by a
     fall; the first step rises from rest).
     """
-    p = np.asarray(pressure_mpa, dtype=float)
-    previous = np.concatenate([[0.0], p[:-1]])
-    rising = p > previous
-    peaks = np.concatenate([[False], rising[:-1] & ~rising[1:]])  # step k falls after a rise
-    cycles = np.cumsum(peaks)
-    peak = np.maximum.accumulate(p)
-    softened = np.minimum(1.0, peak / p_ref_mpa) * (1.0 - np.exp(-cycles / effects.mullins_cycles))
-    return 1.0 + (effects.mullins_ratio - 1.0) * (1.0 - softened)
+    peak_mpa, cycles = lag.mullins_history(pressure_mpa)
+    return lag.mullins_factor(peak_mpa, cycles, ratio=effects.mullins_ratio,
+                              cycles_efold=effects.mullins_cycles, p_ref_mpa=p_ref_mpa)
 
 
 def settle_taus(pressure_mpa: ArrayLike, hold_s: ArrayLike, params: BenchParams,
@@ -189,12 +168,9 @@ def settle_taus(pressure_mpa: ArrayLike, hold_s: ArrayLike, params: BenchParams,
     pressure rate ``rate = |p_k - p_(k-1)| / hold_(k-1)`` MPa/s (the first step: from 0 MPa
     over its own hold).
     """
-    p = np.asarray(pressure_mpa, dtype=float)
-    holds = np.asarray(hold_s, dtype=float)
-    jump = np.abs(np.diff(p, prepend=0.0))
-    rate = jump / np.concatenate([holds[:1], holds[:-1]])
-    return params.settle_tau_s * (1.0 + effects.settle_rate_gain * rate
-                                  / effects.settle_rate_ref_mpa_s)
+    return lag.settle_tau(lag.pressure_rates(pressure_mpa, hold_s), tau_s=params.settle_tau_s,
+                          gain=effects.settle_rate_gain,
+                          rate_ref_mpa_s=effects.settle_rate_ref_mpa_s)
 
 
 def camera_frame(xyz_mm: ArrayLike, effects: BenchEffects) -> NDArray:
