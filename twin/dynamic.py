@@ -29,13 +29,13 @@ virgin material) and step ``k`` (command ``p_k`` held ``h_k`` seconds):
    the recordings it was fitted to (the camera's zero error), kept apart from the response.
 
 **Honesty.** These forms (PI play, two first-order stages, the power-law warp, the Mullins
-factor) are the ones :mod:`studies.bench` makes its synthetic recordings with (the tests check
-this module against it), so on the bench their fit can be close to exact by construction:
-figures on the bench measure whether the constants are identifiable from four printed angles
-and carry across angles, not whether the forms fit a real actuator. (The static part differs
-from the bench's: the bench divides the FEA displacement by its stiffness ratio and by the
-Mullins factor, this reads the FEA at a scaled pressure, as a stiffer material does; the two
-agree where the FEA is linear in pressure.)
+factor) are the ones :mod:`studies.bench` makes its synthetic recordings with (both take them
+from :mod:`twin.lag`; the tests check this module against the bench), so on the bench their
+fit can be close to exact by construction: figures on the bench measure whether the constants
+are identifiable from four printed angles and carry across angles, not whether the forms fit a
+real actuator. (The static part differs from the bench's: the bench divides the FEA
+displacement by its stiffness ratio and by the Mullins factor, this reads the FEA at a scaled
+pressure, as a stiffer material does; the two agree where the FEA is linear in pressure.)
 
 Two forms, equal to round-off (``tests/test_dynamic_prior.py``): the batch
 :meth:`DynamicResponse.tip_sequence` / :meth:`DynamicResponse.tip_sequences` (whole sequences,
@@ -73,6 +73,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from fea.surface import AngleInterpolatedCurves
+from twin import lag
 from twin.errors import TwinError
 
 __all__ = ["DynamicParams", "DynamicResponse", "DynamicState", "holds_of"]
@@ -193,16 +194,6 @@ def holds_of(time_s: ArrayLike | None, hold_s: ArrayLike | None = None) -> NDArr
     return np.append(gaps, last)
 
 
-def _settle(stages: NDArray, goal: NDArray, hold_s: float, taus_s: tuple[float, float],
-            shares: tuple[float, float]) -> NDArray:
-    """The two stages (2, 3) mm after ``hold_s`` s toward ``shares`` of ``goal`` (3,) mm."""
-    out = np.empty_like(stages)
-    for j in range(2):
-        target = shares[j] * goal
-        out[j] = target + (stages[j] - target) * np.exp(-hold_s / taus_s[j])
-    return out
-
-
 class DynamicResponse:
     """The calibrated dynamic FEA response (module docstring).
 
@@ -280,8 +271,21 @@ class DynamicResponse:
         top = float(getattr(next(iter(self.surface.curves.values())), "p_max_mpa", np.inf))
         return self.surface.tip_at(theta_deg, np.minimum(read, top)) - self._rest(theta_deg)
 
-    def _shares(self) -> tuple[float, float]:
-        return 1.0 - self.params.creep_fraction, self.params.creep_fraction
+    def _shares(self) -> NDArray:
+        """Shares (2,) of the fast and the slow relaxation stage."""
+        return np.array([1.0 - self.params.creep_fraction, self.params.creep_fraction])
+
+    def _mullins(self) -> dict[str, float]:
+        """The Mullins constants as :func:`twin.lag.mullins_factor` takes them."""
+        prm = self.params
+        return {"ratio": prm.mullins_ratio, "cycles_efold": prm.mullins_cycles,
+                "p_ref_mpa": prm.p_ref_mpa}
+
+    def _fast_tau(self, rate_mpa_s: ArrayLike) -> ArrayLike:
+        """Fast settling time constant s at pressure rates MPa/s (:func:`twin.lag.settle_tau`)."""
+        prm = self.params
+        return lag.settle_tau(rate_mpa_s, tau_s=prm.settle_tau_s, gain=prm.rate_gain,
+                              rate_ref_mpa_s=prm.rate_ref_mpa_s)
 
     def tip_sequence(self, theta_deg: float, pressure_mpa: ArrayLike,
                      time_s: ArrayLike | None, *, hold_s: ArrayLike | None = None) -> NDArray:
@@ -327,20 +331,9 @@ class DynamicResponse:
         """Tips (n, T, 3) mm of sequences (n, T) of commands MPa and holds s at angles (n,)."""
         prm = self.params
         n, width = p.shape
-        play = np.zeros((n, prm.n_play))
-        p_eff = np.empty_like(p)
-        for k in range(width):
-            play = np.maximum(p[:, k, None] - prm.radii_mpa,
-                              np.minimum(p[:, k, None] + prm.radii_mpa, play))
-            p_eff[:, k] = play.mean(axis=1)
-        previous = np.hstack([np.zeros((n, 1)), p[:, :-1]])
-        rising = p > previous
-        peaks = np.hstack([np.zeros((n, 1), bool), rising[:, :-1] & ~rising[:, 1:]])
-        softened = np.minimum(1.0, np.maximum.accumulate(p, axis=1) / prm.p_ref_mpa) * (
-            1.0 - np.exp(-np.cumsum(peaks, axis=1) / prm.mullins_cycles))
-        factor = 1.0 + (prm.mullins_ratio - 1.0) * (1.0 - softened)
-        rate = np.abs(p - previous) / np.hstack([holds[:, :1], holds[:, :-1]])
-        fast = prm.settle_tau_s * (1.0 + prm.rate_gain * rate / prm.rate_ref_mpa_s)
+        p_eff = lag.play_operators(p, prm.radii_mpa).mean(axis=-1)
+        factor = lag.mullins_factor(*lag.mullins_history(p), **self._mullins())
+        fast = self._fast_tau(lag.pressure_rates(p, holds))
         goals = np.empty((n, width, 3))
         rests = np.empty((n, 3))
         for theta in np.unique(thetas):
@@ -348,16 +341,12 @@ class DynamicResponse:
             goals[at] = self._static(theta, p_eff[at].ravel(), factor[at].ravel()).reshape(
                 -1, width, 3)
             rests[at] = self._rest(theta)
-        shares = np.array(self._shares())[:, None]  # (2, 1)
-        stages = np.zeros((n, 2, 3))
-        out = np.empty((n, width, 3))
-        for k in range(width):
-            taus = np.column_stack([fast[:, k], np.full(n, prm.creep_tau_s)])  # (n, 2)
-            decay = np.exp(-holds[:, k, None] / taus)[:, :, None]
-            target = shares * goals[:, k, None, :]
-            stages = target + (stages - target) * decay
-            out[:, k] = stages.sum(axis=1)
-        return out + rests[:, None, :]
+        taus = np.stack([fast, np.full_like(fast, prm.creep_tau_s)], axis=-1)  # (n, T, 2)
+        targets = self._shares()[:, None] * goals[:, :, None, :]  # (n, T, 2, 3)
+        stages = lag.stage_ends(targets.swapaxes(0, 1),  # time first: (T, n, 2, 3)
+                                lag.decay(holds[..., None], taus).swapaxes(0, 1)[..., None],
+                                np.zeros((n, 2, 3)))
+        return stages.sum(axis=2).swapaxes(0, 1) + rests[:, None, :]
 
     def start(self, theta_deg: float) -> DynamicState:
         """The state of a sequence at rest (0 MPa, settled, virgin material)."""
@@ -375,17 +364,16 @@ class DynamicResponse:
         """
         prm = self.params
         p = float(pressure_mpa)
-        play = np.maximum(p - prm.radii_mpa, np.minimum(p + prm.radii_mpa, state.play_mpa))
+        play = lag.play(p, prm.radii_mpa, state.play_mpa)
         rising = p > state.pressure_mpa
         cycles = state.cycles + int(state.rising and not rising)
         peak = max(state.peak_mpa, p)
-        softened = min(1.0, peak / prm.p_ref_mpa) * (1.0 - np.exp(-cycles / prm.mullins_cycles))
-        factor = 1.0 + (prm.mullins_ratio - 1.0) * (1.0 - softened)
+        factor = lag.mullins_factor(peak, cycles, **self._mullins())
         goal = self._static(state.theta_deg, np.array([play.mean()]), np.array([factor]))[0]
         previous_hold = float(hold_s) if state.hold_s is None else state.hold_s
-        rate = abs(p - state.pressure_mpa) / previous_hold
-        fast = prm.settle_tau_s * (1.0 + prm.rate_gain * rate / prm.rate_ref_mpa_s)
-        stages = _settle(state.stages_mm, goal, float(hold_s), (fast, prm.creep_tau_s),
-                         self._shares())
+        fast = self._fast_tau(abs(p - state.pressure_mpa) / previous_hold)
+        taus = np.array([fast, prm.creep_tau_s])
+        stages = lag.relax(state.stages_mm, self._shares()[:, None] * goal,
+                           lag.decay(float(hold_s), taus)[:, None])
         new = DynamicState(state.theta_deg, play, stages, p, float(hold_s), rising, peak, cycles)
         return new, stages.sum(axis=0) + self._rest(state.theta_deg)

@@ -12,7 +12,8 @@ far it got, so its error in travel changes from one sequence to the next with th
     s_k = W [z_k; f_k]                                   the static tip it moves toward, mm
     y_i,k = c_i s_k + (y_i,k-1 - c_i s_k) exp(-hold_k / tau_i),   y_k = y_1,k + y_2,k
 
-``P_r`` is the play operator of radius r (hysteresis; r = 0 is the command itself), the ESN
+``P_r`` is the play operator of radius r (hysteresis; r = 0 is the command itself; this
+and the stages are the forms of :mod:`twin.lag`, shared with the virtual bench), the ESN
 (any fitted :class:`esn.ESN` on ``[p, theta]``, without feedback) carries what the prior lacks,
 and the two first-order stages are fast settling (``settle_tau_s``, share ``1 -
 creep_fraction``) and creep (``creep_tau_s``, share ``creep_fraction``): exact for a command
@@ -23,8 +24,8 @@ training sequences, ``benchmarks/bench_settling.py``). :class:`SettlingRunner` s
 online at a fixed angle for :class:`twin.Twin` (``Twin.step(p, tip, hold_s=...)``).
 
 >>> import numpy as np
->>> lag = Relaxation(settle_tau_s=1.0, creep_tau_s=10.0, creep_fraction=0.0)
->>> lag.filter(np.ones((2, 1)), np.array([1.0, 1.0]), np.zeros(1)).round(4).ravel().tolist()
+>>> r = Relaxation(settle_tau_s=1.0, creep_tau_s=10.0, creep_fraction=0.0)
+>>> r.filter(np.ones((2, 1)), np.array([1.0, 1.0]), np.zeros(1)).round(4).ravel().tolist()
 [0.6321, 0.8647]
 """
 
@@ -43,8 +44,10 @@ import numpy as np
 
 from esn.estimator import ParamsMixin, RegressorMixin, check_is_fitted
 from esn.ridge import RidgeAccumulator
+from twin import lag
 from twin.errors import TwinError
 from twin.fast import FastESNStepper, is_fast_steppable
+from twin.lag import play_operators, play_scalar, relax
 
 __all__ = ["SETTLING_FILE", "Relaxation", "SettlingHybrid", "SettlingRunner",
            "play_operators"]
@@ -92,30 +95,15 @@ class Relaxation:
         """The lagged rows (T, n) of ``F`` (T, n) over holds (T,) s, starting at ``rest`` (n,)."""
         out = np.zeros_like(F, dtype=float)
         for share, tau in self.stages:
-            decay = np.exp(-np.asarray(hold_s, dtype=float) / tau)
-            y = share * np.asarray(rest, dtype=float)
-            for k in range(len(F)):
-                target = share * F[k]
-                y = target + (y - target) * decay[k]
-                out[k] += y
+            out += lag.stage_ends(share * np.asarray(F, dtype=float),
+                                  lag.decay(hold_s, tau)[:, None],
+                                  share * np.asarray(rest, dtype=float))
         return out
 
 
 def _as_list(arrays: Any) -> list:
     """One (T, n) array as a list of one; a list of sequences as it is."""
     return [arrays] if isinstance(arrays, np.ndarray) and arrays.ndim == 2 else list(arrays)
-
-
-def play_operators(pressure_mpa: np.ndarray, radii_mpa: Sequence[float]) -> np.ndarray:
-    """Play-operator outputs (T, n_r) MPa of a command path (T,) from rest, one per radius."""
-    p = np.asarray(pressure_mpa, dtype=float)
-    out = np.empty((len(p), len(radii_mpa)))
-    for j, r in enumerate(radii_mpa):
-        state = 0.0
-        for k, value in enumerate(p):
-            state = max(value - r, min(value + r, state))
-            out[k, j] = state
-    return out
 
 
 class SettlingHybrid(ParamsMixin, RegressorMixin):
@@ -339,7 +327,7 @@ class SettlingRunner:
     def _prior(self, pressure: float) -> np.ndarray:
         out = np.zeros(3)
         for j, r in enumerate(self._radii):
-            state = self._plays[j] = max(pressure - r, min(pressure + r, self._plays[j]))
+            state = self._plays[j] = play_scalar(pressure, r, self._plays[j])
             pos = max(state, 0.0) / self._dp
             i = min(int(pos), self._last)
             if i >= self._last:
@@ -362,8 +350,7 @@ class SettlingRunner:
         self.u = np.array((pressure, self.theta_rad))
         total = np.zeros(3)
         for i, (share, tau) in enumerate(self._stages):
-            target = share * s
-            self._y[i] = target + (self._y[i] - target) * math.exp(-hold_s / tau)
+            self._y[i] = relax(self._y[i], share * s, math.exp(-hold_s / tau))
             total += self._y[i]
         return total
 
