@@ -53,3 +53,13 @@ def test_combined_scale_is_the_larger_per_output_with_one_floor():
     assert q[0] == pytest.approx(1.645 * 2.0 / 1.1, rel=0.05)
     assert info["k-fold"]["n_steps"] == 4000
     assert info["interior"]["absolute_scale"][0] == pytest.approx(1.645 * 2.0, rel=0.05)
+
+
+@pytest.mark.parametrize("module", ["esn.conformal", "esn.ensemble"])
+def test_docstring_examples(module):
+    """The walkthroughs of the calibration and the ensemble run as written."""
+    import doctest
+    import importlib
+
+    result = doctest.testmod(importlib.import_module(module), raise_on_error=False)
+    assert result.attempted > 0 and result.failed == 0
