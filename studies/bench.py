@@ -96,7 +96,7 @@ def play_hysteresis(pressure_mpa: ArrayLike, params: BenchParams) -> NDArray:
     Rate-independent: only the order of the values matters. Exact for piecewise-constant
     (stepped) commands and for any path sampled finely enough between turning points.
     """
-    radii = params.hysteresis_mpa * np.arange(1, params.n_play + 1) / params.n_play
+    radii = lag.pi_radii(params.hysteresis_mpa, params.n_play)
     return lag.play_operators(pressure_mpa, radii).mean(axis=-1)
 
 

@@ -14,6 +14,7 @@ from twin.lag import (
     decay,
     mullins_factor,
     mullins_history,
+    pi_radii,
     play,
     play_operators,
     play_scalar,
@@ -127,3 +128,8 @@ def test_settling_slows_with_the_pressure_rate() -> None:
     both = pressure_rates(np.array([[0.2, 0.6, 0.5], [0.1, 0.1, 0.3]]),
                           np.array([[4.0, 1.0, 2.0], [1.0, 2.0, 3.0]]))
     np.testing.assert_array_equal(both[0], rates)
+
+
+def test_a_prandtl_ishlinskii_operators_radii_are_evenly_spaced_up_to_the_largest() -> None:
+    np.testing.assert_allclose(pi_radii(0.05, 5), [0.01, 0.02, 0.03, 0.04, 0.05])
+    assert pi_radii(0.0, 3).tolist() == [0.0, 0.0, 0.0]

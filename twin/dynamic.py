@@ -145,7 +145,7 @@ class DynamicParams:
     @property
     def radii_mpa(self) -> NDArray:
         """Play radii (n_play,) MPa."""
-        return self.hysteresis_mpa * np.arange(1, self.n_play + 1) / self.n_play
+        return lag.pi_radii(self.hysteresis_mpa, self.n_play)
 
 
 @dataclass(frozen=True, eq=False)

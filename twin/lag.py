@@ -6,9 +6,10 @@ One home for the forms that :mod:`studies.bench` makes its synthetic recordings 
 (0 MPa, settled, virgin material); step ``k`` is a command ``p_k`` MPa held ``h_k`` s.
 
 - **Play operator** of radius ``r`` (rate-independent hysteresis on pressure; the mean of
-  several is a Prandtl-Ishlinskii operator): ``y_k = max(p_k - r, min(p_k + r, y_(k-1)))``,
-  ``y_0 = 0`` (:func:`play`, :func:`play_scalar`, :func:`play_operators`). Its loop between two
-  turning points ``p_lo < p_hi`` (``p_hi - p_lo > 2 r``) is ``2 r`` wide in pressure.
+  several, :func:`pi_radii`, is a Prandtl-Ishlinskii operator):
+  ``y_k = max(p_k - r, min(p_k + r, y_(k-1)))``, ``y_0 = 0`` (:func:`play`,
+  :func:`play_scalar`, :func:`play_operators`). Its loop between two turning points
+  ``p_lo < p_hi`` (``p_hi - p_lo > 2 r``) is ``2 r`` wide in pressure.
 - **First-order stage** toward a target held over a step: ``y <- c + (y - c) exp(-h / tau)``,
   exact for a target constant over the hold (:func:`decay`, :func:`relax`,
   :func:`stage_ends`); settling and creep are two such stages carrying shares of the change.
@@ -28,8 +29,8 @@ bench data regenerate bit for bit from these forms (``tests/test_bench*.py``).
 >>> import numpy as np
 >>> np.round(stage_ends(np.ones((2, 1)), decay(np.ones((2, 1)), 1.0), np.zeros(1)), 4).ravel()
 array([0.6321, 0.8647])
->>> play_operators([0.0, 0.3, 0.1], [0.05])[:, 0].tolist()  # lags 0.05 MPa on the way down
-[0.0, 0.25, 0.15]
+>>> play_operators([0.0, 0.5, 0.25, 0.0], [0.125])[:, 0].tolist()  # p - r up, p + r down
+[0.0, 0.375, 0.375, 0.125]
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["decay", "mullins_factor", "mullins_history", "play", "play_operators",
+__all__ = ["decay", "mullins_factor", "mullins_history", "pi_radii", "play", "play_operators",
            "play_scalar", "pressure_rates", "relax", "settle_tau", "stage_ends"]
 
 
@@ -48,6 +49,12 @@ def play(pressure_mpa: ArrayLike, radii_mpa: ArrayLike, state_mpa: ArrayLike) ->
     together (e.g. a command (n, 1) of n sequences, radii (n_r,), state (n, n_r)).
     """
     return np.maximum(pressure_mpa - radii_mpa, np.minimum(pressure_mpa + radii_mpa, state_mpa))
+
+
+def pi_radii(largest_mpa: float, n_play: int) -> NDArray:
+    """Radii (n_play,) MPa of a Prandtl-Ishlinskii operator: ``largest_mpa i / n_play``,
+    i = 1..n_play."""
+    return largest_mpa * np.arange(1, n_play + 1) / n_play
 
 
 def play_scalar(pressure_mpa: float, radius_mpa: float, state_mpa: float) -> float:
