@@ -1,17 +1,20 @@
 """Large bending: the ``large-bending`` design preset with the NinjaFlex 85A fit, 0 -> p_max.
 
-``p_max`` is the preset's (`fea.presets.DESIGN_P_MAX_MPA`: 1.1 MPa), levels every ``--step``
+``p_max`` is the preset's (`fea.presets.DESIGN_P_MAX_MPA`: 0.7 MPa), levels every ``--step``
 MPa; ``--preset default`` times the default design (TPU_95A, 0.6 MPa) the same way, for a
-ratio under the same load. One case per (theta, mesh), each in its own process (one at a
-time: the machine is shared); ``--sizes 4,3:2`` is a 4 mm mesh and a 3 mm one with 2 mm
-elements on the cavity walls (``MeshSettings.wall_size_mm``). Records the wall time of the
-curve (mesh + solve, no cache), DOFs, Newton iterations, the tip travel at p_max, the
-tip angles (``bend_deg``, ``twist_deg`` and the whole rotation angle of the tip face), the
-smallest ``J`` over every element's quadrature points at every level, and the wall-stress
-limit of `fea.pressure_limit`. With two or more meshes at one angle it prints the relative
-change of the tip travel between the two finest (and a Richardson estimate with three).
-A curve that stops early records the pressure it reached and the angles and the tip travel
-there (``p_reached_mpa``, ``travel_at_p_reached_mm``).
+ratio under the same load; ``--max-step`` sets ``SolverSettings.max_step_pa`` (MPa; default
+the solver's 0.1) to time longer load increments side by side. One case per (theta, mesh),
+each in its own process (one at a time: the machine is shared); ``--sizes 4,3:2`` is a 4 mm
+mesh and a 3 mm one with 2 mm elements on the cavity walls (``MeshSettings.wall_size_mm``).
+Records the wall time of the curve (mesh + solve, no cache), DOFs, Newton iterations, the tip
+travel at p_max, the tip angles (``bend_deg``, ``twist_deg`` and the whole rotation angle of
+the tip face), the smallest ``J`` over every element's quadrature points at every level, the
+wall-stress limit of `fea.pressure_limit`, the solver's time split (``timings``: tangent
+assembly, factorisation, residuals) and, per level, the tip travel and the cavity volume.
+With two or more meshes at one angle it prints the relative change of the tip travel between
+the two finest (and a Richardson estimate with three). A curve that stops early records the
+pressure it reached and the angles and the tip travel there (``p_reached_mpa``,
+``travel_at_p_reached_mm``).
 Results are appended as JSON lines to ``--out``::
 
     .venv/bin/python benchmarks/bench_large_bending.py --thetas 90,35,145 --sizes 4 \\
@@ -42,7 +45,8 @@ def run_case(case: dict) -> dict:
     design = design_preset(case["preset"], theta_deg=case["theta_deg"])
     material = getattr(presets, presets.DESIGN_MATERIALS[case["preset"]])
     mesh = MeshSettings(size_mm=case["size_mm"], wall_size_mm=case["wall_size_mm"])
-    solver = SolverSettings()
+    solver = SolverSettings(**({} if case.get("max_step_mpa") is None
+                               else {"max_step_pa": case["max_step_mpa"] * 1e6}))
     pressures = curve_pressures_mpa(case["p_max_mpa"], case["step_mpa"])
     t0 = time.perf_counter()
     spa = mesh_design(design, mesh)
@@ -50,7 +54,7 @@ def run_case(case: dict) -> dict:
     wall = time.perf_counter() - t0
     out = {**case, "converged": res.converged, "summary": res.summary(), "n_dofs": res.n_dofs,
            "wall_time_s": wall, "solve_s": res.wall_time_s,
-           "newton_iterations": res.newton_iterations,
+           "newton_iterations": res.newton_iterations, "timings": res.timings,
            "p_limit_mpa": max_pressure_mpa(design, material)}
     if res.n_converged == 0:
         return out
@@ -63,6 +67,8 @@ def run_case(case: dict) -> dict:
         "bend_deg": angles[:, 0].tolist(), "twist_deg": angles[:, 1].tolist(),
         "rotation_deg_at_pmax": rotation[-1],
         "min_J": float(res.min_jacobian().min()),
+        "level_travel_mm": ((res.tip_m - res.reference_tip_m) * 1e3).tolist(),
+        "cavity_volume_mm3": (res.cavity_volume_m3 * 1e9).tolist(),
     })
     if res.converged:  # the travel of a whole curve only, so meshes compare at one pressure
         out.update({"travel_mm": travel_mm.tolist(),
@@ -91,6 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--p-max", type=float, default=None,
                     help="MPa (default: the preset's, fea.presets.DESIGN_P_MAX_MPA)")
     ap.add_argument("--step", type=float, default=0.1, help="spacing of the levels, MPa")
+    ap.add_argument("--max-step", type=float, default=None,
+                    help="largest load increment, MPa (default: SolverSettings')")
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--case", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -107,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
         for size, wall_size in meshes:
             case = {"preset": args.preset, "theta_deg": theta, "size_mm": size,
                     "wall_size_mm": wall_size,
-                    "p_max_mpa": p_max, "step_mpa": args.step,
+                    "p_max_mpa": p_max, "step_mpa": args.step, "max_step_mpa": args.max_step,
                     "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
                     "load_before": Path("/proc/loadavg").read_text().split()[:3]}
             proc = subprocess.run([sys.executable, __file__, "--out", str(args.out), "--case",

@@ -94,12 +94,12 @@ PROTOTYPE_TPU = MooneyRivlin.from_mpa(c10=1.5, c01=0.5, bulk_modulus=200.0)
 #: The material preset each design preset (`geometry.DESIGN_PRESETS`) is made for, by name
 #: (``--material NAME``). Not a material, so not in ``__all__`` (`fea.material_file` takes
 #: the names there as materials). The large-bending actuator needs the soft 85A grade to bend
-#: past 90 deg at its 1.1 MPa (`geometry.presets`).
+#: past 90 deg at its 0.7 MPa (`geometry.presets`).
 DESIGN_MATERIALS = {"default": "TPU_95A", "large-bending": "TPU_85A_NINJAFLEX"}
 
 #: The maximum pressure (MPa) each design preset is made for, with its material above
 #: (``spatwin fea --design NAME --material DESIGN_MATERIALS[NAME] --pmax P``): the source
-#: study's 0.6 MPa for the default; 1.1 MPa for large-bending, where its 1.0 mm walls turn
-#: the tip past 90 deg (`geometry.presets`), inside its wall-stress limit
-#: (`fea.pressure_limit`: 3.97 MPa at theta = 90).
-DESIGN_P_MAX_MPA = {"default": 0.6, "large-bending": 1.1}
+#: study's 0.6 MPa for the default; 0.7 MPa for large-bending, where its 30 chambers turn
+#: the tip past 90 deg on the default mesh, still mesh-converged (`geometry.presets`), inside
+#: its wall-stress limit (`fea.pressure_limit`: 3.97 MPa at theta = 90).
+DESIGN_P_MAX_MPA = {"default": 0.6, "large-bending": 0.7}

@@ -1,6 +1,7 @@
 """`spatwin fea`: --order reaches the mesh (it meshed quadratic); --pmax defaults to the preset."""
 
 from fea.curve import ResponseCurve
+from fea.presets import DESIGN_P_MAX_MPA
 from studies import cli
 
 
@@ -26,6 +27,6 @@ def test_pmax_defaults_to_the_design_presets():
         return fea_cmd.p_max_mpa(parser.parse_args(["--out", "o", *argv]))
 
     assert pmax() == 0.6
-    assert pmax("--design", "large-bending") == 1.1
+    assert pmax("--design", "large-bending") == DESIGN_P_MAX_MPA["large-bending"]
     assert pmax("--design", "my-spa.json") == 0.6
     assert pmax("--design", "large-bending", "--pmax", "0.5") == 0.5

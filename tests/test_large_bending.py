@@ -1,8 +1,10 @@
 """The large-bending design preset: feasible over the study's angles, inside the wall-stress
-limit at its p_max (1.1 MPa), and (slow) past 90 deg of tip rotation with >= 30 mm of x travel.
+limit at its p_max (0.9 MPa), and (slow) bending toward 90 deg with >= 30 mm of x travel on a
+coarse mesh.
 
-Mesh convergence and the per-angle times are benchmarks/bench_large_bending.py's
-(benchmarks/RESULTS.md, "Large bending").
+The >= 90 deg at p_max on the preset's own mesh (the default 4 mm one: 92 deg), the mesh
+convergence, theta = 35/145 and the per-angle times are benchmarks/bench_large_bending.py's
+(benchmarks/RESULTS.md, "Large bending with 4 mm chambers").
 """
 
 from __future__ import annotations
@@ -42,7 +44,10 @@ def test_every_design_preset_names_a_material_preset():
 
 
 @pytest.mark.slow
-def test_large_bending_preset_turns_the_tip_past_90_deg_at_its_p_max():
+def test_large_bending_preset_bends_toward_90_deg_at_its_p_max_on_a_coarse_mesh():
+    """6 mm elements (64k DOFs against the preset mesh's 125k) bend ~4 % less than the 4 mm
+    mesh at p_max (the coarse mesh is the stiffer one there), so 85 deg bounds them from
+    below; the 4 mm figure (>= 90 deg) is the benchmark's."""
     design = design_preset("large-bending", theta_deg=90.0)
     material = _material("large-bending")
     spa = mesh_design(design, COARSE)
@@ -50,7 +55,7 @@ def test_large_bending_preset_turns_the_tip_past_90_deg_at_its_p_max():
     res = solve(spa, material, levels[1:] * 1e6)
     assert res.converged, res.summary()
     curve = curve_from_result(design, res, material, COARSE, SolverSettings(), spa.meta)
-    assert curve.bend_deg[-1] >= 90.0
+    assert curve.bend_deg[-1] >= 85.0
     assert abs(curve.tip_mm[-1, 0] - curve.tip_mm[0, 0]) >= 30.0
     assert abs(curve.twist_deg[-1]) < 1.0  # theta = 90: bending in the x-z plane
     assert np.all(np.diff(curve.bend_deg) > 0)  # the bend grows with the pressure

@@ -39,7 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="chamber angle, deg (35..145; default: the design's, 90)")
     parser.add_argument("--pmax", type=positive_float, default=None,
                         help="highest pressure, MPa (default: the design preset's, "
-                             "fea.presets.DESIGN_P_MAX_MPA: 0.6, 1.1 for large-bending; at "
+                             "fea.presets.DESIGN_P_MAX_MPA: 0.6, 0.9 for large-bending; at "
                              "most where the walls leave the material's fitted range: 4.2 MPa "
                              "for the default design)")
     parser.add_argument("--steps", type=positive_int, default=12,
