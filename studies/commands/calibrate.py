@@ -56,37 +56,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true")
 
 
-def _curves_path(args: argparse.Namespace, meta: dict) -> Path:
-    from studies.shipped import bench_curves_path, shipped_curves_path
-
-    if args.curves is not None:
-        return args.curves
-    return bench_curves_path(meta, args.data) or shipped_curves_path()
-
-
 def run(args: argparse.Namespace) -> int:
     """Calibrate, print the constants, residual and cost, write the material file."""
     from fea.material_file import load_material
     from studies.atomic import atomic_write_text, check_writable
     from studies.calibration import calibrate
+    from studies.commands._recordings import curves_path, rows_of_split
     from studies.commands.fea_dataset import executor_for
-    from studies.errors import InputFileError
     from studies.schema import read_dataset
     from studies.shipped import read_curves_table
 
     check_writable(args.out, flag="--out", suffixes=(".json",))
     base, _ = load_material(args.material)
     df, meta = read_dataset(args.data)
-    if args.split is not None:
-        if "split" not in df.columns:
-            raise InputFileError(f"{args.data}: --split {args.split} needs a 'split' column")
-        splits = sorted(df["split"].astype(str).unique())
-        if args.split not in splits:
-            raise InputFileError(f"{args.data}: no row has split {args.split!r}; its splits are "
-                                 f"{', '.join(splits)}")
-        df = df[df["split"].astype(str) == args.split]
-    curves_path = _curves_path(args, meta)
-    curves = read_curves_table(curves_path)
+    df = rows_of_split(df, args.split, args.data)
+    curves_file = curves_path(args.curves, meta, args.data)
+    curves = read_curves_table(curves_file)
     params = tuple(args.params.split(","))
     with executor_for(args.workers, None) as executor:
         cal = calibrate(df, curves, base, params, min_hold_s=args.min_hold,
@@ -95,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
     record = cal.record(
         data_file=str(args.data), data_sha256=hashlib.sha256(args.data.read_bytes()).hexdigest(),
         data_synthetic=bool(meta.get("synthetic", False)), split=args.split,
-        curves_file=str(curves_path), base_material=args.material, min_hold_s=args.min_hold)
+        curves_file=str(curves_file), base_material=args.material, min_hold_s=args.min_hold)
     atomic_write_text(args.out, json.dumps(record, indent=2) + "\n")
     c = {k: record[k] for k in ("c10_mpa", "c01_mpa", "c20_mpa", "c11_mpa", "c02_mpa",
                                 "bulk_modulus_mpa")}
