@@ -87,6 +87,11 @@ def _tip_rotations(res) -> np.ndarray:
                          res.displacement_m[:, data.input_vertex])
 
 
+def _mesh_name(row: dict) -> str:
+    wall = row["wall_size_mm"]
+    return f"{row['size_mm']:g} mm" + ("" if wall is None else f" (walls {wall:g} mm)")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--preset", default="large-bending",
@@ -139,8 +144,8 @@ def main(argv: list[str] | None = None) -> int:
         rs.sort(key=lambda r: (r["size_mm"], r["wall_size_mm"] or r["size_mm"]))
         if len(rs) >= 2:
             a, b = (np.asarray(r["travel_mm"]) for r in rs[:2])
-            print(f"theta {theta:g}: tip travel change {rs[1]['size_mm']:g} -> "
-                  f"{rs[0]['size_mm']:g} mm: {np.linalg.norm(a - b) / np.linalg.norm(a):.2%}")
+            print(f"theta {theta:g}: tip travel change {_mesh_name(rs[1])} -> "
+                  f"{_mesh_name(rs[0])}: {np.linalg.norm(a - b) / np.linalg.norm(a):.2%}")
         if len(rs) >= 3:
             from fea.verification import richardson
 
