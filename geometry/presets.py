@@ -12,7 +12,9 @@ with the pressure (the chamber walls balloon), and the mesh error grows with it 
 wall refinement). 30 chambers reach 90 deg at 0.7 MPa, where the default 4 mm mesh and one
 with 2 mm elements on the walls agree to 0.5 % in tip travel (benchmarks/RESULTS.md, "Large
 bending, mesh-converged"): at theta = 90 and 0.7 MPa the tip turns 92 deg and moves
-x -82 mm, z -190 mm, no inverted element.
+x -82 mm, z -190 mm, no inverted element. At theta = 35 and 145 the curves reach 0.7 MPa
+too, but the tip twists (137 deg) instead of bending, and there the two meshes differ by
+3.0 % (not 2 %).
 
 >>> design_preset("large-bending", theta_deg=60.0).wall_thickness_mm
 1.0

@@ -1,10 +1,10 @@
 """The large-bending design preset: feasible over the study's angles, inside the wall-stress
-limit at its p_max (0.9 MPa), and (slow) bending toward 90 deg with >= 30 mm of x travel on a
+limit at its p_max (0.7 MPa), and (slow) bending toward 90 deg with >= 30 mm of x travel on a
 coarse mesh.
 
-The >= 90 deg at p_max on the preset's own mesh (the default 4 mm one: 92 deg), the mesh
+The >= 90 deg at p_max on the preset's own mesh (the default 4 mm one: 91.8 deg), the mesh
 convergence, theta = 35/145 and the per-angle times are benchmarks/bench_large_bending.py's
-(benchmarks/RESULTS.md, "Large bending with 4 mm chambers").
+(benchmarks/RESULTS.md, "Large bending, mesh-converged").
 """
 
 from __future__ import annotations
@@ -45,9 +45,9 @@ def test_every_design_preset_names_a_material_preset():
 
 @pytest.mark.slow
 def test_large_bending_preset_bends_toward_90_deg_at_its_p_max_on_a_coarse_mesh():
-    """6 mm elements (64k DOFs against the preset mesh's 125k) bend ~4 % less than the 4 mm
-    mesh at p_max (the coarse mesh is the stiffer one there), so 85 deg bounds them from
-    below; the 4 mm figure (>= 90 deg) is the benchmark's."""
+    """6 mm elements bend less than the preset's 4 mm mesh at p_max (the coarse mesh is the
+    stiffer one at these pressures), so 85 deg bounds them from below; the 4 mm figure
+    (91.8 deg, and 92.3 with 2 mm wall elements) is the benchmark's."""
     design = design_preset("large-bending", theta_deg=90.0)
     material = _material("large-bending")
     spa = mesh_design(design, COARSE)
