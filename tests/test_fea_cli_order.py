@@ -1,4 +1,5 @@
-"""`spatwin fea`: --order reaches the mesh (it meshed quadratic); --pmax defaults to the preset."""
+"""`spatwin fea`: --order reaches the mesh (it meshed quadratic); --pmax and --material default
+to the design preset's."""
 
 from fea.curve import ResponseCurve
 from fea.presets import DESIGN_P_MAX_MPA
@@ -30,3 +31,20 @@ def test_pmax_defaults_to_the_design_presets():
     assert pmax("--design", "large-bending") == DESIGN_P_MAX_MPA["large-bending"]
     assert pmax("--design", "my-spa.json") == 0.6
     assert pmax("--design", "large-bending", "--pmax", "0.5") == 0.5
+
+
+def test_material_defaults_to_the_design_presets():
+    import argparse
+
+    from studies.commands import fea as fea_cmd
+
+    parser = argparse.ArgumentParser()
+    fea_cmd.add_arguments(parser)
+
+    def material(*argv):
+        return fea_cmd.material_spec(parser.parse_args(["--out", "o", *argv]))
+
+    assert material() == "TPU_95A"
+    assert material("--design", "large-bending") == "TPU_85A_NINJAFLEX"
+    assert material("--design", "my-spa.json") == "TPU_95A"
+    assert material("--design", "large-bending", "--material", "TPU_95A") == "TPU_95A"

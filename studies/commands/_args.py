@@ -200,13 +200,14 @@ def design_from_args(args: argparse.Namespace, *, theta: float | None = None,
 
 
 def add_material_argument(parser: argparse.ArgumentParser, *,
-                          default: str | None = "TPU_95A") -> None:
+                          default: str | None = "TPU_95A",
+                          default_help: str = "the configuration's") -> None:
     """``--material``: a preset of :mod:`fea.presets` or a material file (see
     `fea.material_file.load_material`, which reads it); ``default`` None: the command's own
-    (e.g. a study configuration's)."""
+    (e.g. a study configuration's), described in the help by ``default_help``."""
     parser.add_argument("--material", default=default, metavar="NAME|FILE[:NAME]",
                         help="material: a preset of fea.presets (TPU_95A, TPU_85A_NINJAFLEX, "
                              "...) or a material file (JSON of `spatwin fit-material --json` "
                              "or `spatwin calibrate`; FILE.json:NAME picks one of its "
                              "records); default "
-                             + ("the configuration's" if default is None else default))
+                             + (default_help if default is None else default))

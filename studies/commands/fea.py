@@ -39,13 +39,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="chamber angle, deg (35..145; default: the design's, 90)")
     parser.add_argument("--pmax", type=positive_float, default=None,
                         help="highest pressure, MPa (default: the design preset's, "
-                             "fea.presets.DESIGN_P_MAX_MPA: 0.6, 0.9 for large-bending; at "
+                             "fea.presets.DESIGN_P_MAX_MPA: 0.6, 0.7 for large-bending; at "
                              "most where the walls leave the material's fitted range: 4.2 MPa "
                              "for the default design)")
     parser.add_argument("--steps", type=positive_int, default=12,
                         help="recorded pressure levels")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
-    add_material_argument(parser)
+    add_material_argument(parser, default=None,
+                          default_help="the design preset's (fea.presets.DESIGN_MATERIALS: "
+                                       "TPU_95A, TPU_85A_NINJAFLEX for large-bending)")
     add_design_arguments(parser)
     add_cad_arguments(parser)
     add_mesh_arguments(parser, order_default=2)
@@ -143,7 +145,7 @@ def run(args: argparse.Namespace) -> int:
     check_writable(args.out, flag="--out", folder=True)
     check_writable(args.mesh_cache, flag="--mesh-cache", folder=True)
     args.pmax = p_max_mpa(args)
-    material, material_info = load_material(args.material)
+    material, material_info = load_material(material_spec(args))
     body_force = _body_force(args, material_info)
     body = cad_body_from_args(args)
     mesh = MeshSettings(order=args.order)  # the mesh's order is the solver's
@@ -226,6 +228,16 @@ def _plot_blocked(blocked, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def material_spec(args: argparse.Namespace) -> str:
+    """``--material``, or the design preset's material (`fea.presets.DESIGN_MATERIALS`); a
+    design file or CAD body takes the default design's."""
+    from fea.presets import DESIGN_MATERIALS
+
+    if args.material is not None:
+        return args.material
+    return DESIGN_MATERIALS.get(args.design, DESIGN_MATERIALS["default"])
 
 
 def p_max_mpa(args: argparse.Namespace) -> float:
