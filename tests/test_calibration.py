@@ -9,6 +9,7 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
+from _settled import PRINTED, settled_recordings
 
 from fea.errors import MaterialError
 from fea.presets import TPU_95A
@@ -31,25 +32,10 @@ from studies.shipped import (
     shipped_curves_path,
 )
 
-PRINTED = (35.0, 60.0, 120.0, 145.0)
-
 
 @pytest.fixture(scope="module")
 def nominal():
     return read_curves_table(shipped_curves_path())
-
-
-def _recordings(curves, scale: float, offsets=None, noise_mm: float = 0.0, seed: int = 0):
-    """Settled recordings of the material scaled by ``scale`` at the printed angles."""
-    rng = np.random.default_rng(seed)
-    p = np.round(rng.uniform(0.1, 0.6, 40), 2)
-    frames = []
-    for i, t in enumerate(PRINTED):
-        xyz = ScaledCurve(curves[t], scale).tip_at(p)
-        xyz = xyz + (0.0 if offsets is None else offsets[i]) + rng.normal(0, noise_mm, xyz.shape)
-        frames.append(pd.DataFrame({"theta_deg": t, "pressure_mpa": p, "x_mm": xyz[:, 0],
-                                    "y_mm": xyz[:, 1], "z_mm": xyz[:, 2]}))
-    return pd.concat(frames, ignore_index=True)
 
 
 def test_scaling_the_energy_is_the_nominal_solve_at_p_over_s_on_a_tube():
@@ -110,7 +96,7 @@ def test_calibrated_material_scales_all_six_constants_and_keeps_drucker_stabilit
 
 def test_scale_only_recovers_a_known_stiffer_material_with_its_offsets_and_no_solve(nominal):
     offsets = np.array([[0.3, -0.2, 0.1], [0.0, 0.4, -0.3], [-0.2, 0.0, 0.2], [0.1, 0.1, 0.1]])
-    cal = calibrate(_recordings(nominal, 1.18, offsets), nominal, TPU_95A)
+    cal = calibrate(settled_recordings(nominal, 1.18, offsets), nominal, TPU_95A)
     assert cal.scale == pytest.approx(1.18, rel=1e-6)
     assert cal.n_solves == 0 and cal.ratio == 1.0 and cal.params == ("scale",)
     np.testing.assert_allclose([cal.offsets_mm[t] for t in PRINTED], offsets, atol=1e-6)
@@ -123,13 +109,13 @@ def test_scale_only_recovers_a_known_stiffer_material_with_its_offsets_and_no_so
 
 
 def test_noisy_recordings_give_the_scale_within_its_uncertainty(nominal):
-    cal = calibrate(_recordings(nominal, 1.25, noise_mm=0.3, seed=4), nominal, TPU_95A)
+    cal = calibrate(settled_recordings(nominal, 1.25, noise_mm=0.3, seed=4), nominal, TPU_95A)
     assert cal.scale == pytest.approx(1.25, rel=0.02)
     assert cal.residual_mm["3d"] == pytest.approx(0.3 * np.sqrt(3), rel=0.15)
 
 
 def test_a_softer_material_is_not_extrapolated_beyond_the_curves(nominal, caplog):
-    rec = _recordings(nominal, 1.0)
+    rec = settled_recordings(nominal, 1.0)
     for t in PRINTED:  # 25 % more travel than the nominal FEA
         rows = rec["theta_deg"] == t
         rest = nominal[t].tip_at([0.0])[0]
@@ -156,7 +142,7 @@ def test_settled_rows_take_the_last_sample_of_each_step_held_long_enough():
 
 
 def test_calibrate_refuses_unknown_params_and_angles_without_curves(nominal):
-    rec = _recordings(nominal, 1.1)
+    rec = settled_recordings(nominal, 1.1)
     with pytest.raises(CalibrationError, match="params must be one of scale, scale,nonlinear"):
         calibrate(rec, nominal, TPU_95A, params=("nonlinear",))
     some = {t: nominal[t] for t in (35.0, 60.0)}
@@ -221,7 +207,7 @@ def test_calibration_closes_more_of_the_gap_on_settled_samples_than_on_all(profi
 def test_record_is_a_material_file_that_loads_back(nominal, tmp_path):
     from fea.material_file import CONSTANT_KEYS, load_material
 
-    cal = calibrate(_recordings(nominal, 1.2), nominal, TPU_95A)
+    cal = calibrate(settled_recordings(nominal, 1.2), nominal, TPU_95A)
     record = cal.record(data_sha256="abc")
     assert set(CONSTANT_KEYS) <= set(record)
     assert record["calibration"]["n_solves"] == 0
@@ -318,7 +304,7 @@ def test_rest_zero_offset_recovers_a_tracker_zero_error_when_the_prints_offsets_
     true-frame recordings back."""
     zero = np.array([0.8, 0.2, -0.4])
     prints = np.array([[0.3, -0.2, 0.1], [0.0, 0.4, -0.3], [-0.2, 0.0, 0.2], [-0.1, -0.2, 0.0]])
-    true = _recordings(nominal, 1.18, prints)
+    true = settled_recordings(nominal, 1.18, prints)
     seen = rest_zeroed(true, -zero)
     np.testing.assert_allclose(rest_zero_offset(seen, nominal), zero, atol=1e-6)
     back = rest_zeroed(seen, rest_zero_offset(seen, nominal))
