@@ -35,7 +35,6 @@ import time
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from esn import ESN
 from studies.bench_faults import (
     REST_SEQUENCE_ID,
     bench_responder,
@@ -50,7 +49,7 @@ from twin import DetectorSettings, PredictiveSpread, ResponseTableSimulator, Twi
 from twin.faults import Fault, inject
 from twin.hybrid import HybridModel, prior_tip_mm
 from twin.replay import replay
-from twin.settling import SettlingHybrid
+from twin.settling import SettlingHybrid, default_learner
 
 REST_STEPS = 300
 MAX_DELAY = 20
@@ -79,8 +78,7 @@ def unfitted(kind: str = "settling"):
     data, interp = shipped_bench()
     train = data[data["split"] == "train"]
     X, Y, _, _ = sequences_of(train)
-    model = ESN(n_reservoir=300, spectral_radius=0.95, sparsity=0.97, ridge=0.1,
-                readout="1_u_x", seed=42)
+    model = default_learner()
     if kind == "hybrid":
         model = HybridModel(model, prior=interp, mode="residual")
     elif kind == "settling":

@@ -26,13 +26,12 @@ import time
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from esn import ESN
 from esn.cv import kfold_sequences
 from esn.ridge import solve_ridge
 from studies.bench_faults import shipped_bench, with_holds
 from studies.generalisation import sequences_of
 from twin import cv_residuals
-from twin.settling import Relaxation, SettlingHybrid
+from twin.settling import Relaxation, SettlingHybrid, default_learner
 
 RADII = [(0.0,), (0.0, 0.02, 0.04), (0.0, 0.01, 0.02, 0.03, 0.04), (0.0, 0.025, 0.05),
          (0.0, 0.04, 0.08)]
@@ -66,8 +65,7 @@ def main() -> None:
     train = data[data["split"] == "train"]
     X, Y, _, _ = sequences_of(train)
     X3 = with_holds(train, X)
-    esn = ESN(n_reservoir=300, spectral_radius=0.95, sparsity=0.97, ridge=0.1,
-              readout="1_u_x", seed=42)
+    esn = default_learner()
     t0 = time.perf_counter()
     rows = []
     with threadpool_limits(1):

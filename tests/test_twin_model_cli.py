@@ -9,14 +9,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from esn import ESN
 from fea.surface import AngleInterpolatedCurves
 from studies import cli
 from studies.bench_faults import with_holds
 from studies.schema import read_dataset, write_dataset
 from studies.scoring import sequences_of
 from studies.shipped import read_curves_table
-from twin.settling import SettlingHybrid
+from twin.settling import SettlingHybrid, default_learner
 
 BENCH = Path(__file__).resolve().parents[1] / "studies" / "data" / "bench.parquet"
 CURVES = BENCH.with_name("bench_curves.parquet")
@@ -33,8 +32,7 @@ def test_the_saved_model_is_the_one_the_api_fits(tmp_path, capsys) -> None:
     train = df[df["split"] == "train"]
     X, Y, _, _ = sequences_of(train)
     X = with_holds(train, X)
-    direct = SettlingHybrid(ESN(n_reservoir=40, spectral_radius=0.95, sparsity=0.97, ridge=0.1,
-                                readout="1_u_x", seed=42),
+    direct = SettlingHybrid(default_learner(40),
                             prior=AngleInterpolatedCurves(read_curves_table(CURVES))).fit(X, Y)
     loaded = SettlingHybrid.load(out)
     np.testing.assert_allclose(loaded.predict(X[:2])[1], direct.predict(X[:2])[1], atol=1e-9)

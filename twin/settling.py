@@ -50,7 +50,7 @@ from twin.fast import FastESNStepper, is_fast_steppable
 from twin.lag import play_operators, play_scalar, relax
 
 __all__ = ["SETTLING_FILE", "Relaxation", "SettlingHybrid", "SettlingRunner",
-           "play_operators"]
+           "default_learner", "play_operators"]
 
 #: The header file of a saved :class:`SettlingHybrid` folder.
 SETTLING_FILE = "settling.json"
@@ -99,6 +99,16 @@ class Relaxation:
                                   lag.decay(hold_s, tau)[:, None],
                                   share * np.asarray(rest, dtype=float))
         return out
+
+
+def default_learner(n_reservoir: int = 300, *, ridge: float = 0.1, seed: int = 42):
+    """The reservoir a :class:`SettlingHybrid` is fitted with by default (the study's fixed
+    ESN: spectral radius 0.95, sparsity 0.97, readout ``[1; u; x]``; what
+    ``benchmarks/bench_settling.py`` chose the lag constants with)."""
+    from esn import ESN
+
+    return ESN(n_reservoir=n_reservoir, spectral_radius=0.95, sparsity=0.97, ridge=ridge,
+               readout="1_u_x", seed=seed)
 
 
 def _as_list(arrays: Any) -> list:

@@ -49,7 +49,6 @@ def run(args: argparse.Namespace) -> int:
     """Fit the model, write the folder (with ``fit.json``: data, hash, settings), print a line."""
     import hashlib
 
-    from esn import ESN
     from fea.surface import AngleInterpolatedCurves
     from studies.atomic import check_writable, output_set
     from studies.bench_faults import with_holds
@@ -58,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     from studies.schema import read_dataset
     from studies.scoring import sequences_of
     from studies.shipped import read_curves_table
-    from twin.settling import SettlingHybrid
+    from twin.settling import SettlingHybrid, default_learner
 
     check_writable(args.out, flag="--out", folder=True)
     df, meta = read_dataset(args.data)
@@ -66,8 +65,7 @@ def run(args: argparse.Namespace) -> int:
     curves_file = curves_path(args.curves, meta, args.data)
     X, Y, T, _ = sequences_of(df)
     X = with_holds(df, X) if "hold_s" in df.columns else holds_from_times(X, T)
-    learner = ESN(n_reservoir=args.n_reservoir, spectral_radius=0.95, sparsity=0.97,
-                  ridge=args.ridge, readout="1_u_x", seed=args.seed)
+    learner = default_learner(args.n_reservoir, ridge=args.ridge, seed=args.seed)
     prior = AngleInterpolatedCurves(read_curves_table(curves_file))
     model = SettlingHybrid(learner, prior=prior).fit(X, Y)
     synthetic = bool(meta.get("synthetic", False))
