@@ -258,6 +258,14 @@ class TLModel:
             self.row_signs[p_rows] = -1.0
             self.residual_scale[p_rows] = (mat.shear_modulus_pa
                                            / (d.volume_m3() / len(d.tets)) ** (1.0 / 3.0))
+        for field in pb.fields.values():
+            # sfepy's family data (F, C, J per quadrature point) asks for the *saved*
+            # reference mapping (`Field.mappings0`), which nothing saves in a total-Lagrangian
+            # problem, so every residual and tangent rebuilt it (theta = 90 large-bending
+            # mesh: residual 0.16 -> 0.06 s, tangent 1.37 -> 1.00 s; bench_fea_evaluation.py);
+            # the reference configuration never moves here, so the saved mappings are the
+            # current ones
+            field.mappings0 = field.mappings
         self._field_u = field_u
         self._node_tree = cKDTree(field_u.get_coor())
         self._tip = None
