@@ -4,16 +4,19 @@ The shipped virtual bench (SYNTHETIC recordings, 4 printed angles, 36 train / 16
 sequences), profile ``default`` and ``hard``. Every model family is wrapped in an
 :class:`esn.Ensemble` of ``--members`` members over reservoir seeds and bootstrap resamples
 of the training sequences, exactly as the study's ``ensemble`` option does
-(:func:`studies.surrogates.train_entry`; interval calibrated on the training recordings by
-the larger conformal factor of a 5-fold CV by sequence and of leaving out each interior
-printed angle (60, 120 deg), per axis, the camera noise of the data's metadata removed;
-:mod:`esn.conformal`). It then predicts the 16 test pressure sequences at the 19 angles never
-printed (40..140 every 5, not 60 or 120) and is scored against the bench's noise-free truth
-there: the share of points inside the interval per axis (the acceptance asks 85-95 %), the
-mean width, and the mean's RMSE. Beside the kept interval, the same ensemble's interval with
-each scheme's factor alone (k-fold by sequence, interior angles) is scored too: the
-calibration's ``schemes`` hold both factors, and ``s + s0`` at a test point is the kept
-half-width over the kept factor.
+(:func:`studies.surrogates.train_entry`; the interval for a new print,
+``calibration="new-group"``: a 5-fold CV by sequence's within-print error, the printed
+angles' print spread against the calibrated dynamic FEA (:mod:`studies.print_spread`) with
+Student's t, and the interpolation error that leaving out each interior printed angle (60,
+120 deg) shows beyond those two, in quadrature per axis, the camera noise of the data's
+metadata removed; :mod:`esn.conformal`). It then predicts the 16 test pressure sequences at
+the 19 angles never printed (40..140 every 5, not 60 or 120) and is scored against the
+bench's noise-free truth there: the share of points inside the interval per axis (the
+acceptance asks 85-95 %) and over the three axes' points together (pooled), the mean width,
+and the mean's RMSE. Beside the kept interval, parts of it are scored from the same
+ensemble: the k-fold term alone, the k-fold and print terms, and the previous sessions' rule
+(the larger of the k-fold and interior factors on ``s + s0``, no print term); ``s + s0`` at
+a test point is recovered from the kept half-width, ``sqrt(half^2 - b^2) / q``.
 
 Budgets are the quick study's (``studies/configs/quick.toml``). The LSTM (protocol A-free,
 64 units, 30 epochs) is wrapped directly by :class:`esn.Ensemble` (the study's ``lstm``
@@ -39,14 +42,15 @@ import datetime
 import logging
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 from bench_hybrid import REST_ZERO, rest_zero
 
-from esn.conformal import SCHEMES
 from studies.bench_params import PRINTED_THETAS_DEG
 from studies.calibration import rest_zeroed, significant_rest_zero
 from studies.generalisation import THETAS_DEG, GeneralisationConfig
+from studies.print_spread import print_spread
 from studies.scoring import AXES, sequences_of
 from studies.shipped import bench_curves
 from studies.study_sources import bench_truth_data, load_experiment
@@ -54,7 +58,10 @@ from studies.surrogates import INTERVAL_LEVEL, ModelEntry, resolve_entry, train_
 
 UNSEEN = tuple(t for t in THETAS_DEG if t not in PRINTED_THETAS_DEG)
 #: The study's calibration of an ensemble on the bench's four printed angles.
-KEPT = "k-fold+interior"
+KEPT = "new-group"
+#: The parts of the kept interval scored beside it (:func:`coverage_rows`).
+PARTS = ("k-fold alone", "k-fold + print", "previous: max(k-fold, interior)")
+BAND = (0.85, 0.95)
 
 
 def entries(members: int, calibrated: bool) -> list[ModelEntry]:
@@ -76,33 +83,36 @@ def entries(members: int, calibrated: bool) -> list[ModelEntry]:
     return out
 
 
-def lstm_ensemble(members: int, noise_mm: float, seed: int):
+def lstm_ensemble(members: int, noise_mm: float, seed: int, group_sd):
     from esn import Ensemble
     from esn.lstm import LSTMRegressor
 
     net = LSTMRegressor(protocol="A-free", hidden_sizes=(64,), epochs=30, batch_size=64,
                         learning_rate=3e-3, validation_fraction=0.2, seed=seed)
     return Ensemble(net, members=members, level=INTERVAL_LEVEL, calibration=KEPT, n_folds=5,
-                    noise_sd=noise_mm, seed=seed)
+                    noise_sd=noise_mm, group_sd=group_sd, seed=seed)
 
 
 def coverage_rows(name: str, profile: str, ens, Yt, P, lo, hi, train_s: float) -> list[dict]:
     """Per axis: the kept interval's coverage and mean width, the mean's RMSE, the coverage of
-    the same ensemble's interval with each scheme's factor alone, and (with both schemes) the
-    interior over the k-fold factor of the normalised and of the absolute score."""
+    each of :data:`PARTS` from the same ensemble, the kept interval's terms (within-print
+    factor, interpolation factor, print half-width b mm) and the pooled coverage over the
+    three axes' points (the same in each row)."""
     y, p, lo, hi = (np.concatenate(a) for a in (Yt, P, lo, hi))
     half, err = (hi - lo) / 2.0, np.abs(y - p)
-    schemes = ens.calibration_["schemes"]
-    by_scheme = {k: err <= half * np.asarray(v["scale"]) / ens.scale_
-                 for k, v in schemes.items()}
-    ratio = {}
-    if {"k-fold", "interior"} <= set(schemes):
-        ratio = {f"ratio {key}": np.asarray(schemes["interior"][key])
-                 / np.asarray(schemes["k-fold"][key]) for key in ("scale", "absolute_scale")}
-    return [{"profile": profile, "model": name, "axis": a, "coverage": (err <= half)[:, i].mean(),
-             "width_mm": 2.0 * half[:, i].mean(), "rmse_mm": np.sqrt((err[:, i] ** 2).mean()),
-             "train_s": train_s, **{f"coverage {k}": v[:, i].mean() for k, v in by_scheme.items()},
-             **{k: v[i] for k, v in ratio.items()}}
+    cal, b = ens.calibration_, ens.group_half_width_
+    width = np.sqrt(np.clip(half**2 - b**2, 0.0, None)) / ens.scale_  # s + s0
+    q_w = np.asarray(cal["new_group"]["within_scale"])
+    q_old = np.maximum(cal["schemes"]["k-fold"]["scale"], cal["schemes"]["interior"]["scale"])
+    parts = dict(zip(PARTS, (q_w * width, np.hypot(q_w * width, b), q_old * width),
+                     strict=True))
+    inside = err <= half
+    return [{"profile": profile, "model": name, "axis": a, "coverage": inside[:, i].mean(),
+             "pooled": inside.mean(), "width_mm": 2.0 * half[:, i].mean(),
+             "rmse_mm": np.sqrt((err[:, i] ** 2).mean()), "train_s": train_s,
+             **{f"coverage {k}": (err[:, i] <= v[:, i]).mean() for k, v in parts.items()},
+             "q_within": q_w[i], "q_interp": cal["new_group"]["interpolation_scale"][i],
+             "b_mm": b[i]}
             for i, a in enumerate(AXES)]
 
 
@@ -113,6 +123,34 @@ def zeroed(kind: str | None, train, meta: dict):
         return rest_zero(kind, train, meta)
     rz = significant_rest_zero(train, bench_curves(meta, meta["path"]))  # logs its test
     return rest_zeroed(train, rz.offset_mm), rz.offset_mm
+
+
+def dump(folder: str, profile: str, name: str, ens, X, Xt, Yt, P, lo, hi) -> Path:
+    """Write what any re-calibration of ``ens`` needs to ``folder/<profile>-<name>.npz``: the
+    calibration's held-out residuals, spreads (mm), sequence indices and angles (deg) per
+    scheme, and at the test points the truth minus the mean (mm), ``s + s0`` (mm), the
+    sequence index and angle (deg); with the kept terms (``scale``, ``b_mm``, ``floor_mm``,
+    ``noise_mm``, ``group_sd_mm``, ``n_groups``). For offline analysis only: the test truth
+    must never feed a calibration."""
+    y, p, lo, hi = (np.concatenate(a) for a in (Yt, P, lo, hi))
+    half, b = (hi - lo) / 2.0, ens.group_half_width_
+    theta = np.array([np.rad2deg(x[0, 1]) for x in X])
+    theta_t = np.array([np.rad2deg(x[0, 1]) for x in Xt])
+    seq_t = np.concatenate([np.full(len(x), i) for i, x in enumerate(Xt)])
+    out = {"resid_test": y - p, "width_test": np.sqrt(np.clip(half**2 - b**2, 0.0, None))
+           / ens.scale_, "seq_test": seq_t, "theta_test": theta_t[seq_t],
+           "scale": ens.scale_, "b_mm": b, "floor_mm": ens.spread_floor_,
+           "noise_mm": np.broadcast_to(np.asarray(ens.noise_sd, float), b.shape),
+           "group_sd_mm": np.broadcast_to(np.asarray(ens.group_sd, float), b.shape),
+           "n_groups": len(set(np.round(theta, 6)))}
+    for scheme, h in ens.held_out_.items():
+        key = scheme.replace("-", "")
+        out |= {f"resid_{key}": h.residual, f"spread_{key}": h.spread,
+                f"seq_{key}": h.sequence, f"theta_{key}": theta[h.sequence]}
+    path = Path(folder) / f"{profile}-{name}.npz"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(path, **out)
+    return path
 
 
 def run_profile(profile: str, args) -> list[dict]:
@@ -133,15 +171,20 @@ def run_profile(profile: str, args) -> list[dict]:
         dt = time.perf_counter() - t0
         P, lo, hi = s.predict_interval(Xt, Tt, Yt)
         rows += coverage_rows(e.name, profile, s.model, Yt, P, lo, hi, dt)
+        if args.dump:
+            dump(args.dump, profile, e.name, s.model, X, Xt, Yt, P, lo, hi)
         logging.info("%s %s: %s", profile, e.name, [f"{r['coverage']:.3f}" for r in rows[-3:]])
     if args.lstm_members:
         noise = float(meta.get("bench_params", {}).get("noise_mm", 0.0))
         t0 = time.perf_counter()
-        ens = lstm_ensemble(args.lstm_members, noise, args.seed).fit(
+        prints = print_spread(X, Y, T)
+        ens = lstm_ensemble(args.lstm_members, noise, args.seed, prints.sd_mm.tolist()).fit(
             X, Y, times=T, groups=[x[0, 1] for x in X])
         dt = time.perf_counter() - t0
         P, lo, hi = ens.predict_interval(Xt, times=Tt)
         rows += coverage_rows("LSTM-A-free", profile, ens, Yt, P, lo, hi, dt)
+        if args.dump:
+            dump(args.dump, profile, "LSTM-A-free", ens, X, Xt, Yt, P, lo, hi)
     for r in rows:
         r["zero_mm"] = zero
     return rows
@@ -159,6 +202,9 @@ def main() -> int:
                     help="only these model names (default: all)")
     ap.add_argument("--lstm-only", action="store_true", help="only the LSTM ensemble")
     ap.add_argument("--seed", type=int, default=42)
+    ap.add_argument("--dump", default=None, metavar="DIR",
+                    help="write each ensemble's held-out and test residuals and spreads to "
+                         "DIR/<profile>-<model>.npz (offline analysis; bench_uncertainty.dump)")
     ap.add_argument("--rest-zero", choices=(*REST_ZERO, "tested"), default=None,
                     help="subtract a rest-zero offset from the training recordings of every "
                          "model (bench_hybrid.rest_zero; tested: only its significant axes)")
@@ -174,28 +220,31 @@ def main() -> int:
         zero = next(r["zero_mm"] for r in rows if r["profile"] == p)
         print(f"- `{p}`: rest-zero ({args.rest_zero}) offset subtracted: "
               + ("none" if zero is None else " / ".join(f"{v:+.3f}" for v in zero) + " mm"))
-    alone = [k for k in SCHEMES if f"coverage {k}" in rows[0]]
-    print("\n| profile | model | coverage x / y / z | width x / y / z (mm) | "
-          + " | ".join(f"coverage, {k} factor alone" for k in alone)
-          + " | RMSE x / y / z (mm) | train (s) |")
-    print("|---|---|---|---|" + "---|" * len(alone) + "---|---|")
-    for i in range(0, len(rows), 3):
-        r = rows[i:i + 3]
-        print(f"| {r[0]['profile']} | {r[0]['model']} | "
-              + " / ".join(f"{x['coverage']:.3f}" for x in r) + " | "
-              + " / ".join(f"{x['width_mm']:.2f}" for x in r) + " | "
-              + "".join(" / ".join(f"{x.get(f'coverage {k}', np.nan):.3f}" for x in r) + " | "
-                        for k in alone)
-              + " / ".join(f"{x['rmse_mm']:.3f}" for x in r) + f" | {r[0]['train_s']:.0f} |")
-    print("\nInterior over k-fold factor per axis x / y / z (how far each score's calibration "
-          "moves from seen to unseen angles; nearer 1 carries better):\n")
-    print("| profile | model | normalised score | absolute score |\n|---|---|---|---|")
-    for i in range(0, len(rows), 3):
-        r = rows[i:i + 3]
-        if "ratio scale" in r[0]:
-            print(f"| {r[0]['profile']} | {r[0]['model']} | "
-                  + " / ".join(f"{x['ratio scale']:.2f}" for x in r) + " | "
-                  + " / ".join(f"{x['ratio absolute_scale']:.2f}" for x in r) + " |")
+    triples = [rows[i:i + 3] for i in range(0, len(rows), 3)]
+
+    def axes(r, key, fmt):
+        return " / ".join(f"{x[key]:{fmt}}" for x in r)
+
+    print("\n| profile | model | coverage x / y / z | pooled | width x / y / z (mm) | "
+          + " | ".join(f"coverage, {k}" for k in PARTS) + " | RMSE x / y / z (mm) | train (s) |")
+    print("|---|---|---|---|---|" + "---|" * len(PARTS) + "---|---|")
+    for r in triples:
+        print(f"| {r[0]['profile']} | {r[0]['model']} | {axes(r, 'coverage', '.3f')} | "
+              f"{r[0]['pooled']:.3f} | {axes(r, 'width_mm', '.2f')} | "
+              + "".join(f"{axes(r, f'coverage {k}', '.3f')} | " for k in PARTS)
+              + f"{axes(r, 'rmse_mm', '.3f')} | {r[0]['train_s']:.0f} |")
+    print("\nTerms of the kept interval per axis x / y / z: within-print factor q_w, "
+          "interpolation factor kappa (both on s + s0), print half-width b (mm):\n")
+    print("| profile | model | q_w | kappa | b (mm) |\n|---|---|---|---|---|")
+    for r in triples:
+        print(f"| {r[0]['profile']} | {r[0]['model']} | {axes(r, 'q_within', '.2f')} | "
+              f"{axes(r, 'q_interp', '.2f')} | {axes(r, 'b_mm', '.3f')} |")
+    for p in args.profiles:
+        sel = [r for r in triples if r[0]["profile"] == p]
+        cells = sum(BAND[0] <= x["coverage"] <= BAND[1] for r in sel for x in r)
+        pooled = sum(BAND[0] <= r[0]["pooled"] <= BAND[1] for r in sel)
+        print(f"\n`{p}`: {cells} of {3 * len(sel)} family-axis cells and {pooled} of "
+              f"{len(sel)} families (pooled over the three axes) in {BAND[0]:g}-{BAND[1]:g}.")
     return 0
 
 

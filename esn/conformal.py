@@ -34,6 +34,29 @@ independent, so ``q`` is scaled by ``sqrt(1 - noise_sd**2 / sd_r**2)`` (:func:`n
 ``sd_r`` their robust standard deviation, 1.4826 x median absolute residual, blind to tracking
 outliers): the interval is then for the noise-free output.
 
+**A new group** (:func:`new_group_scale`, the ensemble's ``calibration="new-group"``). The
+error at a new group (a new print at an unseen angle) is three independent parts:
+
+- the *within-group* error of a new sequence, the k-fold scheme's ``q_w (s + s0)``;
+- the *group effect*: the new group's own offset from the groups trained on, of a standard
+  deviation ``group_sd`` (per output, in the outputs' units) that the caller estimates from
+  the n trained groups (n - 1 degrees of freedom; e.g. the spread of their offsets from a
+  physical model). A model that learns the groups' average then errs by ``delta_new -
+  mean(delta_1..n)``, whose 90 % prediction bound with an estimated sd is Student's
+  ``t((1 + level) / 2, n - 1) sqrt(1 + 1 / n) group_sd`` (t(0.95, 3) = 2.353 for four groups,
+  not 1.645): the half-width ``b``, which does not depend on the members' spread;
+- the *interpolation* error of a group between trained ones, which neither of those holds. It
+  is what the interior folds show beyond the other two: at their held-out steps the part
+  ``kappa^2 = Q_level((r^2 - (q_w (s + s0))^2 - (z noise_sd)^2 - (z sqrt(1 + 1 / (n - 1))
+  group_sd)^2) / (s + s0)^2)`` (clipped at 0; ``z`` the normal quantile: the expected
+  spread of the noise and of a held-out group's effect against n - 1 trained ones). It is
+  carried in units of the members' spread, which grows with the distance to the trained
+  groups: a held-out interior group leaves a gap twice as wide as a real new one has, and
+  there the members disagree more (the reason for the normalised score, above).
+
+The half-width is their quadrature sum, ``sqrt((q_w^2 + kappa^2) (s + s0)^2 + b^2)``, exact
+for independent normal parts.
+
 >>> import numpy as np
 >>> rng = np.random.default_rng(0)
 >>> spread = rng.uniform(0.5, 2.0, (2000, 1))
@@ -51,8 +74,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["SCHEMES", "HeldOut", "combined_scale", "conformal_quantile", "interior_labels",
-           "noise_factor", "scheme_scale", "spread_floor"]
+__all__ = ["SCHEMES", "HeldOut", "combined_scale", "conformal_quantile", "group_half_width",
+           "interior_labels", "new_group_scale", "noise_factor", "scheme_scale", "spread_floor"]
 
 #: The fold schemes of the calibration (module docstring).
 SCHEMES = ("k-fold", "groups", "interior")
@@ -70,10 +93,14 @@ class HeldOut:
         Target minus the ensemble mean, in the outputs' units.
     spread : ndarray (n, k)
         The members' standard deviation at the same steps.
+    sequence : ndarray (n,) of int, optional
+        Index of the training sequence each step belongs to (steps of one sequence are
+        correlated: the effective number of independent points is nearer the sequences').
     """
 
     residual: NDArray
     spread: NDArray
+    sequence: NDArray | None = None
 
     def rmse(self) -> NDArray:
         """Root mean square residual (k,)."""
@@ -142,3 +169,57 @@ def combined_scale(held: Mapping[str, HeldOut], *, level: float,
                       "absolute_scale": (conformal_quantile(np.abs(h.residual), level)
                                          * noise_factor(h, noise_sd)).tolist()}
     return np.max(scales, axis=0), floor, info
+
+
+def group_half_width(group_sd: float | NDArray, n_groups: int, level: float) -> NDArray:
+    """``b`` (k,) or scalar: the ``level`` prediction half-width of a new group's effect
+    against the mean of ``n_groups`` trained ones, ``t((1 + level) / 2, n - 1) sqrt(1 + 1 / n)
+    group_sd``, for a ``group_sd`` estimated from those groups (module docstring); 0 where
+    ``group_sd`` is 0."""
+    from scipy.stats import t as student_t
+
+    sd = np.asarray(group_sd, dtype=float)
+    if not np.any(sd > 0):
+        return np.zeros_like(sd)
+    if n_groups < 2:
+        raise ValueError(f"a group effect (group_sd > 0) needs at least 2 groups to have "
+                         f"been estimated from, got {n_groups}")
+    return student_t.ppf(0.5 + level / 2.0, n_groups - 1) * np.sqrt(1.0 + 1.0 / n_groups) * sd
+
+
+def new_group_scale(kfold: HeldOut, interior: HeldOut, *, floor: NDArray, level: float,
+                    noise_sd: float | NDArray, group_sd: float | NDArray, n_groups: int
+                    ) -> tuple[NDArray, NDArray, dict]:
+    """The interval for a new group between trained ones (module docstring): its factor on
+    ``s + s0`` (k,) ``sqrt(q_w^2 + kappa^2)``, its spread-free half-width ``b`` (k,) in the
+    outputs' units, and a summary (``within_scale`` q_w, ``interpolation_scale`` kappa,
+    ``group_half_width`` b, as lists).
+
+    Parameters
+    ----------
+    kfold, interior : HeldOut
+        The k-fold scheme's held-out steps (a new sequence of a trained group) and the
+        interior scheme's (a held-out group between trained ones).
+    floor : ndarray (k,)
+        ``s0``.
+    level : float
+        Share the interval is to hold.
+    noise_sd, group_sd : float or ndarray (k,)
+        Known measurement noise in the targets, and the sd of a group's own effect (estimated
+        from the ``n_groups`` trained groups), in the outputs' units.
+    n_groups : int
+        Groups trained on (the final ensemble's; the interior folds' models had one fewer).
+    """
+    from scipy.stats import norm
+
+    q_w = scheme_scale(kfold, floor=floor, level=level, noise_sd=noise_sd)
+    b = np.broadcast_to(group_half_width(group_sd, n_groups, level), q_w.shape)
+    z = norm.ppf(0.5 + level / 2.0)
+    width = interior.spread + floor
+    held_group = np.asarray(group_sd, float) * np.sqrt(1.0 + 1.0 / max(n_groups - 1, 1))
+    known = (q_w * width) ** 2 + (z * np.asarray(noise_sd, float)) ** 2 + (z * held_group) ** 2
+    kappa2 = np.clip(conformal_quantile((interior.residual**2 - known) / width**2, level),
+                     0.0, None)
+    info = {"within_scale": q_w.tolist(), "interpolation_scale": np.sqrt(kappa2).tolist(),
+            "group_half_width": b.tolist()}
+    return np.sqrt(q_w**2 + kappa2), np.array(b, dtype=float), info

@@ -21,6 +21,14 @@ joined by ``+`` (``"k-fold+interior"``: the larger ``q`` per output). With a kno
 noise ``noise_sd`` in the training outputs, ``q`` is shrunk so that the interval is for the
 noise-free output (:func:`esn.conformal.noise_factor`).
 
+``calibration="new-group"`` is the interval for a new group between trained ones (a new print
+at an unseen angle): the k-fold's within-group term, a group-effect term from ``group_sd``
+(the standard deviation of a group's own offset, estimated by the caller from the trained
+groups: Student's t with n - 1 degrees of freedom) and the interpolation term the interior
+folds show beyond those two, in quadrature (:func:`esn.conformal.new_group_scale`)::
+
+    interval = m -+ sqrt(q^2 (s + s0)^2 + b^2)
+
 Any model with ``fit(X_list, Y_list)`` and ``predict(X_list, warmup=...)`` works: ESN,
 PerAxisESN, ARX, WindowedLinear, Standardized, the LSTM (pass ``times``).
 
@@ -43,7 +51,7 @@ from typing import Any, Self
 
 import numpy as np
 
-from esn.conformal import SCHEMES, HeldOut, combined_scale, interior_labels
+from esn.conformal import SCHEMES, HeldOut, combined_scale, interior_labels, new_group_scale
 from esn.cv import kfold_sequences
 from esn.estimator import ParamsMixin, check_is_fitted, clone
 from esn.sequences import as_sequences, check_pairs
@@ -51,8 +59,11 @@ from esn.sequences import as_sequences, check_pairs
 __all__ = ["CALIBRATIONS", "Ensemble", "reseeded"]
 
 #: Calibrations of the interval: one scheme of :data:`esn.conformal.SCHEMES` or several joined
-#: by ``+`` (these are the ones with a use; any combination is accepted).
-CALIBRATIONS = ("k-fold", "groups", "interior", "k-fold+interior")
+#: by ``+`` (these are the ones with a use; any combination is accepted), or ``"new-group"``
+#: (the k-fold and interior schemes with a group effect: module docstring).
+CALIBRATIONS = ("k-fold", "groups", "interior", "k-fold+interior", "new-group")
+_NEW_GROUP = "new-group"
+_NEW_GROUP_SCHEMES = ("k-fold", "interior")
 
 Arrays = list[np.ndarray]
 
@@ -99,13 +110,19 @@ class Ensemble(ParamsMixin):
         Folds of the calibration: ``"k-fold"`` by sequence, ``"groups"`` (leave one of
         ``fit``'s ``groups`` out), ``"interior"`` (leave out each group strictly inside the
         range of the numeric labels), or schemes joined by ``+`` (the larger ``q`` per output;
-        module docstring, :mod:`esn.conformal`).
+        module docstring, :mod:`esn.conformal`), or ``"new-group"`` (k-fold and interior
+        folds with the group effect ``group_sd``: the interval for a new group between
+        trained ones, :func:`esn.conformal.new_group_scale`).
     n_folds : int
         Folds of the k-fold calibration.
     noise_sd : float or sequence of float
         Known standard deviation of the measurement noise in the training outputs (one value,
         or one per output), >= 0, in the outputs' units; > 0 makes the interval one for the
         noise-free output (module docstring), 0 one for a new measurement.
+    group_sd : float or sequence of float
+        Standard deviation of a group's own effect (one value, or one per output), >= 0, in
+        the outputs' units, estimated from the groups ``fit`` is given (``n - 1`` degrees of
+        freedom); used by ``calibration="new-group"`` only.
     seed : int
         Seed of the resamples and of the calibration folds. Member 0 keeps the template's own
         seeds; member k draws its seeds from (template seed, k) (:func:`reseeded`).
@@ -119,18 +136,29 @@ class Ensemble(ParamsMixin):
         the members agree everywhere: the interval is then a constant ``q``).
     scale_ : ndarray (n_out,)
         ``q``: conformal factor on ``s + s0`` (noise removed when ``noise_sd`` > 0), the
-        largest of the schemes'.
+        largest of the schemes' (``"new-group"``: the within-group and interpolation
+        factors in quadrature).
+    group_half_width_ : ndarray (n_out,)
+        ``b``: the spread-free half-width of the group effect, in the outputs' units (0 but
+        for ``"new-group"`` with ``group_sd`` > 0).
     calibration_ : dict
         ``folds`` (the ``calibration``), ``n_folds`` and ``n_steps`` held out (over every
         scheme), and per scheme (``schemes``: name -> dict) its ``n_folds``, ``n_steps``,
         held-out ``rmse`` and robust ``sd``, ``noise_factor`` and ``scale`` per output
-        (:func:`esn.conformal.combined_scale`); ``held_out_groups`` of a group scheme.
+        (:func:`esn.conformal.combined_scale`); ``held_out_groups`` of a group scheme;
+        with ``"new-group"`` also ``new_group`` (its ``within_scale``,
+        ``interpolation_scale``, ``group_half_width`` per output, ``n_groups``).
+    held_out_ : dict
+        Scheme name -> :class:`esn.conformal.HeldOut`: the calibration's held-out residuals,
+        spreads and sequence indices (for diagnostics; not saved by
+        :func:`esn.ensemble_io.save_ensemble`).
     n_inputs_, n_outputs_ : int
     """
 
     def __init__(self, estimator: Any, *, members: int = 8, bootstrap: bool = True,
                  level: float = 0.9, calibration: str = "k-fold", n_folds: int = 5,
-                 noise_sd: float | Sequence[float] = 0.0, seed: int = 0) -> None:
+                 noise_sd: float | Sequence[float] = 0.0,
+                 group_sd: float | Sequence[float] = 0.0, seed: int = 0) -> None:
         self.estimator = estimator
         self.members = members
         self.bootstrap = bootstrap
@@ -138,6 +166,7 @@ class Ensemble(ParamsMixin):
         self.calibration = calibration
         self.n_folds = n_folds
         self.noise_sd = noise_sd
+        self.group_sd = group_sd
         self.seed = seed
 
     def _check_params(self) -> None:
@@ -145,8 +174,11 @@ class Ensemble(ParamsMixin):
             raise ValueError(f"members must be an integer >= 1, got {self.members!r}")
         if not 0.0 < self.level < 1.0:
             raise ValueError(f"level must be in (0, 1), got {self.level!r}")
-        if np.any(np.asarray(self.noise_sd, float) < 0):
-            raise ValueError(f"noise_sd must be >= 0, got {self.noise_sd!r}")
+        for name in ("noise_sd", "group_sd"):
+            if np.any(np.asarray(getattr(self, name), float) < 0):
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if self.calibration == _NEW_GROUP:
+            return
         parts = str(self.calibration).split("+")
         if not isinstance(self.calibration, str) or set(parts) - set(SCHEMES) \
                 or len(set(parts)) < len(parts):
@@ -196,7 +228,7 @@ class Ensemble(ParamsMixin):
         """Residuals and spreads of an ensemble of these settings trained without, and
         predicting, each fold's held-out sequences."""
         true_past = getattr(self.estimator, "protocol", None) == "A"
-        resid, spread = [], []
+        resid, spread, seq = [], [], []
         for train, val in folds:
             members = self._fit_members(_pick(X, train), _pick(Y, train), _pick(T, train),
                                         g[train])
@@ -204,7 +236,8 @@ class Ensemble(ParamsMixin):
                                              _pick(Y, val) if true_past else None)
             resid.append(np.concatenate(_pick(Y, val)) - preds.mean(axis=0))
             spread.append(preds.std(axis=0))
-        return HeldOut(np.concatenate(resid), np.concatenate(spread))
+            seq.append(np.concatenate([np.full(len(X[i]), i) for i in val]))
+        return HeldOut(np.concatenate(resid), np.concatenate(spread), np.concatenate(seq))
 
     @staticmethod
     def _member_predictions(members: list[Any], X: Arrays, times: Arrays | None,
@@ -243,7 +276,8 @@ class Ensemble(ParamsMixin):
                              f"got {len(g)}")
         T = None if times is None else [np.asarray(t, float) for t in times]
         held, info = {}, {}
-        for scheme in self.calibration.split("+"):
+        new_group = self.calibration == _NEW_GROUP
+        for scheme in _NEW_GROUP_SCHEMES if new_group else self.calibration.split("+"):
             folds = self._folds(scheme, g)
             held[scheme] = self._held_out(folds, X, Y, T, g)
             info[scheme] = {"n_folds": len(folds)}
@@ -251,10 +285,19 @@ class Ensemble(ParamsMixin):
                 info[scheme]["held_out_groups"] = [g[val[0]].item() for _, val in folds]
         self.scale_, self.spread_floor_, summary = combined_scale(
             held, level=self.level, noise_sd=self.noise_sd)
+        self.group_half_width_ = np.zeros_like(self.scale_)
+        extra = {}
+        if new_group:
+            n_groups = len(np.unique(g))
+            self.scale_, self.group_half_width_, extra = new_group_scale(
+                held["k-fold"], held["interior"], floor=self.spread_floor_, level=self.level,
+                noise_sd=self.noise_sd, group_sd=self.group_sd, n_groups=n_groups)
+            extra = {"new_group": {**extra, "n_groups": n_groups}}
         self.calibration_ = {
             "folds": self.calibration, "n_folds": sum(i["n_folds"] for i in info.values()),
             "n_steps": sum(len(h.residual) for h in held.values()),
-            "schemes": {k: {**info[k], **summary[k]} for k in held}}
+            "schemes": {k: {**info[k], **summary[k]} for k in held}, **extra}
+        self.held_out_ = held
         self.members_ = self._fit_members(X, Y, T, g)
         self.n_inputs_, self.n_outputs_ = X[0].shape[1], Y[0].shape[1]
         return self
@@ -271,7 +314,8 @@ class Ensemble(ParamsMixin):
         X = as_sequences(X_list, "X_list", np.float64)
         preds = self._member_predictions(self.members_, X, times, warmup, y_true_past)
         mean = preds.mean(axis=0)
-        half = self.scale_ * (preds.std(axis=0) + self.spread_floor_)
+        half = np.hypot(self.scale_ * (preds.std(axis=0) + self.spread_floor_),
+                        self.group_half_width_)
         cuts = np.cumsum([len(x) for x in X])[:-1]
         return tuple(np.split(a, cuts) for a in (mean, mean - half, mean + half))
 

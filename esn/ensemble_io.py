@@ -1,12 +1,13 @@
 """Save and load a fitted :class:`esn.Ensemble` as a folder: ``ensemble.json`` + its members.
 
 ``ensemble.json`` holds the format name and version, the ensemble's parameters, its calibration
-(``spread_floor``, ``scale``, ``calibration``) and the members' file names; each member is
-written by ``save_member(model, path_without_suffix) -> file name`` (default: :func:`save_model`
-as ``.npz``, an LSTM's own folder) and read back by ``load_member(path)`` (default
-:func:`load_model`). Callers with other member kinds (the twin's hybrid) pass their own pair.
-The folder is written in place: write it into a staged folder to make it atomic
-(``studies.atomic``).
+(``spread_floor``, ``scale``, ``group_half_width``, ``calibration``; a file without
+``group_half_width``, written before it existed, loads with none) and the members' file
+names; each member is written by ``save_member(model, path_without_suffix) -> file name``
+(default: :func:`save_model` as ``.npz``, an LSTM's own folder) and read back by
+``load_member(path)`` (default :func:`load_model`). Callers with other member kinds (the
+twin's hybrid) pass their own pair. The folder is written in place: write it into a staged
+folder to make it atomic (``studies.atomic``).
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ def save_ensemble(ens: Ensemble, folder: str | Path, *,
     (folder / ENSEMBLE_FILE).write_text(json.dumps({
         "format": _FORMAT, "version": _VERSION, "params": params, "members": files,
         "spread_floor": ens.spread_floor_.tolist(), "scale": ens.scale_.tolist(),
+        "group_half_width": ens.group_half_width_.tolist(),
         "calibration": ens.calibration_, "n_inputs": ens.n_inputs_,
         "n_outputs": ens.n_outputs_}, indent=2))
     return folder
@@ -72,6 +74,9 @@ def load_ensemble(folder: str | Path, *,
     ens.members_ = members
     ens.spread_floor_ = np.asarray(meta["spread_floor"], float)
     ens.scale_ = np.asarray(meta["scale"], float)
+    # written before the group term existed: no group term (the interval as it was)
+    ens.group_half_width_ = np.asarray(meta.get("group_half_width", np.zeros_like(ens.scale_)),
+                                       float)
     ens.calibration_ = meta["calibration"]
     ens.n_inputs_, ens.n_outputs_ = meta["n_inputs"], meta["n_outputs"]
     return ens

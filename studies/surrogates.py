@@ -30,10 +30,13 @@ An entry may carry ``ensemble=EnsembleSpec(members, bootstrap, noise_mm)`` (in a
 ``ensemble = {members = 8, bootstrap = true}``; every kind but ``lstm``): the model is then an
 :class:`esn.Ensemble` of ``members`` copies over reservoir seeds and bootstrap resamples of the
 training sequences, its prediction the members' mean, with a 90 % interval for the noise-free
-tip calibrated on the training data only (the larger of the 5-fold CV by sequence's and the
-leave-one-interior-printed-angle-out's conformal factor, per axis; the camera noise
-``noise_mm`` removed, taken from the data's metadata by :func:`resolve_entry`, which the study
-applies to every entry before training; see :mod:`esn.ensemble` and benchmarks/RESULTS.md).
+tip at a new print, calibrated on the training data only (``calibration="new-group"``: the
+5-fold CV by sequence's error, the spread of the printed angles' own offsets and stiffnesses
+against the calibrated dynamic FEA, :mod:`studies.print_spread`, with Student's t over the
+printed angles, and the interpolation error that leaving out each interior printed angle
+shows beyond those, in quadrature per axis; the camera noise ``noise_mm`` removed, taken from
+the data's metadata by :func:`resolve_entry`, which the study applies to every entry before
+training; see :mod:`esn.conformal` and benchmarks/RESULTS.md).
 
 The calling convention (what the scoring uses):
 
@@ -56,7 +59,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -71,6 +74,9 @@ from esn import (
     cross_validate,
     tune,
 )
+
+if TYPE_CHECKING:
+    from studies.print_spread import PrintSpread
 
 __all__ = ["KINDS", "EnsembleSpec", "ModelEntry", "Param", "Surrogate", "SurrogateConfig",
            "resolve_entry", "train_entry", "train_surrogates"]
@@ -472,30 +478,49 @@ def _hybrid(X: Arrays, Y: Arrays, T: Arrays, e: ModelEntry, seed: int) -> list[S
                             "cv_rmse_mm": {f"{m} N={n}": v for (m, n), v in scores.items()}})]
 
 
-def _ensembled(s: Surrogate, X: Arrays, Y: Arrays, spec: EnsembleSpec, seed: int) -> Surrogate:
+def _ensembled(s: Surrogate, X: Arrays, Y: Arrays, spec: EnsembleSpec, seed: int,
+               prints: PrintSpread | None) -> Surrogate:
     """``s`` with its model replaced by an ensemble of its kind (its chosen settings), the
-    interval calibrated on both errors an unseen angle has (``calibration="k-fold+interior"``,
-    :mod:`esn.conformal`): a new sequence (5-fold CV by sequence) and a new print between
-    printed angles (each printed angle strictly inside the printed range held out in turn:
-    60 and 120 deg of the bench's four). The end angles are not held out: that is an
-    extrapolation 25 deg past every trained angle, with 2-10x the interior held-out error,
-    and every angle the study scores lies inside the printed range (benchmarks/RESULTS.md).
-    With fewer than three printed angles there is no interior one: k-fold alone. The
-    settings of ``s`` (its size, mode, lags) were chosen on all the training sequences, the
-    held-out angle's among them."""
+    interval calibrated for a new print at an unseen angle (``calibration="new-group"``,
+    :mod:`esn.conformal`): the error of a new sequence (5-fold CV by sequence), the new
+    print's own offset and stiffness (``prints``, the spread of the printed angles' own
+    effects, :mod:`studies.print_spread`; Student's t over the printed angles) and the
+    interpolation error beyond those two that holding out each printed angle strictly
+    inside the printed range shows (60 and 120 deg of the bench's four), in units of the
+    members' spread. The end angles are not held out: that is an extrapolation 25 deg past
+    every trained angle, and every angle the study scores lies inside the printed range
+    (benchmarks/RESULTS.md). With fewer than three printed angles there is no interior one:
+    k-fold alone. The settings of ``s`` (its size, mode, lags) were chosen on all the
+    training sequences, the held-out angle's among them."""
     start = time.perf_counter()
     groups = [float(np.round(np.rad2deg(x[0, 1]), 6)) for x in X]
-    calibration = "k-fold+interior" if len(set(groups)) >= 3 else "k-fold"
+    new_group = len(set(groups)) >= 3
     ens = Ensemble(clone(s.model), members=spec.members, bootstrap=spec.bootstrap,
-                   level=INTERVAL_LEVEL, calibration=calibration, n_folds=5,
-                   noise_sd=spec.noise_mm or 0.0, seed=seed)
+                   level=INTERVAL_LEVEL, calibration="new-group" if new_group else "k-fold",
+                   n_folds=5, noise_sd=spec.noise_mm or 0.0,
+                   group_sd=prints.sd_mm.tolist() if new_group else 0.0, seed=seed)
     ens.fit(X, Y, groups=groups)
     info = dict(s.info, interval={"level": INTERVAL_LEVEL, **dataclasses.asdict(spec),
                                   **ens.calibration_,
                                   "scale": ens.scale_.tolist(),
-                                  "spread_floor_mm": ens.spread_floor_.tolist()})
+                                  "spread_floor_mm": ens.spread_floor_.tolist(),
+                                  "group_half_width_mm": ens.group_half_width_.tolist(),
+                                  **({"prints": prints.record()} if new_group else {})})
     return dataclasses.replace(s, model=ens, info=info,
                                train_time_s=s.train_time_s + time.perf_counter() - start)
+
+
+def _prints(s: Surrogate, X: Arrays, Y: Arrays, T: Arrays) -> PrintSpread | None:
+    """The printed angles' print spread (:func:`studies.print_spread.print_spread`) against
+    the dynamic prior of ``s`` if it has one, else against one fitted to the recordings; None
+    with fewer than three printed angles (no interior one: the ensemble is k-fold only)."""
+    from studies.print_spread import print_spread
+    from twin.dynamic import DynamicResponse
+
+    if len({float(np.round(np.rad2deg(x[0, 1]), 6)) for x in X}) < 3:
+        return None
+    prior = getattr(s.model, "prior", None)
+    return print_spread(X, Y, T, prior if isinstance(prior, DynamicResponse) else None)
 
 
 def _tuned_esn(X: Arrays, Y: Arrays, e: ModelEntry, seed: int, storage: str | None,
@@ -617,8 +642,8 @@ def train_entry(entry: ModelEntry, X: Sequence[np.ndarray], Y: Sequence[np.ndarr
         out = _lstms(X, Y, T, entry, seed, progress)
     if entry.ensemble is not None:  # in the model's inputs and frame (a dynamic hybrid's)
         out = [_ensembled(s, s.inputs(X, T), [y - np.asarray(s.info.get(
-            "recording_offset_mm", np.zeros(3))) for y in Y], entry.ensemble, seed)
-            for s in out]
+            "recording_offset_mm", np.zeros(3))) for y in Y], entry.ensemble, seed,
+            _prints(s, X, Y, T)) for s in out]
     for m in out:
         logger.info("trained %s in %.1f s", m.name, m.train_time_s)
     return out
