@@ -22,30 +22,7 @@ import argparse
 import time
 
 import numpy as np
-
-
-def _best(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
-
-
-def _model(theta: float):
-    from fea import SolverSettings, presets
-    from fea.meshdata import mesh_data
-    from fea.problem import TLModel
-    from fea.verification import random_state
-    from geometry import MeshSettings, design_preset, mesh_design
-
-    spa = mesh_design(design_preset("large-bending", theta_deg=theta), MeshSettings(),
-                      cache_dir=".cache/meshes")
-    model = TLModel(mesh_data(spa), presets.TPU_85A_NINJAFLEX, "cavity", {"clamp": "xyz"}, {},
-                    SolverSettings())
-    model.set_load(0.3e6)
-    return model, random_state(model, 3e-6, 1e5)
+from bench_tangent import best_of, deformed_model
 
 
 def _tan_mod_plain(out, mat, det_f, tr_c, sym_inv_c, sym_c, in2_c):
@@ -72,10 +49,13 @@ def main() -> None:
     parser.add_argument("--theta", type=float, default=90.0)
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
+    from fea import presets
     from fea.linsolvers import PardisoSolver
     from fea.terms import MR5_UP_TERM, mr5_tan_mod
+    from geometry import design_preset
 
-    model, x = _model(args.theta)
+    model, x = deformed_model(design_preset("large-bending", theta_deg=args.theta),
+                              presets.TPU_85A_NINJAFLEX)
     model.residual(x)
     fields = list(model.problem.fields.values())
     kept = [f.mappings0 for f in fields]
@@ -94,8 +74,8 @@ def main() -> None:
     rows = []
     for name, fn in (("residual", lambda: model.residual(x)),
                      ("tangent (assembled)", lambda: model.tangent(x))):
-        base = _best(rebuilt(fn), args.repeat)
-        ours = _best(fn, args.repeat)
+        base = best_of(rebuilt(fn), args.repeat)
+        ours = best_of(fn, args.repeat)
         rows += [(name, "mapping rebuilt per call (sfepy default, before)", base, base),
                  (name, "reference mapping kept (now)", ours, base)]
 
@@ -106,8 +86,8 @@ def main() -> None:
     fargs = [getattr(fd, n) for n in term.family_data_names]
     shape = fd.green_strain.shape[:-1] + fd.green_strain.shape[-2:-1]
     plain, ours = np.empty(shape), np.empty(shape)
-    t_plain = _best(lambda: _tan_mod_plain(plain, mat, *fargs), args.repeat)
-    t_ours = _best(lambda: mr5_tan_mod(ours, mat, *fargs), args.repeat)
+    t_plain = best_of(lambda: _tan_mod_plain(plain, mat, *fargs), args.repeat)
+    t_ours = best_of(lambda: mr5_tan_mod(ours, mat, *fargs), args.repeat)
     gap = float(np.abs(ours - plain).max() / np.abs(plain).max())
     rows += [("material tangent", "outer products (before)", t_plain, t_plain),
              (f"material tangent (max rel. difference {gap:.1e})", "in place (now)", t_ours,
@@ -119,8 +99,8 @@ def main() -> None:
     t0 = time.perf_counter()
     solver.factorize(k, model.row_signs)
     t_first = time.perf_counter() - t0
-    t_f = _best(lambda: solver.factorize(k, model.row_signs), args.repeat)
-    t_s = _best(lambda: solver.solve(b), args.repeat)
+    t_f = best_of(lambda: solver.factorize(k, model.row_signs), args.repeat)
+    t_s = best_of(lambda: solver.solve(b), args.repeat)
     solver.release()
     rows += [("PARDISO LDL^T", "first factorisation (ordering included)", t_first, t_first),
              ("PARDISO LDL^T", "refactorisation", t_f, t_first),

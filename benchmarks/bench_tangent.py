@@ -24,7 +24,8 @@ import time
 import numpy as np
 
 
-def _best(fn, repeat: int) -> float:
+def best_of(fn, repeat: int) -> float:
+    """Least wall time (s) of ``repeat`` calls of ``fn()``."""
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -33,16 +34,17 @@ def _best(fn, repeat: int) -> float:
     return min(times)
 
 
-def _model(theta: float):
+def deformed_model(design, material):
+    """The mixed P2/P1 model of ``design`` on the default mesh (`MeshSettings()`) at 0.3 MPa
+    and a small random deformed state: (`fea.problem.TLModel`, state)."""
     from fea import SolverSettings
     from fea.meshdata import mesh_data
-    from fea.presets import TPU_95A
     from fea.problem import TLModel
     from fea.verification import random_state
-    from geometry import MeshSettings, SPADesign, mesh_design
+    from geometry import MeshSettings, mesh_design
 
-    spa = mesh_design(SPADesign(theta_deg=theta), MeshSettings(), cache_dir=".cache/meshes")
-    model = TLModel(mesh_data(spa), TPU_95A, "cavity", {"clamp": "xyz"}, {}, SolverSettings())
+    spa = mesh_design(design, MeshSettings(), cache_dir=".cache/meshes")
+    model = TLModel(mesh_data(spa), material, "cavity", {"clamp": "xyz"}, {}, SolverSettings())
     model.set_load(0.3e6)
     return model, random_state(model, 3e-6, 1e5)
 
@@ -81,13 +83,16 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
 
-    model, x = _model(args.theta)
+    from fea.presets import TPU_95A
+    from geometry import SPADesign
+
+    model, x = deformed_model(SPADesign(theta_deg=args.theta), TPU_95A)
     rows = []
     model.residual(x)
     hook = model.evaluator.assemble
-    t_ours = _best(lambda: model.tangent(x), args.repeat)
+    t_ours = best_of(lambda: model.tangent(x), args.repeat)
     model.evaluator.assemble = None
-    t_sfepy = _best(lambda: model.tangent(x), args.repeat)
+    t_sfepy = best_of(lambda: model.tangent(x), args.repeat)
     model.evaluator.assemble = hook
     rows += [("tangent", "sfepy assemble_to (baseline)", t_sfepy, t_sfepy),
              ("tangent", "CsrScatter (ours)", t_ours, t_sfepy)]
@@ -99,8 +104,8 @@ def main() -> None:
              ("LDL^T of diag(s) K (ours, default)", _ours(k, model.row_signs)[:3])]
     base_f = base_s = None
     for name, (refactor, solve, release) in cases:
-        t_f = _best(refactor, args.repeat)
-        t_s = _best(lambda solve=solve: solve(b), args.repeat)
+        t_f = best_of(refactor, args.repeat)
+        t_s = best_of(lambda solve=solve: solve(b), args.repeat)
         res = np.linalg.norm(k @ solve(b) - b) / np.linalg.norm(b)
         release()
         base_f, base_s = base_f or t_f, base_s or t_s
@@ -142,7 +147,7 @@ def _element_rows(model, repeat: int):
             t.stress_cache = None
             t.evaluate(mode="weak", diff_var="u", standalone=False)
 
-    t_two, t_fused = _best(two, repeat), _best(fused, repeat)
+    t_two, t_fused = best_of(two, repeat), best_of(fused, repeat)
     return [("u-u element matrices", "mr5 + dw_tl_bulk_pressure (baseline)", t_two, t_two),
             ("u-u element matrices", "fused mr5_up (ours)", t_fused, t_two)]
 
