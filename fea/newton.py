@@ -7,10 +7,11 @@ is controlled in pressure units: ``first_step_pa`` from rest, growing by ``growt
 iterations, or inverted elements) down to ``min_step_pa``; below that the march stops and
 reports why. Each increment starts from the extrapolation of the previous converged states
 (linear from two, then quadratic from three; linear was measured 2.5-3x fewer iterations than
-restarting from the last state). An increment whose predecessor had to re-assemble the tangent
-starts with a fresh one at its predictor: the old tangent's first step was then mostly
-rejected (theta = 35, default mesh: 37 instead of 67 Newton iterations for 15 instead of 12
-tangents, 35.6 s instead of 41.4 s; theta = 90: 23.3 s instead of 26.2 s).
+restarting from the last state); the first from rest, from the tangent predictor (below).
+An increment whose predecessor had to re-assemble the tangent starts with a fresh one at its
+predictor: the old tangent's first step was then mostly rejected (theta = 35, default mesh:
+37 instead of 67 Newton iterations for 15 instead of 12 tangents, 35.6 s instead of 41.4 s;
+theta = 90: 23.3 s instead of 26.2 s).
 
 An increment that changes the prescribed displacements starts from the consistent (tangent)
 predictor instead: the free DOFs follow the prescribed increment ``du_c`` through the
@@ -18,6 +19,33 @@ linearised equilibrium ``K_ff du_f = -K_fc du_c`` (and the pressure increment wi
 ``K_fc du_c`` taken as the directional derivative of the residual. Moving the constrained
 nodes alone, as before, inverted the first element layer of a 4 x 4 x 4 P2 block in pure
 displacement form on its first 0.25 % of stretch and stopped it short of stretch 1.5.
+
+Large rotations (the ``large-bending`` preset at theta = 35, 196,770 DOFs, whose tip twists
+137 deg by 0.7 MPa; ``benchmarks/bench_fea_march.py``) took 141 Newton iterations and 69
+tangents; four changes brought that to 80 iterations (of them 11 polishing steps) and 30
+tangents, with the tip travel at every level within 3e-6 of before:
+
+- The first increment from rest starts from the tangent predictor as well (with the tangent
+  at rest, unloaded). Newton's own first step used the tangent at rest *under* the new
+  pressure, whose load stiffness no stress balances yet: for the slender body that tangent
+  is nearly singular (smallest eigenvalue of its displacement block 2e-3 N/m unloaded, 6e-4
+  at 0.00625 MPa, negative at 0.025 MPa), the step overshot |R| 2.4x (0.025 MPa) to 77x
+  (0.00625 MPa), and the increments of 0.025 and 0.0125 MPa failed (11 tangents, 94 s).
+- Broyden's inner products weight the pressure DOFs by ``residual_scale**-2`` (Pa against
+  m: raw, the pressures outweighed the displacements ~1e8 times and the corrections acted on
+  the pressure field only). The iterates reached |R| ~ 1e-3 and from there fresh tangents
+  overshot, 3-4 tangents per increment; six increments 0.2 -> 0.7 MPa replayed from the same
+  states: 26 tangents before, 17 after.
+- A step the line search shortened is followed by a fresh tangent (before: a step with the
+  old tangent, rejected 28 times out of 29 in that trace, each an iteration of the
+  ``max_newton`` budget: 0.5 MPa failed twice).
+- A converged requested level takes up to ``_POLISH_STEPS`` more quasi-Newton steps (a
+  residual and a triangular solve each): the soft twisting mode turns a residual at rtol
+  into up to 1.6e-4 of tip travel, and the levels should not depend on where the iteration
+  happened to stop.
+
+The default design's curves move by at most 2.7e-5 of travel (theta = 35: 11 tangents
+before and after; theta = 90: 10 -> 9).
 """
 
 from __future__ import annotations
@@ -48,6 +76,8 @@ _EASY_ITERATIONS = 5
 _BROYDEN_MEMORY = 12
 #: A quasi-Newton step that leaves more than this fraction of |R| triggers a new tangent.
 _REFRESH_RATIO = 0.5
+#: Extra quasi-Newton steps (no new tangent) after a requested level has converged.
+_POLISH_STEPS = 2
 #: Fraction of a load increment whose residual change gives the predictor's right-hand side.
 _PROBE = 1e-4
 #: The volumetric term of the pure-displacement form (`fea.problem`).
@@ -76,6 +106,7 @@ class _NewtonOutcome:
     residual: float
     converged: bool
     cause: str
+    polished: int = 0  # of ``iterations``: the polishing step after convergence
 
 
 class Jacobian:
@@ -130,21 +161,28 @@ def _try(model: TLModel, x: NDArray) -> tuple[NDArray | None, float]:
 
 
 def newton(model: TLModel, x0: NDArray, ref: float, settings: SolverSettings,
-           jac: Jacobian) -> _NewtonOutcome:
+           jac: Jacobian, polish: bool = False) -> _NewtonOutcome:
     """Solve ``R(x) = 0`` at the model's current load from ``x0``.
 
     Quasi-Newton: steps use the factorised tangent held by ``jac`` (possibly from an earlier
-    state) with Broyden's "good" rank-one corrections (Kelley's limited-memory recursion),
-    so most iterations cost one residual and one triangular solve. The tangent is
-    re-assembled when a step fails to lower ``|R|`` or contracts it by less than
-    ``_REFRESH_RATIO``; a step from a fresh tangent uses a backtracking line search.
-    Converged when ``|R| <= rtol * ref`` (scaled norm, see ``TLModel.residual_scale``).
+    state) with Broyden's "good" rank-one corrections (Kelley's limited-memory recursion, its
+    inner products weighted by ``residual_scale**-2``), so most iterations cost one residual
+    and one triangular solve. The tangent is re-assembled when a step fails to lower ``|R|``
+    or contracts it by less than ``_REFRESH_RATIO``, and after a line search: a step from a
+    fresh tangent that does not lower ``|R|`` is shortened by backtracking. Converged when
+    ``|R| <= rtol * ref`` (scaled norm, see ``TLModel.residual_scale``). ``polish``: then up
+    to ``_POLISH_STEPS`` more steps with the factorised tangent at hand (never re-assembled),
+    each kept only if it lowers ``|R|``.
     """
     x = x0
     r, err = _try(model, x)
     if r is None:
         return _NewtonOutcome(x0, 0, np.inf, False, "inverted elements at the initial guess")
     tol = settings.rtol * ref
+    # Broyden's inner products in units that make displacements (m) and pressures (Pa)
+    # commensurate: the pressure DOFs weighted by (h / mu)^2, the inverse of their residual
+    # scale (`TLModel.residual_scale`; all ones in the pure-displacement form)
+    weight = model.residual_scale ** -2.0
     steps: list[NDArray] = []
     norms: list[float] = []
     fresh = False
@@ -159,11 +197,7 @@ def newton(model: TLModel, x0: NDArray, ref: float, settings: SolverSettings,
             except InvertedElementsError:
                 return _NewtonOutcome(x, it, err / ref, False, "inverted elements")
             steps, norms, fresh = [], [], True
-        z = -jac.solve(r)
-        for j in range(len(steps) - 1):
-            z += steps[j + 1] * (steps[j] @ z) / norms[j]
-        if steps:
-            z /= 1.0 - (steps[-1] @ z) / norms[-1]
+        z = _broyden_step(jac, r, steps, norms, weight)
         if not np.all(np.isfinite(z)):
             return _NewtonOutcome(x, it, err / ref, False, "singular tangent")
         it += 1
@@ -171,7 +205,7 @@ def newton(model: TLModel, x0: NDArray, ref: float, settings: SolverSettings,
         if e_t < err:
             x, r = x + z, r_t
             steps.append(z)
-            norms.append(float(z @ z))
+            norms.append(float((weight * z) @ z))
             if e_t > _REFRESH_RATIO * err:
                 jac.ready = False
             err, fresh = e_t, False
@@ -189,9 +223,35 @@ def newton(model: TLModel, x0: NDArray, ref: float, settings: SolverSettings,
             if best[1] is None:
                 return _NewtonOutcome(x, it, err / ref, False, "inverted elements")
             x, r, err = best
+            # a step the line search had to shorten leaves the tangent behind: at the new
+            # state its chord step was rejected in nearly every case (theta = 35 trace)
             steps, norms, fresh = [], [], False
+            jac.ready = False
         log.debug("  iteration %d: |R|/ref = %.3e", it, err / ref)
-    return _NewtonOutcome(x, it, err / ref, True, "")
+    extra = 0
+    while polish and it > 0 and extra < _POLISH_STEPS:
+        z = _broyden_step(jac, r, steps, norms, weight)
+        r_t, e_t = _try(model, x + z)
+        extra += 1
+        if not e_t < err:
+            break
+        x, r, err = x + z, r_t, e_t
+        steps.append(z)
+        norms.append(float((weight * z) @ z))
+        log.debug("  polished: |R|/ref = %.3e", err / ref)
+    return _NewtonOutcome(x, it + extra, err / ref, True, "", polished=extra)
+
+
+def _broyden_step(jac: Jacobian, r: NDArray, steps: list[NDArray], norms: list[float],
+                  weight: NDArray) -> NDArray:
+    """The quasi-Newton step ``-H r``: the factorised tangent's, corrected by the Broyden
+    updates of the accepted ``steps`` (``norms``: their weighted squared norms)."""
+    z = -jac.solve(r)
+    for j in range(len(steps) - 1):
+        z += steps[j + 1] * ((weight * steps[j]) @ z) / norms[j]
+    if steps:
+        z /= 1.0 - ((weight * steps[-1]) @ z) / norms[-1]
+    return z
 
 
 def _extrapolate(history: list[tuple[float, NDArray]], s_new: float) -> NDArray:
@@ -309,11 +369,19 @@ def march(model: TLModel, levels: list[Load], settings: SolverSettings,
                 # out-of-balance force, a cut-back would tighten the tolerance with the step);
                 # displacement-driven increments, against their out-of-balance force
                 driven = trial_load.prescribed_m != current.prescribed_m
-                predicted = (_tangent_predictor(model, jac, x, current, trial_load) if driven
-                             else None)
+                # from rest (no state to extrapolate from), the tangent predictor too: the
+                # tangent at rest under the new pressure is nearly singular for a slender body
+                # (no stress yet balances the pressure's load stiffness), see the module notes
+                first = settings.extrapolate and len(history) < 2
+                predicted = (_tangent_predictor(model, jac, x, current, trial_load)
+                             if driven or first else None)
                 _set(model, trial_load)
-                if predicted is not None:
+                if predicted is not None and driven:
                     guess, ref = predicted
+                elif predicted is not None:
+                    guess, ref = predicted[0], model.pressure_load_norm(x)
+                    if ref is None:
+                        ref = _try(model, x)[1]
                 else:
                     guess = x
                     if settings.extrapolate and len(history) >= 2:
@@ -323,17 +391,18 @@ def march(model: TLModel, levels: list[Load], settings: SolverSettings,
                         ref = _try(model, x)[1]
                 ref = max(ref, 1e-300)
                 before = jac.factorisations
-                out = newton(model, guess, ref, settings, jac)
+                out = newton(model, guess, ref, settings, jac, polish=finish)
                 stale = jac.factorisations > before
-                if not out.converged and guess is not x:
-                    out = newton(model, x, ref, settings, jac)
+                if not out.converged and guess is not x and not (first and not driven):
+                    # retry from the last state (not from rest: its tangent is the bad one)
+                    out = newton(model, x, ref, settings, jac, polish=finish)
                 n_it += out.iterations
                 if out.converged:
                     x, s_path, rel = out.x, s_new, out.residual
                     frac = 1.0 if finish else frac + dfrac
                     history = [*history[-2:], (s_path, x)]
                     current, n_inc = trial_load, n_inc + 1
-                    if out.iterations <= _EASY_ITERATIONS:
+                    if out.iterations - out.polished <= _EASY_ITERATIONS:
                         step_pa = min(step_pa * settings.growth, settings.max_step_pa)
                     continue
                 step_pa *= 0.5
