@@ -213,7 +213,8 @@ def main() -> int:
                         stream=sys.stderr)
     start = datetime.datetime.now(datetime.UTC)
     rows = [r for p in args.profiles for r in run_profile(p, args)]
-    print("## Ensemble intervals: coverage of bench truth at the 19 unseen angles (issue 17)\n")
+    print("## Ensemble intervals: coverage of bench truth at the 19 unseen angles "
+          "(issue 17; SYNTHETIC bench data)\n")
     print(f"{start:%Y-%m-%d %H:%M} UTC, `{' '.join(['python'] + sys.argv)}`; "
           f"{args.members} members (LSTM {args.lstm_members}), level {INTERVAL_LEVEL:g}.\n")
     for p in args.profiles:

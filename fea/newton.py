@@ -376,17 +376,14 @@ def march(model: TLModel, levels: list[Load], settings: SolverSettings,
                 predicted = (_tangent_predictor(model, jac, x, current, trial_load)
                              if driven or first else None)
                 _set(model, trial_load)
-                if predicted is not None and driven:
+                if predicted is not None:
                     guess, ref = predicted
-                elif predicted is not None:
-                    guess, ref = predicted[0], model.pressure_load_norm(x)
-                    if ref is None:
-                        ref = _try(model, x)[1]
+                elif settings.extrapolate and len(history) >= 2:
+                    guess = _extrapolate(history, s_new)
                 else:
                     guess = x
-                    if settings.extrapolate and len(history) >= 2:
-                        guess = _extrapolate(history, s_new)
-                    ref = None if driven else model.pressure_load_norm(x)
+                if not driven:
+                    ref = model.pressure_load_norm(x)
                     if ref is None:
                         ref = _try(model, x)[1]
                 ref = max(ref, 1e-300)
