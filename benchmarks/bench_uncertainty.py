@@ -47,7 +47,6 @@ from pathlib import Path
 import numpy as np
 from bench_hybrid import REST_ZERO, rest_zero
 
-from studies.bench_params import PRINTED_THETAS_DEG
 from studies.calibration import rest_zeroed, significant_rest_zero
 from studies.generalisation import THETAS_DEG, GeneralisationConfig
 from studies.print_spread import print_spread
@@ -56,7 +55,6 @@ from studies.shipped import bench_curves
 from studies.study_sources import bench_truth_data, load_experiment
 from studies.surrogates import INTERVAL_LEVEL, ModelEntry, resolve_entry, train_entry
 
-UNSEEN = tuple(t for t in THETAS_DEG if t not in PRINTED_THETAS_DEG)
 #: The study's calibration of an ensemble on the bench's four printed angles.
 KEPT = "new-group"
 #: The parts of the kept interval scored beside it (:func:`coverage_rows`).
@@ -128,17 +126,18 @@ def zeroed(kind: str | None, train, meta: dict):
 def dump(folder: str, profile: str, name: str, ens, X, Xt, Yt, P, lo, hi) -> Path:
     """Write what any re-calibration of ``ens`` needs to ``folder/<profile>-<name>.npz``: the
     calibration's held-out residuals, spreads (mm), sequence indices and angles (deg) per
-    scheme, and at the test points the truth minus the mean (mm), ``s + s0`` (mm), the
-    sequence index and angle (deg); with the kept terms (``scale``, ``b_mm``, ``floor_mm``,
-    ``noise_mm``, ``group_sd_mm``, ``n_groups``). For offline analysis only: the test truth
-    must never feed a calibration."""
+    scheme, and at the test points the truth minus the mean (mm), the mean (mm), ``s + s0``
+    (mm), the sequence index and angle (deg); with the kept terms (``scale``, ``b_mm``,
+    ``floor_mm``, ``noise_mm``, ``group_sd_mm``, ``n_groups``). For offline analysis only:
+    the test truth must never feed a calibration."""
     y, p, lo, hi = (np.concatenate(a) for a in (Yt, P, lo, hi))
     half, b = (hi - lo) / 2.0, ens.group_half_width_
     theta = np.array([np.rad2deg(x[0, 1]) for x in X])
     theta_t = np.array([np.rad2deg(x[0, 1]) for x in Xt])
     seq_t = np.concatenate([np.full(len(x), i) for i, x in enumerate(Xt)])
-    out = {"resid_test": y - p, "width_test": np.sqrt(np.clip(half**2 - b**2, 0.0, None))
-           / ens.scale_, "seq_test": seq_t, "theta_test": theta_t[seq_t],
+    out = {"resid_test": y - p, "pred_test": p,
+           "width_test": np.sqrt(np.clip(half**2 - b**2, 0.0, None)) / ens.scale_,
+           "seq_test": seq_t, "theta_test": theta_t[seq_t],
            "scale": ens.scale_, "b_mm": b, "floor_mm": ens.spread_floor_,
            "noise_mm": np.broadcast_to(np.asarray(ens.noise_sd, float), b.shape),
            "group_sd_mm": np.broadcast_to(np.asarray(ens.group_sd, float), b.shape),
@@ -154,12 +153,16 @@ def dump(folder: str, profile: str, name: str, ens, X, Xt, Yt, P, lo, hi) -> Pat
 
 
 def run_profile(profile: str, args) -> list[dict]:
-    cfg = GeneralisationConfig(bench_profile=profile, progress=False)
+    path = dict(d.split("=", 1) for d in args.data).get(profile)
+    cfg = (GeneralisationConfig(bench_profile=profile, progress=False) if path is None
+           else GeneralisationConfig(experiment_path=path, progress=False))
     exp, meta = load_experiment(cfg)
     train, test = exp[exp["split"] == "train"], exp[exp["split"] == "test"]
+    printed = set(train["theta_deg"].astype(float))
+    unseen = tuple(t for t in THETAS_DEG if t not in printed)
     train, zero = zeroed(args.rest_zero, train, meta)
     X, Y, T, _ = sequences_of(train)
-    truth = bench_truth_data(meta, test, UNSEEN)
+    truth = bench_truth_data(meta, test, unseen)
     Xt, Yt, Tt, _ = sequences_of(truth)
     rows = []
     for e in [] if args.lstm_only else entries(args.members, args.calibrated):
@@ -205,6 +208,10 @@ def main() -> int:
     ap.add_argument("--dump", default=None, metavar="DIR",
                     help="write each ensemble's held-out and test residuals and spreads to "
                          "DIR/<profile>-<model>.npz (offline analysis; bench_uncertainty.dump)")
+    ap.add_argument("--data", nargs="*", default=[], metavar="PROFILE=PATH",
+                    help="score a bench dataset of `spatwin bench --out` (e.g. other printed "
+                         "angles) for PROFILE instead of the shipped one: every study angle "
+                         "it has no recording at is unseen")
     ap.add_argument("--rest-zero", choices=(*REST_ZERO, "tested"), default=None,
                     help="subtract a rest-zero offset from the training recordings of every "
                          "model (bench_hybrid.rest_zero; tested: only its significant axes)")
@@ -213,7 +220,7 @@ def main() -> int:
                         stream=sys.stderr)
     start = datetime.datetime.now(datetime.UTC)
     rows = [r for p in args.profiles for r in run_profile(p, args)]
-    print("## Ensemble intervals: coverage of bench truth at the 19 unseen angles "
+    print("## Ensemble intervals: coverage of bench truth at the unseen angles "
           "(issue 17; SYNTHETIC bench data)\n")
     print(f"{start:%Y-%m-%d %H:%M} UTC, `{' '.join(['python'] + sys.argv)}`; "
           f"{args.members} members (LSTM {args.lstm_members}), level {INTERVAL_LEVEL:g}.\n")
