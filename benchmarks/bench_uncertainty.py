@@ -32,6 +32,10 @@ where it is significant against the spread of the per-angle offsets
 (:func:`studies.calibration.significant_rest_zero`: on the default bench nothing, on the hard
 one x and z). Without it the training recordings are used as they are.
 
+``--data PROFILE=PATH`` scores a dataset written by ``spatwin bench --out`` (other printed
+angles, more sequences) for that profile instead of the shipped one; every study angle it
+has no recording at is then unseen.
+
 Prints a Markdown section for benchmarks/RESULTS.md.
 """
 
@@ -47,6 +51,7 @@ from pathlib import Path
 import numpy as np
 from bench_hybrid import REST_ZERO, rest_zero
 
+from studies.bench_params import BENCH_PROFILES
 from studies.calibration import rest_zeroed, significant_rest_zero
 from studies.generalisation import THETAS_DEG, GeneralisationConfig
 from studies.print_spread import print_spread
@@ -152,8 +157,20 @@ def dump(folder: str, profile: str, name: str, ens, X, Xt, Yt, P, lo, hi) -> Pat
     return path
 
 
+def data_arg(text: str) -> tuple[str, str]:
+    """``PROFILE=PATH`` of ``--data`` as (profile, path); argparse's one-line error if the
+    profile is unknown or the file is missing."""
+    profile, sep, path = text.partition("=")
+    if not sep or profile not in BENCH_PROFILES:
+        raise argparse.ArgumentTypeError(f"expected PROFILE=PATH with PROFILE one of "
+                                         f"{', '.join(BENCH_PROFILES)}, got {text!r}")
+    if not Path(path).is_file():
+        raise argparse.ArgumentTypeError(f"no such dataset: {path}")
+    return profile, path
+
+
 def run_profile(profile: str, args) -> list[dict]:
-    path = dict(d.split("=", 1) for d in args.data).get(profile)
+    path = args.data.get(profile)
     cfg = (GeneralisationConfig(bench_profile=profile, progress=False) if path is None
            else GeneralisationConfig(experiment_path=path, progress=False))
     exp, meta = load_experiment(cfg)
@@ -195,7 +212,8 @@ def run_profile(profile: str, args) -> list[dict]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--profiles", nargs="+", default=["default", "hard"])
+    ap.add_argument("--profiles", nargs="+", choices=tuple(BENCH_PROFILES),
+                    default=["default", "hard"])
     ap.add_argument("--members", type=int, default=8)
     ap.add_argument("--lstm-members", type=int, default=4)
     ap.add_argument("--calibrated", action="store_true",
@@ -208,7 +226,7 @@ def main() -> int:
     ap.add_argument("--dump", default=None, metavar="DIR",
                     help="write each ensemble's held-out and test residuals and spreads to "
                          "DIR/<profile>-<model>.npz (offline analysis; bench_uncertainty.dump)")
-    ap.add_argument("--data", nargs="*", default=[], metavar="PROFILE=PATH",
+    ap.add_argument("--data", nargs="*", type=data_arg, default=[], metavar="PROFILE=PATH",
                     help="score a bench dataset of `spatwin bench --out` (e.g. other printed "
                          "angles) for PROFILE instead of the shipped one: every study angle "
                          "it has no recording at is unseen")
@@ -216,6 +234,7 @@ def main() -> int:
                     help="subtract a rest-zero offset from the training recordings of every "
                          "model (bench_hybrid.rest_zero; tested: only its significant axes)")
     args = ap.parse_args()
+    args.data = dict(args.data)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s",
                         stream=sys.stderr)
     start = datetime.datetime.now(datetime.UTC)
