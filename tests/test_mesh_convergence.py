@@ -1,0 +1,98 @@
+"""Mesh-series analysis (`fea.convergence`) and `spatwin mesh-convergence`."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from fea.convergence import MIN_ALIGNMENT, mesh_series
+from studies import cli
+
+
+def _power_series(h, limit, coef, p):
+    """Travel t_i = limit + coef h_i^p at each level: (m, L, 3)."""
+    return np.stack([limit + coef * hi**p for hi in h])
+
+
+def test_a_power_law_series_gives_its_order_limit_and_errors():
+    h = np.array([4.0, 2.83, 2.0])  # the sqrt(2) steps of a wall series
+    limit = np.array([[-10.0, 5.0, -60.0], [-20.0, 8.0, -95.0]])  # two levels
+    coef = np.array([[0.2, -0.1, 0.5], [0.4, -0.3, 1.1]])
+    rep = mesh_series(h[::-1], _power_series(h, limit, coef, 1.5)[::-1])  # any order in
+    np.testing.assert_allclose(rep.size_mm, h)  # coarse to fine out
+    np.testing.assert_allclose(rep.order, 1.5, rtol=1e-8)
+    assert rep.asymptotic
+    want = np.linalg.norm(coef[None] * h[:, None, None] ** 1.5, axis=2) / np.linalg.norm(
+        limit, axis=1)
+    np.testing.assert_allclose(rep.error, want, rtol=1e-8)
+    assert want.max(axis=1) == pytest.approx([0.099, 0.059, 0.035], abs=1e-3)
+    assert rep.converged_mesh(0.05) == 2 and rep.converged_mesh(0.02) is None
+
+
+def test_changes_that_do_not_shrink_give_no_estimate():
+    """The theta = 35 large-bending wall series (benchmarks/RESULTS.md): at 0.1 MPa the second
+    change is the larger, so the series is not asymptotic and nothing is extrapolated."""
+    travel = np.array([
+        [[-0.53, -16.9, -2.40], [-12.828, 11.407, -96.981]],
+        [[-0.53, -17.1, -2.45], [-12.072, 10.322, -96.032]],
+        [[-0.53, -17.4, -2.50], [-11.587, 9.803, -94.993]]])
+    rep = mesh_series([4, 2.83, 2], travel)
+    assert rep.level_asymptotic.tolist() == [False, True]
+    assert not rep.asymptotic and rep.error is None and rep.error_estimate is None
+    assert rep.converged_mesh(0.02) is None
+    text = rep.verdict(["4", "4:2.83", "4:2"], [0.1, 0.7], 0.02)
+    assert "NOT in the asymptotic range at 1 of 2 levels (0.1 MPa" in text
+    assert rep.order[1] == pytest.approx(0.75, abs=0.01)  # p_max alone would fit, at 0.75
+
+
+def test_changes_that_turn_are_not_asymptotic():
+    base = np.array([[0.0, 0.0, -50.0]])
+    travel = np.stack([base + [[1.0, 0, 0]], base + [[0, 0.3, 0]], base])  # the change turns
+    rep = mesh_series([3.0, 2.0, 1.0], travel)
+    assert rep.alignment[0] < MIN_ALIGNMENT and not rep.asymptotic
+
+
+def test_two_meshes_give_the_change_only():
+    travel = np.array([[[0.0, 0.0, -10.0]], [[0.0, 0.0, -10.1]]])
+    rep = mesh_series([4.0, 2.0], travel)
+    assert rep.order is None and rep.error is None
+    assert rep.change[0, 0] == pytest.approx(0.1 / 10.1)
+    assert "a third mesh is needed" in rep.verdict(["4", "2"], [0.6], 0.02)
+    json.dumps(rep.to_dict())
+
+
+@pytest.mark.parametrize("sizes, shape", [([4.0], (1, 1, 3)), ([4.0, 4.0], (2, 1, 3)),
+                                          ([4.0, -2.0], (2, 1, 3)), ([4.0, 2.0], (2, 1, 2))])
+def test_bad_series_are_refused(sizes, shape):
+    with pytest.raises(ValueError):
+        mesh_series(sizes, np.ones(shape))
+
+
+def test_cli_writes_the_study_and_resumes_from_the_cache(tmp_path, capsys):
+    argv = ["mesh-convergence", "--meshes", "8,12,10", "--order", "1", "--pmax", "0.1",
+            "--steps", "2", "--no-progress", "--out", str(tmp_path / "o"),
+            "--cache-dir", str(tmp_path / "c")]
+    assert cli.main(argv) == 0
+    first = capsys.readouterr().out
+    record = json.loads((tmp_path / "o" / "convergence.json").read_text())
+    assert [m["label"] for m in record["meshes"]] == ["12", "10", "8"]  # coarse to fine
+    assert record["convergence"]["size_mm"] == [12.0, 10.0, 8.0]
+    assert record["design_hash"] and record["material_hash"] and record["versions"]["sfepy"]
+    assert record["verdict"] in first
+    frame = pd.read_csv(tmp_path / "o" / "convergence.csv")
+    assert len(frame) == 3 * 2 and frame["change_from_previous"].isna().sum() == 2
+    assert (tmp_path / "o" / "convergence.png").stat().st_size > 0
+    assert cli.main(argv) == 0  # every curve from the cache: the same numbers
+    assert json.loads((tmp_path / "o" / "convergence.json").read_text())["convergence"] == \
+        record["convergence"]
+
+
+@pytest.mark.parametrize("meshes, needle", [("4", "at least two meshes"),
+                                            ("4,4:4", "same element size"),
+                                            ("4,x", "SIZE[:WALL]"), ("4,2:0", "SIZE[:WALL]")])
+def test_cli_refuses_a_bad_series_in_one_line(tmp_path, capsys, meshes, needle):
+    assert cli.main(["mesh-convergence", "--meshes", meshes, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert needle in err and "\n" not in err
+    assert not (tmp_path / "o").exists()
