@@ -11,8 +11,9 @@ travel at p_max, the tip angles (``bend_deg``, ``twist_deg`` and the whole rotat
 the tip face), the smallest ``J`` over every element's quadrature points at every level, the
 wall-stress limit of `fea.pressure_limit`, the solver's time split (``timings``: tangent
 assembly, factorisation, residuals) and, per level, the tip travel and the cavity volume.
-With two or more meshes at one angle it prints the relative change of the tip travel between
-the two finest (and a Richardson estimate with three). A curve that stops early records the
+With two or more meshes at one angle it prints `fea.convergence`'s verdict on the series (the
+change between the two finest; with three, the error estimate where the series is
+asymptotic). A curve that stops early records the
 pressure it reached and the angles and the tip travel there (``p_reached_mpa``,
 ``travel_at_p_reached_mm``).
 Results are appended as JSON lines to ``--out``::
@@ -141,17 +142,15 @@ def main(argv: list[str] | None = None) -> int:
         if "travel_norm_mm" in r:
             by_theta.setdefault(r["theta_deg"], []).append(r)
     for theta, rs in by_theta.items():
-        rs.sort(key=lambda r: (r["size_mm"], r["wall_size_mm"] or r["size_mm"]))
-        if len(rs) >= 2:
-            a, b = (np.asarray(r["travel_mm"]) for r in rs[:2])
-            print(f"theta {theta:g}: tip travel change {_mesh_name(rs[1])} -> "
-                  f"{_mesh_name(rs[0])}: {np.linalg.norm(a - b) / np.linalg.norm(a):.2%}")
-        if len(rs) >= 3:
-            from fea.verification import richardson
+        sizes = [min(r["size_mm"], r["wall_size_mm"] or r["size_mm"]) for r in rs]
+        if len(rs) >= 2 and len(set(sizes)) == len(sizes):
+            from fea.convergence import mesh_series
+            from fea.curve import curve_pressures_mpa
 
-            est = richardson([r["size_mm"] for r in rs[:3]],
-                             [r["travel_norm_mm"] for r in rs[:3]])
-            print(f"theta {theta:g}: Richardson {est}")
+            report = mesh_series(sizes, [r["level_travel_mm"] for r in rs])
+            names = [_mesh_name(rs[i]) for i in np.argsort(sizes)[::-1]]  # coarse to fine
+            print(f"theta {theta:g}: " + report.verdict(
+                names, curve_pressures_mpa(p_max, args.step)[1:], 0.02))
     return 0
 
 

@@ -238,7 +238,9 @@ def response_curve(design, material: MooneyRivlin | None = None, p_max_mpa: floa
 
     Parameters
     ----------
-    design : geometry.SPADesign
+    design : geometry.SPADesign or geometry.cad_import.CADBody
+        The parametric design, or a body read from a CAD file (meshed by
+        `geometry.cad_import.import_cad`, keyed by the file's content hash).
     material : MooneyRivlin, optional
         Default `fea.presets.TPU_95A`.
     p_max_mpa : float
@@ -263,6 +265,7 @@ def response_curve(design, material: MooneyRivlin | None = None, p_max_mpa: floa
     from fea.presets import TPU_95A
     from fea.solver import solve
     from geometry import MeshSettings, mesh_design
+    from geometry.cad_import import CADBody, import_cad
 
     material = material or TPU_95A
     mesh = mesh or MeshSettings()
@@ -274,7 +277,10 @@ def response_curve(design, material: MooneyRivlin | None = None, p_max_mpa: floa
         log.debug("response curve cache hit %s", path)
         return ResponseCurve.load(path)
     mesh_cache = None if cache_dir is None else Path(cache_dir) / "meshes"
-    spa = mesh_design(design, mesh, cache_dir=mesh_cache)
+    if isinstance(design, CADBody):
+        spa = import_cad(design, mesh, cache_dir=mesh_cache)
+    else:
+        spa = mesh_design(design, mesh, cache_dir=mesh_cache)
     result = solve(spa, material, pressures[1:] * 1e6, pressure_on="cavity",
                    fixed={"clamp": "xyz"}, settings=solver)
     curve = curve_from_result(design, result, material, mesh, solver, spa.meta, key)

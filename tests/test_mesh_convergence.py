@@ -96,3 +96,25 @@ def test_cli_refuses_a_bad_series_in_one_line(tmp_path, capsys, meshes, needle):
     err = capsys.readouterr().err.strip()
     assert needle in err and "\n" not in err
     assert not (tmp_path / "o").exists()
+
+
+def test_cli_takes_a_cad_body(tmp_path, capsys):
+    """A STEP body (tests/_cad_bodies.py's closed cylinder) through the same series path."""
+    from _cad_bodies import cylinder, write_step
+
+    from geometry.cad_import import CADBody
+
+    step = tmp_path / "cyl.step"
+    write_step(step, cylinder)
+    out = tmp_path / "o"
+    assert cli.main(["mesh-convergence", "--cad", str(step), "--meshes", "12,9", "--order", "1",
+                     "--pmax", "0.1", "--steps", "1", "--no-progress", "--out", str(out),
+                     "--cache-dir", str(tmp_path / "c")]) == 0
+    record = json.loads((out / "convergence.json").read_text())
+    assert record["design_hash"] == CADBody.from_file(step).content_hash()
+    assert "a third mesh is needed" in record["verdict"]
+    msh = tmp_path / "cyl.msh"
+    msh.write_text("")
+    assert cli.main(["mesh-convergence", "--cad", str(msh), "--meshes", "12,9",
+                     "--out", str(tmp_path / "m")]) == 2
+    assert "keeps its own elements" in capsys.readouterr().err

@@ -23,12 +23,14 @@ import time
 from pathlib import Path
 
 from studies.commands._args import (
+    DEFAULT_MAX_ELEMENTS,
     add_design_arguments,
     add_material_argument,
     positive_float,
     positive_int,
     theta_deg,
 )
+from studies.commands._cad_args import add_cad_arguments, cad_body_from_args
 
 NAME = "mesh-convergence"
 HELP = ("solve one actuator on a series of meshes: the change of the tip curve from mesh to "
@@ -86,15 +88,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="error a mesh may have to count as converged (default 2 %%)")
     parser.add_argument("--order", type=int, choices=(1, 2), default=2,
                         help="element order (2: mixed u-p, the default; 1: pure displacement)")
-    parser.add_argument("--max-elements", type=positive_int, default=None,
-                        help="refuse meshes estimated above this many tetrahedra (default: "
-                             "spatwin fea's)")
+    parser.add_argument("--max-elements", type=positive_int, default=DEFAULT_MAX_ELEMENTS,
+                        help="refuse meshes estimated above this many tetrahedra (default "
+                             f"{DEFAULT_MAX_ELEMENTS})")
     parser.add_argument("--cache-dir", type=Path, default=DEFAULT_CACHE_DIR,
                         help=f"curve and mesh cache (default {DEFAULT_CACHE_DIR})")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     add_material_argument(parser, default=None, default_help="the design preset's")
     add_design_arguments(parser)
+    add_cad_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -106,27 +109,38 @@ def run(args: argparse.Namespace) -> int:
     from fea.material_file import load_material
     from fea.pressure_limit import check_pressure
     from geometry import MeshSettings
+    from geometry.cad_import import import_cad
     from geometry.estimate import check_mesh_size
     from studies.atomic import check_writable, output_set
-    from studies.commands._args import DEFAULT_MAX_ELEMENTS, design_from_args
+    from studies.commands._args import design_from_args
     from studies.commands.fea import material_spec, p_max_mpa
-    from studies.errors import SolverFailure
+    from studies.errors import SolverFailure, UsageError
 
     check_writable(args.out, flag="--out", folder=True)
     check_writable(args.cache_dir, flag="--cache-dir", folder=True)
     p_max = p_max_mpa(args)
     material, material_info = load_material(material_spec(args))
-    design = design_from_args(args, theta=args.theta)
-    check_pressure(p_max, design, material, flag="--pmax")
+    body = cad_body_from_args(args)
     meshes = sorted(args.meshes, key=_element_size, reverse=True)  # coarse to fine
     settings = [MeshSettings(size_mm=s, wall_size_mm=w, order=args.order) for s, w in meshes]
-    for m in settings:  # every mesh checked before the first is solved
-        check_mesh_size(design, m.size_mm, m.wall_size_mm, args.max_elements or
-                        DEFAULT_MAX_ELEMENTS)
+    mesh_cache = args.cache_dir / "meshes"  # where `response_curve` looks for them
+    if body is None:
+        subject = design_from_args(args, theta=args.theta)
+        check_pressure(p_max, subject, material, flag="--pmax")
+        what = f"theta = {subject.theta_deg:g} deg"
+        for m in settings:  # every mesh checked before the first is solved
+            check_mesh_size(subject, m.size_mm, m.wall_size_mm, args.max_elements)
+    elif body.kind == "msh":
+        raise UsageError(f"--cad {body.path}: a .msh keeps its own elements, so it cannot be "
+                         "meshed at the sizes of --meshes; give the STEP or STL it came from")
+    else:  # meshed now, all of them: a mesh too large is refused before any solve
+        subject, what = body, f"body {body.path}"
+        for m in settings:
+            import_cad(body, m, cache_dir=mesh_cache, max_elements=args.max_elements)
     solver = SolverSettings(order=args.order, mixed=args.order == 2)
     step = p_max / args.steps
     labels = [_label(m) for m in meshes]
-    print(f"design {design.content_hash()[:12]}, theta = {design.theta_deg:g} deg, material "
+    print(f"{what} ({subject.content_hash()[:12]}), material "
           f"{material_info['name']}: {len(meshes)} meshes ({', '.join(labels)} mm), "
           f"{args.steps} levels to {p_max:g} MPa; curves cached in {args.cache_dir}")
     curves, times = [], []
@@ -136,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
                             unit="mesh", disable=args.no_progress or None, file=sys.stderr):
         t0 = time.perf_counter()
         try:
-            curve = response_curve(design, material, p_max, mesh, solver, args.cache_dir,
+            curve = response_curve(subject, material, p_max, mesh, solver, args.cache_dir,
                                    step_mpa=step)
         except RuntimeError as exc:
             raise SolverFailure(f"mesh {label}: {exc} (the meshes before it are cached in "
@@ -149,12 +163,12 @@ def run(args: argparse.Namespace) -> int:
     report = mesh_series([_element_size(m) for m in meshes], travel)
     verdict = report.verdict(labels, pressures, args.tolerance / 100)
     with output_set() as outs:
-        _write_json(outs.file(args.out / "convergence.json"), args, design, material,
+        _write_json(outs.file(args.out / "convergence.json"), args, subject, material,
                     material_info, solver, labels, curves, times, report, verdict)
         _frame(labels, curves, report).to_csv(outs.file(args.out / "convergence.csv"),
                                               index=False, float_format="%.6g")
         _plot(outs.file(args.out / "convergence.png"), labels, curves, report,
-              args.tolerance, design.theta_deg)
+              args.tolerance, what)
     for label, c, t in zip(labels, curves, times, strict=True):
         d = c.tip_mm[-1] - c.tip_mm[0]
         print(f"  mesh {label:>9} mm: {c.meta['stats']['n_dofs']:>8,} DOFs, {t:7.1f} s, tip "
@@ -184,7 +198,7 @@ def _frame(labels, curves, report):
     return pd.DataFrame(rows)
 
 
-def _write_json(path, args, design, material, material_info, solver, labels, curves, times,
+def _write_json(path, args, subject, material, material_info, solver, labels, curves, times,
                 report, verdict) -> None:
     import dataclasses
     import json
@@ -192,7 +206,7 @@ def _write_json(path, args, design, material, material_info, solver, labels, cur
     record = {
         "command": "spatwin " + " ".join(sys.argv[1:]),
         "what": "one FEA tip curve on a series of meshes (simulated, not measured)",
-        "design": dataclasses.asdict(design), "design_hash": design.content_hash(),
+        "design": dataclasses.asdict(subject), "design_hash": subject.content_hash(),
         "material": material.to_dict(), "material_hash": material.content_hash(),
         "material_source": {k: material_info[k] for k in ("spec", "name", "source")},
         "solver": solver.to_dict(), "tolerance": args.tolerance / 100,
@@ -208,10 +222,10 @@ def _write_json(path, args, design, material, material_info, solver, labels, cur
         "convergence": report.to_dict(), "verdict": verdict,
         "versions": curves[-1].meta["versions"],
     }
-    Path(path).write_text(json.dumps(record, indent=1))
+    Path(path).write_text(json.dumps(record, indent=1, default=str))
 
 
-def _plot(path, labels, curves, report, tolerance_pct, theta_deg) -> None:
+def _plot(path, labels, curves, report, tolerance_pct, what) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -223,7 +237,7 @@ def _plot(path, labels, curves, report, tolerance_pct, theta_deg) -> None:
         ax1.plot(c.pressures_mpa, np.linalg.norm(c.tip_mm - c.tip_mm[0], axis=1), "o-",
                  label=f"{label} mm ({c.meta['stats']['n_dofs']:,} DOFs)")
     ax1.set(xlabel="pressure (MPa)", ylabel="tip travel |d| (mm)",
-            title=f"FEA tip travel, theta = {theta_deg:g} deg")
+            title=f"FEA tip travel, {what}")
     ax1.legend(fontsize=8)
     p = curves[0].pressures_mpa[1:]
     for i, row in enumerate(report.change):
