@@ -29,8 +29,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 
 def run_case(case: dict) -> dict:
     """Solve one curve in this process and return its measurements."""
@@ -114,11 +112,11 @@ def main(argv: list[str] | None = None) -> int:
         series = [r for r in results
                   if r.get("converged") and next(iter(r.get("mesh", {})), None) == field]
         if len(series) >= 3:
-            from fea.verification import richardson
+            from fea.convergence import mesh_series
 
-            travel = [float(np.linalg.norm(r["travel_mm"][-1])) for r in series[-3:]]
-            print(json.dumps({f"richardson_travel_mm_over_{field}": richardson(
-                [r["mesh"][field] for r in series[-3:]], travel)}))
+            report = mesh_series([r["mesh"][field] for r in series], [r["travel_mm"]
+                                                                        for r in series])
+            print(json.dumps({f"mesh_series_over_{field}": report.to_dict()}))
     return 0
 
 

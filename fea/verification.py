@@ -22,7 +22,6 @@ import meshio
 import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import quad
-from scipy.optimize import brentq
 
 from fea.material import MooneyRivlin, path_derivatives
 
@@ -32,7 +31,6 @@ __all__ = [
     "block_mesh",
     "boundary_facets",
     "random_state",
-    "richardson",
     "tube_inflation_pressure_pa",
     "tube_sector_mesh",
     "uniaxial_nominal_stress_pa",
@@ -184,37 +182,6 @@ def tube_inflation_pressure_pa(material: MooneyRivlin, inner_radius_m: float,
         return 0.0
     value, _ = quad(integrand, outer_stretch, inner_stretch, epsabs=0.0, epsrel=1e-12)
     return float(value)
-
-
-def richardson(sizes_mm, values) -> dict:
-    """Richardson extrapolation from three (mesh size, value) pairs with any size ratios.
-
-    Solves ``v_i = v_inf + c h_i^p`` for ``v_inf``, ``c`` and the observed order ``p``
-    (searched in [0.3, 6]; ``p = 2`` if no root there).
-
-    Returns
-    -------
-    dict
-        ``order``, ``extrapolated`` and the relative ``errors`` of each size (keyed by size).
-    """
-    h = np.asarray(sizes_mm, dtype=float)
-    v = np.asarray(values, dtype=float)
-    if h.shape != (3,) or v.shape != (3,) or len(set(h.tolist())) != 3:
-        raise ValueError(f"need three distinct sizes and three values, got {h!r}, {v!r}")
-    order = np.argsort(h)
-    h, v = h[order], v[order]
-
-    def gap(p: float) -> float:
-        return (v[1] - v[0]) / (h[1] ** p - h[0] ** p) - (v[2] - v[1]) / (h[2] ** p - h[1] ** p)
-
-    try:
-        p = brentq(gap, 0.3, 6.0)
-    except ValueError:
-        p = 2.0
-    c = (v[1] - v[0]) / (h[1] ** p - h[0] ** p)
-    v_inf = v[0] - c * h[0] ** p
-    return {"order": float(p), "extrapolated": float(v_inf),
-            "errors": {f"{hi:g}": float(vi / v_inf - 1) for hi, vi in zip(h, v, strict=True)}}
 
 
 def random_state(model, u_scale_m: float, p_scale_pa: float = 0.0, seed: int = 0) -> NDArray:

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from fea import ResponseCurve, SolverSettings, response_curve, simulate, solve
+from fea.convergence import mesh_series
 from fea.presets import PROTOTYPE_TPU, TPU_95A
-from fea.verification import richardson
 from geometry import MeshSettings, SPADesign, mesh_design
 
 COARSE = MeshSettings(size_mm=10.0, wall_size_mm=10.0, order=1)
@@ -126,20 +126,21 @@ def test_quadratic_elements_are_softer_than_locking_linear_ones(tmp_path):
 
 @pytest.mark.slow
 def test_mesh_convergence_of_the_tip_travel(tmp_path):
-    """Cavity-wall element size 4 (the default mesh), 3, 2 mm at the default 4 mm elsewhere,
-    TPU_95A at 0.6 MPa, Richardson-extrapolated: the default within 2 %.
+    """Cavity-wall element size 4 (the default mesh), 3, 2 and 1.41 mm at the default 4 mm
+    elsewhere, TPU_95A at 0.2, 0.4, 0.6 MPa (`fea.convergence`): no level drifts (the last
+    change turns back: the meshes scatter about the limit), and the default mesh is within 2 %
+    of every finer one.
 
     (The walls are one element thick at every uniform size from 3 to 8 mm, so the uniform size
     is not a refinement parameter: see benchmarks/RESULTS.md.)"""
-    walls = [4.0, 3.0, 2.0]
+    walls = [4.0, 3.0, 2.0, 1.41]
     travel = []
     for w in walls:
         spa = mesh_design(SPADesign(theta_deg=90.0), MeshSettings(wall_size_mm=w),
                           cache_dir=tmp_path)
         res = solve(spa, TPU_95A, [0.2e6, 0.4e6, 0.6e6])
         assert res.converged, res.summary()
-        travel.append(np.linalg.norm(res.tip_m[-1] - res.reference_tip_m))
-    assert travel[0] < travel[1] < travel[2]  # monotone: a real refinement
-    est = richardson(walls, travel)
-    assert 0.5 < est["order"] < 6
-    assert abs(est["errors"]["4"]) < 0.02, est
+        travel.append((res.tip_m - res.reference_tip_m) * 1e3)
+    report = mesh_series(walls, travel)
+    assert not report.drifting, report.to_dict()
+    assert report.converged_mesh(0.02) == 0, report.to_dict()

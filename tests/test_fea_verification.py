@@ -10,7 +10,6 @@ from fea.verification import (
     TUBE_SECTOR_SUPPORTS,
     VERIFICATION_MATERIAL,
     block_mesh,
-    richardson,
     tube_inflation_pressure_pa,
     tube_sector_mesh,
     uniaxial_nominal_stress_pa,
@@ -108,12 +107,3 @@ def test_bad_input_is_refused_with_named_parameters():
         solve(mesh, MATERIAL, [1e3], pressure_on="nope", fixed={"x0": "xyz"})
     with pytest.raises(ValueError, match="pressures_pa"):
         solve(mesh, MATERIAL, [np.nan], pressure_on="x1", fixed={"x0": "xyz"})
-
-
-def test_richardson_recovers_order_and_limit():
-    h = np.array([3.0, 4.5, 6.0])
-    est = richardson(h, 31.0 - 0.05 * h**1.5)
-    assert est["order"] == pytest.approx(1.5, rel=1e-6)
-    assert est["extrapolated"] == pytest.approx(31.0, rel=1e-9)
-    with pytest.raises(ValueError, match="three distinct sizes"):
-        richardson([1.0, 1.0, 2.0], [1.0, 2.0, 3.0])

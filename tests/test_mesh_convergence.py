@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from fea.convergence import MIN_ALIGNMENT, mesh_series
+from fea.convergence import DRIFT_ALIGNMENT, mesh_series
 from studies import cli
 
 
@@ -22,7 +22,7 @@ def test_a_power_law_series_gives_its_order_limit_and_errors():
     rep = mesh_series(h[::-1], _power_series(h, limit, coef, 1.5)[::-1])  # any order in
     np.testing.assert_allclose(rep.size_mm, h)  # coarse to fine out
     np.testing.assert_allclose(rep.order, 1.5, rtol=1e-8)
-    assert rep.asymptotic
+    assert rep.asymptotic and not rep.drifting
     want = np.linalg.norm(coef[None] * h[:, None, None] ** 1.5, axis=2) / np.linalg.norm(
         limit, axis=1)
     np.testing.assert_allclose(rep.error, want, rtol=1e-8)
@@ -30,35 +30,40 @@ def test_a_power_law_series_gives_its_order_limit_and_errors():
     assert rep.converged_mesh(0.05) == 2 and rep.converged_mesh(0.02) is None
 
 
-def test_changes_that_do_not_shrink_give_no_estimate():
-    """The theta = 35 large-bending wall series (benchmarks/RESULTS.md): at 0.1 MPa the second
-    change is the larger, so the series is not asymptotic and nothing is extrapolated."""
-    travel = np.array([
-        [[-0.53, -16.9, -2.40], [-12.828, 11.407, -96.981]],
-        [[-0.53, -17.1, -2.45], [-12.072, 10.322, -96.032]],
-        [[-0.53, -17.4, -2.50], [-11.587, 9.803, -94.993]]])
+def test_changes_that_keep_their_direction_without_shrinking_drift():
+    """The theta = 35 large-bending wall series (benchmarks/RESULTS.md, three levels of it):
+    the changes keep their direction but hardly shrink, so nothing is claimed."""
+    travel = np.array([  # 0.1, 0.5 and 0.7 MPa
+        [[-0.466, -16.777, -2.787], [-3.721, -26.294, -67.203], [-12.828, 11.407, -96.981]],
+        [[-0.453, -16.764, -2.787], [-3.537, -26.748, -66.677], [-12.072, 10.322, -96.032]],
+        [[-0.489, -16.947, -2.677], [-3.463, -27.577, -66.021], [-11.587, 9.803, -94.993]]])
     rep = mesh_series([4, 2.83, 2], travel)
-    assert rep.level_asymptotic.tolist() == [False, True]
-    assert not rep.asymptotic and rep.error is None and rep.error_estimate is None
-    assert rep.converged_mesh(0.02) is None
-    text = rep.verdict(["4", "4:2.83", "4:2"], [0.1, 0.7], 0.02)
-    assert "NOT in the asymptotic range at 1 of 2 levels (0.1 MPa" in text
-    assert rep.order[1] == pytest.approx(0.75, abs=0.01)  # p_max alone would fit, at 0.75
+    assert rep.state.tolist() == ["scatter", "drifting", "asymptotic"]
+    assert rep.drifting and rep.error is None and rep.converged_mesh(0.05) is None
+    assert rep.order[2] == pytest.approx(0.75, abs=0.01)  # p_max alone would fit, at 0.75
+    text = rep.verdict(["4", "4:2.83", "4:2"], [0.1, 0.5, 0.7], 0.02)
+    assert "DRIFTING at 1 of 3 levels (0.5 MPa)" in text
 
 
-def test_changes_that_turn_are_not_asymptotic():
-    base = np.array([[0.0, 0.0, -50.0]])
-    travel = np.stack([base + [[1.0, 0, 0]], base + [[0, 0.3, 0]], base])  # the change turns
-    rep = mesh_series([3.0, 2.0, 1.0], travel)
-    assert rep.alignment[0] < MIN_ALIGNMENT and not rep.asymptotic
+def test_changes_that_turn_are_scatter_judged_by_spread():
+    """The default design's wall series at theta = 90 (4, 3, 2, 1.41 mm walls, 0.6 MPa,
+    benchmarks/RESULTS.md): the last change reverses the one before; the spread decides."""
+    travel = np.array([[[2.6148, -0.0563, -25.2941]], [[2.6063, -0.0656, -25.5697]],
+                       [[2.6270, -0.0296, -25.6469]], [[2.6676, 0.0026, -25.5289]]])
+    rep = mesh_series([4.0, 3.0, 2.0, 1.41], travel)
+    assert rep.alignment[0] < DRIFT_ALIGNMENT and rep.state.tolist() == ["scatter"]
+    np.testing.assert_allclose(rep.spread[:, 0], [0.0137, 0.0039, 0.0050, np.nan], atol=1e-4)
+    assert rep.converged_mesh(0.02) == 0 and rep.converged_mesh(0.005) == 1
+    assert "4 is within 1.37% of every finer mesh" in rep.verdict(
+        ["4", "3", "2", "1.41"], [0.6], 0.02)
 
 
 def test_two_meshes_give_the_change_only():
     travel = np.array([[[0.0, 0.0, -10.0]], [[0.0, 0.0, -10.1]]])
     rep = mesh_series([4.0, 2.0], travel)
-    assert rep.order is None and rep.error is None
+    assert rep.state is None and rep.error is None and rep.converged_mesh(0.5) is None
     assert rep.change[0, 0] == pytest.approx(0.1 / 10.1)
-    assert "a third mesh is needed" in rep.verdict(["4", "2"], [0.6], 0.02)
+    assert "a third mesh is needed to judge" in rep.verdict(["4", "2"], [0.6], 0.02)
     json.dumps(rep.to_dict())
 
 
@@ -112,7 +117,7 @@ def test_cli_takes_a_cad_body(tmp_path, capsys):
                      "--cache-dir", str(tmp_path / "c")]) == 0
     record = json.loads((out / "convergence.json").read_text())
     assert record["design_hash"] == CADBody.from_file(step).content_hash()
-    assert "a third mesh is needed" in record["verdict"]
+    assert "a third mesh is needed to judge" in record["verdict"]
     msh = tmp_path / "cyl.msh"
     msh.write_text("")
     assert cli.main(["mesh-convergence", "--cad", str(msh), "--meshes", "12,9",

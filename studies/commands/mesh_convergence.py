@@ -105,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
 
     from fea import SolverSettings
     from fea.convergence import mesh_series
-    from fea.curve import response_curve
+    from fea.curve import curve_key, curve_pressures_mpa, response_curve
     from fea.material_file import load_material
     from fea.pressure_limit import check_pressure
     from geometry import MeshSettings
@@ -143,11 +143,13 @@ def run(args: argparse.Namespace) -> int:
     print(f"{what} ({subject.content_hash()[:12]}), material "
           f"{material_info['name']}: {len(meshes)} meshes ({', '.join(labels)} mm), "
           f"{args.steps} levels to {p_max:g} MPa; curves cached in {args.cache_dir}")
-    curves, times = [], []
+    curves, times, cached = [], [], []
     from tqdm.auto import tqdm
 
     for label, mesh in tqdm(list(zip(labels, settings, strict=True)), desc="meshes",
                             unit="mesh", disable=args.no_progress or None, file=sys.stderr):
+        key = curve_key(subject, material, mesh, solver, curve_pressures_mpa(p_max, step))
+        cached.append((args.cache_dir / f"{key}.parquet").exists())
         t0 = time.perf_counter()
         try:
             curve = response_curve(subject, material, p_max, mesh, solver, args.cache_dir,
@@ -164,14 +166,16 @@ def run(args: argparse.Namespace) -> int:
     verdict = report.verdict(labels, pressures, args.tolerance / 100)
     with output_set() as outs:
         _write_json(outs.file(args.out / "convergence.json"), args, subject, material,
-                    material_info, solver, labels, curves, times, report, verdict)
+                    material_info, solver, labels, curves, times, cached, report, verdict)
         _frame(labels, curves, report).to_csv(outs.file(args.out / "convergence.csv"),
                                               index=False, float_format="%.6g")
         _plot(outs.file(args.out / "convergence.png"), labels, curves, report,
               args.tolerance, what)
-    for label, c, t in zip(labels, curves, times, strict=True):
+    for label, c, t, hit in zip(labels, curves, times, cached, strict=True):
         d = c.tip_mm[-1] - c.tip_mm[0]
-        print(f"  mesh {label:>9} mm: {c.meta['stats']['n_dofs']:>8,} DOFs, {t:7.1f} s, tip "
+        when = (f"cached (solved in {c.meta['stats']['wall_time_s']:.1f} s)" if hit
+                else f"{t:.1f} s")
+        print(f"  mesh {label:>9} mm: {c.meta['stats']['n_dofs']:>8,} DOFs, {when}; tip "
               f"travel at {p_max:g} MPa ({d[0]:.3f}, {d[1]:.3f}, {d[2]:.3f}) mm")
     print(verdict)
     print(f"wrote {args.out}/convergence.(json|csv|png)")
@@ -199,7 +203,7 @@ def _frame(labels, curves, report):
 
 
 def _write_json(path, args, subject, material, material_info, solver, labels, curves, times,
-                report, verdict) -> None:
+                cached, report, verdict) -> None:
     import dataclasses
     import json
 
@@ -214,11 +218,11 @@ def _write_json(path, args, subject, material, material_info, solver, labels, cu
                     "n_dofs": c.meta["stats"]["n_dofs"],
                     "n_tets": c.meta["mesh_meta"].get("n_tets"),
                     "solve_wall_time_s": c.meta["stats"]["wall_time_s"],
-                    "this_run_s": t, "pressures_mpa": c.pressures_mpa.tolist(),
+                    "this_run_s": t, "from_cache": hit, "pressures_mpa": c.pressures_mpa.tolist(),
                     "tip_mm": c.tip_mm.tolist(),
                     "bend_deg": None if c.bend_deg is None else c.bend_deg.tolist(),
                     "twist_deg": None if c.twist_deg is None else c.twist_deg.tolist()}
-                   for label, c, t in zip(labels, curves, times, strict=True)],
+                   for label, c, t, hit in zip(labels, curves, times, cached, strict=True)],
         "convergence": report.to_dict(), "verdict": verdict,
         "versions": curves[-1].meta["versions"],
     }
@@ -246,17 +250,20 @@ def _plot(path, labels, curves, report, tolerance_pct, what) -> None:
     ax2.set(xlabel="pressure (MPa)", ylabel="change of tip travel (% of the finest's)",
             title="change from mesh to mesh")
     ax2.legend(fontsize=8)
-    if report.error is not None:
-        ax3.loglog(report.size_mm, 100 * report.error.max(axis=1), "o-")
-        ax3.axhline(tolerance_pct, color="k", ls="--", lw=1)
-        ax3.set(title="estimated error (largest over the levels)", ylabel="error (%)")
+    if report.asymptotic:
+        value, title = report.error, "estimated error (Richardson)"
+    elif report.drifting:
+        value, title = report.spread, "DRIFTING: no error estimate;\ndistance to the finer meshes"
     else:
-        ax3.loglog(report.size_mm[1:], 100 * report.change.max(axis=1), "o-")
-        ax3.set(title="no error estimate (not asymptotic):\nlargest change to this mesh",
-                ylabel="change (%)")
-    ax3.set_xlabel("element size (mm)")
+        value, title = report.spread, "distance to the finer meshes" + (
+            "\n(scatter about the limit)" if report.state is not None else "")
+    n = len(labels) if report.asymptotic else len(labels) - 1
+    ax3.bar(labels[:n], 100 * value[:n].max(axis=1), color="0.6")
+    ax3.axhline(tolerance_pct, color="k", ls="--", lw=1, label=f"{tolerance_pct:g} %")
+    ax3.set(title=title, xlabel="mesh (SIZE[:WALL] mm)", ylabel="largest over the levels (%)")
+    ax3.legend(fontsize=8)
     for ax in (ax1, ax2, ax3):
-        ax.grid(True, which="both", alpha=0.4)
+        ax.grid(True, alpha=0.4)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
