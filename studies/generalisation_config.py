@@ -117,7 +117,8 @@ class GeneralisationConfig:
     def quick(cls, **overrides) -> GeneralisationConfig:
         """``studies/configs/quick.toml`` (what ``make run`` runs), with ``overrides``: small
         models, few tuning trials and epochs, minutes on 2 cores. The FEA keeps the default
-        (converged, locking-free) mesh and solver: the shipped bench dataset carries its nominal
+        (locking-free) mesh and solver (its discretisation error:
+        `studies.report_header.DEFAULT_MESH_ERROR`): the shipped bench dataset carries its nominal
         curves at all 23 angles solved with exactly these settings, so nothing is solved on a
         clean clone (see `studies.study_sources.fea_scoring_data`)."""
         from studies.study_config import config_path, load_config

@@ -1,4 +1,5 @@
-"""What a study report says it measured: the data source, the bench profile and the mode.
+"""What a study report says it measured: the data source, the bench profile, the mode and the
+FEA's mesh.
 
 - :func:`header`: the Markdown lines at the top of ``report.md``;
 - :func:`data_note`: the same in one line, the title of every figure.
@@ -20,7 +21,13 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from studies.generalisation import GeneralisationConfig
 
-__all__ = ["PROFILES", "bench_profile", "data_note", "header"]
+__all__ = ["DEFAULT_MESH_ERROR", "PROFILES", "bench_profile", "data_note", "fea_line", "header"]
+
+#: The default design's default mesh against finer ones (`spatwin mesh-convergence`,
+#: benchmarks/RESULTS.md "Mesh convergence as a command").
+DEFAULT_MESH_ERROR = ("within 2 % of every finer mesh at theta = 90 deg (0.2-0.6 MPa), but "
+                      "about 5-7 % from the mesh limit at theta = 35 deg (0.5-0.6 MPa: the tip's "
+                      "direction; sharp chamber corners), and so at 145 deg")
 
 #: What each bench profile builds into its recordings (the header says it).
 PROFILES = {
@@ -66,4 +73,18 @@ def header(meta: dict, cfg: GeneralisationConfig) -> str:
         mode = f"not stated in {cfg.config_file or 'the configuration'}. {about}"
     else:
         mode = f"{cfg.mode.upper()}. {about}"
-    return f"- **Data**: {data}.\n- **Bench profile**: {bench}.\n- **Mode**: {mode}\n"
+    return (f"- **Data**: {data}.\n- **Bench profile**: {bench}.\n- **Mode**: {mode}\n"
+            f"- **FEA mesh**: {fea_line(cfg)}\n")
+
+
+def fea_line(cfg: GeneralisationConfig) -> str:
+    """The FEA mesh of the study and what is known of its discretisation error."""
+    from geometry import MeshSettings, SPADesign
+
+    m = cfg.mesh
+    wall = "" if m.wall_size_mm is None else f", {m.wall_size_mm:g} mm on the cavity walls"
+    what = f"{m.size_mm:g} mm P{m.order} tetrahedra{wall}"
+    if m == MeshSettings() and cfg.design in (None, SPADesign()):
+        return f"{what}, the default design's default mesh: {DEFAULT_MESH_ERROR}."
+    return (f"{what}; its discretisation error is not measured here (`spatwin "
+            "mesh-convergence` measures it at an angle).")

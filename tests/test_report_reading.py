@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from geometry import MeshSettings
 from studies.generalisation import CALIBRATED_FEA, REFERENCE_GAP
 from studies.report_header import data_note, header
 from studies.report_reading import reading_the_table, unseen_rmse
@@ -80,6 +81,10 @@ def test_the_header_says_data_profile_and_mode(quick):
     assert "source `bench`" in text and "experiment" not in text
     assert "- **Bench profile**: default: the nominal FEA warped the same way" in text
     assert "- **Mode**: QUICK. What quick mode cuts: the fixed ESN" in text
+    assert "- **FEA mesh**: 4 mm P2 tetrahedra, the default design's default mesh: within 2 %" \
+        in text and "5-7 % from the mesh limit at theta = 35 deg" in text
+    coarse = header(BENCH, dataclasses.replace(quick, mesh=MeshSettings(size_mm=6.0)))
+    assert "- **FEA mesh**: 6 mm P2 tetrahedra; its discretisation error is not measured" in coarse
     hard = header(dict(BENCH, bench_profile="hard"), dataclasses.replace(quick, mode="full"))
     assert "- **Bench profile**: hard: the default bench plus per-print variation" in hard
     assert "- **Mode**: FULL." in hard
