@@ -123,3 +123,13 @@ def test_cli_takes_a_cad_body(tmp_path, capsys):
     assert cli.main(["mesh-convergence", "--cad", str(msh), "--meshes", "12,9",
                      "--out", str(tmp_path / "m")]) == 2
     assert "keeps its own elements" in capsys.readouterr().err
+
+
+def test_the_default_series_refines_the_walls():
+    import argparse
+
+    from studies.commands import mesh_convergence
+
+    parser = argparse.ArgumentParser()
+    mesh_convergence.add_arguments(parser)
+    assert parser.parse_args(["--out", "o"]).meshes == [(4.0, None), (4.0, 2.83), (4.0, 2.0)]

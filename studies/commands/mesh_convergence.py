@@ -38,6 +38,9 @@ HELP = ("solve one actuator on a series of meshes: the change of the tip curve f
 
 log = logging.getLogger(__name__)
 
+#: The default series: the default 4 mm mesh, then its cavity walls at 2.83 and 2 mm.
+DEFAULT_SERIES = "4,4:2.83,4:2"
+
 
 def mesh_list(text: str) -> list[tuple[float, float | None]]:
     """Meshes ``SIZE[:WALL],...`` (mm, > 0): two or more, of distinct element sizes."""
@@ -74,10 +77,12 @@ def _label(mesh: tuple[float, float | None]) -> str:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from studies.curve_sweep import DEFAULT_CACHE_DIR
 
-    parser.add_argument("--meshes", type=mesh_list, required=True, metavar="SIZE[:WALL],...",
+    parser.add_argument("--meshes", type=mesh_list, default=DEFAULT_SERIES,
+                        metavar="SIZE[:WALL],...",
                         help="the series, mm: element size, optionally with the cavity walls' "
-                             "(e.g. 8,5.66,4 or 4,4:2.83,4:2); three or more for an error "
-                             "estimate")
+                             "(e.g. 8,5.66,4); three or more to judge convergence (default "
+                             f"{DEFAULT_SERIES}: the default mesh and its walls refined twice "
+                             "by sqrt 2, where a thin-walled actuator's error sits)")
     parser.add_argument("--theta", type=theta_deg, default=None,
                         help="chamber angle, deg (35..145; default: the design's, 90)")
     parser.add_argument("--pmax", type=positive_float, default=None,
