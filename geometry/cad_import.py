@@ -35,6 +35,7 @@ from geometry.meshing import (
     MESHER_VERSION,
     MeshSettings,
     _gmsh_model,
+    cavity_edge_length,
     generate_volume_mesh,
     mesh_meta,
 )
@@ -121,8 +122,10 @@ def import_cad(body: CADBody, settings: MeshSettings | None = None,
         with _gmsh_model("cad"):
             tags, volume_mm3 = (_load_step if body.kind == "step" else _load_stl)(body)
             if max_elements is not None:
-                check_volume_mesh_size(volume_mm3, settings.size_mm,
-                                       settings.wall_size_mm, max_elements)
+                edges = settings.edge_size_for(None)
+                length = 0.0 if edges is None else cavity_edge_length(tags)
+                check_volume_mesh_size(volume_mm3, settings.size_mm, settings.wall_size_mm,
+                                       max_elements, edge_size_mm=edges, edge_length_mm=length)
             shift_mm = _clamp_centre_mm(tags.clamp)
             mesh, min_sicn = generate_volume_mesh(tags, settings, None)
         mesh.points = mesh.points - shift_mm * 1e-3

@@ -24,6 +24,12 @@ def content_hash(obj: Any) -> str:
     str
         64 hex characters.
     """
-    payload = {"class": type(obj).__name__, "fields": dataclasses.asdict(obj)}
+    return fields_hash(type(obj).__name__, dataclasses.asdict(obj))
+
+
+def fields_hash(name: str, fields: dict[str, Any]) -> str:
+    """:func:`content_hash` of a class ``name`` with these ``fields`` (for a dataclass that
+    leaves an unset field out, so that the keys made before the field existed still hold)."""
+    payload = {"class": name, "fields": fields}
     text = json.dumps(payload, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import hashlib
 import logging
 import time
@@ -16,7 +17,7 @@ import numpy as np
 
 from geometry.cad import SolidTags, build_solid
 from geometry.design import SPADesign
-from geometry.hashing import content_hash
+from geometry.hashing import fields_hash
 from geometry.orientation import orient_facets_outward, orient_tets_positive
 from geometry.spamesh import SPAMesh
 from geometry.store import load_spamesh, save_spamesh
@@ -26,6 +27,10 @@ logger = logging.getLogger(__name__)
 #: Bumped whenever the CAD or meshing procedure changes what a cached mesh holds.
 MESHER_VERSION = 1
 
+#: Edge refinement (``MeshSettings.edge_size_mm``): the size grows by this many mm per mm of
+#: distance from the cavity's edges; the distance is sampled at this many points per curve.
+_EDGE_GRADING = 1.0
+_EDGE_SAMPLING = 200
 #: gmsh element type codes: (tetra, triangle) for order 1 and 2.
 _GMSH_TYPES = {1: (4, 2), 2: (11, 9)}
 #: gmsh tet10 node order -> VTK/meshio tetra10 (gmsh's last two edges are (3,2), (3,1)).
@@ -53,12 +58,22 @@ class MeshSettings:
         without the field, 131k with ``wall_size_mm=2`` (benchmarks/RESULTS.md).
     seed : int
         gmsh ``Mesh.RandomSeed``; equal settings give the same mesh.
+    edge_size_mm : float or None
+        Element size at the cavity's edges (every curve where two cavity faces meet: the
+        chambers' corners, the channel's and the inlet's rims), growing by 1 mm per mm of
+        distance up to ``size_mm`` (a gmsh distance/threshold field on the curves). The sharp
+        re-entrant edges are stress singularities: at theta = 35 deg the chambers' acute
+        corners make the tip's direction converge slowly under wall refinement alone, and
+        grading toward the edges is what converges (benchmarks/RESULTS.md). None or >= the
+        wall size: no edge refinement. Left out of :meth:`content_hash` when None, so meshes
+        and curves cached before this field existed keep their keys.
     """
 
     size_mm: float = 4.0
     order: int = 2
     wall_size_mm: float | None = None
     seed: int = 0
+    edge_size_mm: float | None = None
 
     def __post_init__(self) -> None:
         if isinstance(self.size_mm, bool) or not (0.0 < float(self.size_mm) < float("inf")):
@@ -67,24 +82,31 @@ class MeshSettings:
         if self.order not in (1, 2) or isinstance(self.order, bool):
             raise ValueError(f"order must be 1 or 2, got {self.order!r}")
         object.__setattr__(self, "order", int(self.order))
-        if self.wall_size_mm is not None:
-            if isinstance(self.wall_size_mm, bool) or not (
-                0.0 < float(self.wall_size_mm) < float("inf")
-            ):
-                raise ValueError(
-                    f"wall_size_mm must be None or finite and > 0, got {self.wall_size_mm!r}"
-                )
-            object.__setattr__(self, "wall_size_mm", float(self.wall_size_mm))
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+        for name in ("wall_size_mm", "edge_size_mm"):
+            value = getattr(self, name)
+            if value is not None:
+                if isinstance(value, bool) or not 0.0 < float(value) < float("inf"):
+                    raise ValueError(f"{name} must be None or finite and > 0, got {value!r}")
+                object.__setattr__(self, name, float(value))
 
     def wall_size_for(self, design: SPADesign) -> float:
         """Effective wall element size (mm) for ``design``, at most ``size_mm``."""
         return self.size_mm if self.wall_size_mm is None else min(self.wall_size_mm, self.size_mm)
 
+    def edge_size_for(self, design: SPADesign | None) -> float | None:
+        """Effective edge element size (mm), or None where it would not refine (>= the wall
+        size)."""
+        wall = self.wall_size_for(design)
+        return None if self.edge_size_mm is None or self.edge_size_mm >= wall else self.edge_size_mm
+
     def content_hash(self) -> str:
-        """Stable SHA-256 hex digest of the settings."""
-        return content_hash(self)
+        """Stable SHA-256 hex digest of the settings (``edge_size_mm`` only when set)."""
+        fields = dataclasses.asdict(self)
+        if self.edge_size_mm is None:
+            del fields["edge_size_mm"]
+        return fields_hash(type(self).__name__, fields)
 
 
 def cache_key(design: SPADesign, settings: MeshSettings) -> str:
@@ -171,18 +193,59 @@ def _set_options(design: SPADesign, settings: MeshSettings, tags: SolidTags) -> 
     opt("Mesh.MeshSizeFromCurvature", 0)
     opt("Mesh.SecondOrderLinear", 1)  # straight mid-edge nodes: P2 elements as valid as P1
     opt("Mesh.ElementOrder", 1)
+    sizes = []
     if wall < settings.size_mm:
-        field = gmsh.model.mesh.field
-        dist = field.add("Distance")
-        field.setNumbers(dist, "SurfacesList", list(tags.cavity))
-        field.setNumber(dist, "Sampling", 40)
-        thr = field.add("Threshold")
-        field.setNumber(thr, "InField", dist)
-        field.setNumber(thr, "SizeMin", wall)
-        field.setNumber(thr, "SizeMax", settings.size_mm)
-        field.setNumber(thr, "DistMin", 0.0)
-        field.setNumber(thr, "DistMax", settings.size_mm)
-        field.setAsBackgroundMesh(thr)
+        sizes.append(_threshold("SurfacesList", list(tags.cavity), 40, wall, settings.size_mm,
+                                settings.size_mm))
+    edge = settings.edge_size_for(design)
+    if edge is not None:
+        opt("Mesh.MeshSizeMin", edge)
+        sizes.append(_threshold("CurvesList", cavity_edges(tags), _EDGE_SAMPLING, edge,
+                                settings.size_mm, (settings.size_mm - edge) / _EDGE_GRADING))
+    if len(sizes) > 1:
+        both = gmsh.model.mesh.field.add("Min")
+        gmsh.model.mesh.field.setNumbers(both, "FieldsList", sizes)
+        sizes = [both]
+    if sizes:
+        gmsh.model.mesh.field.setAsBackgroundMesh(sizes[0])
+
+
+def _threshold(entities: str, tags: list[int], sampling: int, size_min: float,
+               size_max: float, dist_max: float) -> int:
+    """A gmsh threshold field: ``size_min`` at the entities (``"SurfacesList"`` or
+    ``"CurvesList"``), growing linearly to ``size_max`` at ``dist_max`` mm; its tag."""
+    field = gmsh.model.mesh.field
+    dist = field.add("Distance")
+    field.setNumbers(dist, entities, tags)
+    field.setNumber(dist, "Sampling", sampling)
+    thr = field.add("Threshold")
+    field.setNumber(thr, "InField", dist)
+    field.setNumber(thr, "SizeMin", size_min)
+    field.setNumber(thr, "SizeMax", size_max)
+    field.setNumber(thr, "DistMin", 0.0)
+    field.setNumber(thr, "DistMax", dist_max)
+    return thr
+
+
+def cavity_edges(tags: SolidTags) -> list[int]:
+    """The curves bounding the cavity's faces (gmsh tags; the model must be synchronised)."""
+    return sorted({abs(c) for s in tags.cavity
+                   for _, c in gmsh.model.getBoundary([(2, s)], oriented=False)})
+
+
+def cavity_edge_length(tags: SolidTags) -> float:
+    """Total length of :func:`cavity_edges`, in the model's units: OpenCASCADE curves by
+    their exact length, discrete ones (an STL's) by their line segments."""
+    total = 0.0
+    for c in cavity_edges(tags):
+        if gmsh.model.getType(1, c) != "Discrete curve":
+            total += gmsh.model.occ.getMass(1, c)
+            continue
+        _, _, nodes = gmsh.model.mesh.getElements(1, c)
+        for pair in np.concatenate(nodes or [[]]).astype(np.int64).reshape(-1, 2):
+            a, b = (gmsh.model.mesh.getNode(int(t))[0] for t in pair)
+            total += float(np.linalg.norm(np.subtract(a, b)))
+    return total
 
 
 
@@ -210,6 +273,7 @@ def mesh_meta(mesh: meshio.Mesh, min_sicn: float, t0: float, settings: MeshSetti
         "min_sicn": float(min_sicn),
         "mesh_time_s": time.perf_counter() - t0,
         "wall_size_mm": settings.wall_size_for(design if isinstance(design, SPADesign) else None),
+        "edge_size_mm": settings.edge_size_for(design if isinstance(design, SPADesign) else None),
         "gmsh_version": gmsh.__version__,
         "mesher_version": MESHER_VERSION,
         "design_hash": design.content_hash(),

@@ -83,7 +83,8 @@ def fea_line(cfg: GeneralisationConfig) -> str:
 
     m = cfg.mesh
     wall = "" if m.wall_size_mm is None else f", {m.wall_size_mm:g} mm on the cavity walls"
-    what = f"{m.size_mm:g} mm P{m.order} tetrahedra{wall}"
+    edge = "" if m.edge_size_mm is None else f", {m.edge_size_mm:g} mm at the cavity's edges"
+    what = f"{m.size_mm:g} mm P{m.order} tetrahedra{wall}{edge}"
     if m == MeshSettings() and cfg.design in (None, SPADesign()):
         return f"{what}, the default design's default mesh: {DEFAULT_MESH_ERROR}."
     return (f"{what}; its discretisation error is not measured here (`spatwin "

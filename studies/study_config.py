@@ -26,7 +26,7 @@ FEA settings and how to run (``studies/configs/`` ships ``paper.toml``, ``quick.
     base = "my-spa.json"               # a design file or a preset of geometry.presets
     length_mm = 160.0                  # any field of geometry.SPADesign but theta_deg
     [fea]
-    mesh_size_mm = 4.0                 # also wall_size_mm, order, cache_dir
+    mesh_size_mm = 4.0                 # also wall_size_mm, edge_size_mm, order, cache_dir
     material = "TPU_95A"               # a preset of fea.presets, or "fits.json:NAME"
     solver = { rtol = 1e-5 }           # any field of fea.SolverSettings
     [run]
@@ -67,7 +67,8 @@ _SECTIONS = {
     "protocol": {"kind", "n"},
     "models": None,  # an array of tables, checked entry by entry
     "design": None,  # a design spec (string) or a table, checked by _design
-    "fea": {"mesh_size_mm", "wall_size_mm", "order", "material", "cache_dir", "solver"},
+    "fea": {"mesh_size_mm", "wall_size_mm", "edge_size_mm", "order", "material", "cache_dir",
+            "solver"},
     "run": {"seeds", "workers", "dask", "model_cache", "progress"},
 }
 _MODEL_KEYS = {"name", "kind", "params", "ensemble"}
@@ -179,8 +180,11 @@ def _fea(w: _Where, fea: dict) -> dict:
                    ok=lambda v: v > 0)
     wall = w.value(fea, "wall_size_mm", "fea", num, "a number > 0 (mm)", mesh.wall_size_mm,
                    ok=lambda v: v > 0)
+    edge = w.value(fea, "edge_size_mm", "fea", num, "a number > 0 (mm)", mesh.edge_size_mm,
+                   ok=lambda v: v > 0)
     order = w.value(fea, "order", "fea", int, "1 or 2", mesh.order, ok=lambda v: v in (1, 2))
-    out = {"mesh": dataclasses.replace(mesh, size_mm=size, wall_size_mm=wall, order=order),
+    out = {"mesh": dataclasses.replace(mesh, size_mm=size, wall_size_mm=wall, edge_size_mm=edge,
+                                       order=order),
            "cache_dir": w.value(fea, "cache_dir", "fea", str, "a folder path", None)}
     solver = dataclasses.replace(solver, order=order, mixed=order == 2)
     given = w.table(fea.get("solver", {}), "[fea] solver")

@@ -95,7 +95,9 @@ def test_cli_writes_the_study_and_resumes_from_the_cache(tmp_path, capsys):
 
 @pytest.mark.parametrize("meshes, needle", [("4", "at least two meshes"),
                                             ("4,4:4", "same element size"),
-                                            ("4,x", "SIZE[:WALL]"), ("4,2:0", "SIZE[:WALL]")])
+                                            ("4,x", "SIZE[:WALL[:EDGE]]"),
+                                            ("4,2:0", "SIZE[:WALL[:EDGE]]"),
+                                            ("4,4:2:1:1", "SIZE[:WALL[:EDGE]]")])
 def test_cli_refuses_a_bad_series_in_one_line(tmp_path, capsys, meshes, needle):
     assert cli.main(["mesh-convergence", "--meshes", meshes, "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()

@@ -118,18 +118,31 @@ def dask_address(text: str) -> str:
 
 def add_mesh_arguments(parser: argparse.ArgumentParser, *, order_default: int | None = None,
                        wall: bool = True) -> None:
-    """``--mesh-size``, ``--wall-size``, ``--order`` and ``--max-elements`` of the FEA mesh."""
+    """``--mesh-size``, ``--wall-size``, ``--edge-size``, ``--order`` and ``--max-elements``
+    of the FEA mesh (see `mesh_from_args`)."""
     parser.add_argument("--mesh-size", type=positive_float, default=None,
                         help="element size, mm (default: geometry.MeshSettings)")
     if wall:
         parser.add_argument("--wall-size", type=positive_float, default=None,
                             help="element size on the cavity walls, mm")
+        parser.add_argument("--edge-size", type=positive_float, default=None,
+                            help="element size at the cavity's edges (the chambers' corners), "
+                                 "growing 1 mm per mm away from them; what converges a "
+                                 "slanted design (geometry.MeshSettings.edge_size_mm)")
     parser.add_argument("--order", type=int, choices=(1, 2), default=order_default,
                         help="element order (1: pure displacement, locks; 2: mixed u-p, the "
                              "accurate default)")
     parser.add_argument("--max-elements", type=positive_int, default=DEFAULT_MAX_ELEMENTS,
                         help="refuse meshes estimated above this many tetrahedra "
                              f"(default {DEFAULT_MAX_ELEMENTS})")
+
+
+def mesh_from_args(args: argparse.Namespace, mesh):
+    """``mesh`` (a :class:`geometry.MeshSettings`) with the ``--mesh-size``, ``--wall-size``
+    and ``--edge-size`` that were given."""
+    given = {field: getattr(args, flag, None) for flag, field in (
+        ("mesh_size", "size_mm"), ("wall_size", "wall_size_mm"), ("edge_size", "edge_size_mm"))}
+    return dataclasses.replace(mesh, **{k: v for k, v in given.items() if v is not None})
 
 
 def add_design_arguments(parser: argparse.ArgumentParser) -> None:

@@ -91,7 +91,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 _DATA_OPTIONS = ("thetas", "curve_thetas", "seed", "sequence_seed", "n_sequences", "n_steps",
-                 "n_test", "n_test_steps", "mesh_size", "wall_size", "order")
+                 "n_test", "n_test_steps", "mesh_size", "wall_size", "edge_size", "order")
 
 
 def _command(args: argparse.Namespace) -> str:

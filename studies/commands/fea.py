@@ -22,6 +22,7 @@ from studies.commands._args import (
     add_mesh_arguments,
     design_from_args,
     finite_float,
+    mesh_from_args,
     positive_float,
     positive_int,
     theta_deg,
@@ -129,7 +130,6 @@ def _plot(curve, path: Path) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import dataclasses
 
     import numpy as np
 
@@ -148,18 +148,15 @@ def run(args: argparse.Namespace) -> int:
     material, material_info = load_material(material_spec(args))
     body_force = _body_force(args, material_info)
     body = cad_body_from_args(args)
-    mesh = MeshSettings(order=args.order)  # the mesh's order is the solver's
-    if args.mesh_size is not None:
-        mesh = dataclasses.replace(mesh, size_mm=args.mesh_size)
-    if args.wall_size is not None:
-        mesh = dataclasses.replace(mesh, wall_size_mm=args.wall_size)
+    mesh = mesh_from_args(args, MeshSettings(order=args.order))  # the mesh's order: the solver's
     solver = SolverSettings(order=args.order, mixed=args.order == 2,
                             linear_solver=args.linear_solver)
     pressures = curve_pressures_mpa(args.pmax, args.pmax / args.steps)
     if body is None:
         design = design_from_args(args, theta=args.theta)
         check_pressure(args.pmax, design, material, flag="--pmax")
-        check_mesh_size(design, mesh.size_mm, mesh.wall_size_mm, args.max_elements)
+        check_mesh_size(design, mesh.size_mm, mesh.wall_size_mm, args.max_elements,
+                        edge_size_mm=mesh.edge_size_mm)
         spa = mesh_design(design, mesh, cache_dir=args.mesh_cache)
     else:  # no parametric walls to bound --pmax by: the solver reports where it stops
         from geometry.cad_import import import_cad

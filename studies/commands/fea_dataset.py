@@ -14,6 +14,7 @@ from studies.commands._args import (
     angle_list,
     dask_address,
     design_from_args,
+    mesh_from_args,
     positive_float,
     positive_int,
 )
@@ -63,16 +64,14 @@ def fea_settings(args: argparse.Namespace, mesh=None, solver=None, *, design=Non
 
     mesh = MeshSettings() if mesh is None else mesh
     solver = SolverSettings() if solver is None else solver
-    if args.mesh_size is not None:
-        mesh = dataclasses.replace(mesh, size_mm=args.mesh_size)
-    if getattr(args, "wall_size", None) is not None:
-        mesh = dataclasses.replace(mesh, wall_size_mm=args.wall_size)
+    mesh = mesh_from_args(args, mesh)
     if args.order is not None:
         mesh = dataclasses.replace(mesh, order=args.order)
         solver = dataclasses.replace(solver, order=args.order, mixed=args.order == 2)
     max_elements = getattr(args, "max_elements", DEFAULT_MAX_ELEMENTS)
     design = SPADesign() if design is None else design
-    check_mesh_size(design, mesh.size_mm, mesh.wall_size_mm, max_elements)
+    check_mesh_size(design, mesh.size_mm, mesh.wall_size_mm, max_elements,
+                    edge_size_mm=mesh.edge_size_mm)
     return mesh, solver
 
 

@@ -4,7 +4,6 @@ STL/VTU/MSH and a PNG."""
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 
 from geometry import (
@@ -19,6 +18,7 @@ from studies.commands._args import (
     add_design_arguments,
     add_mesh_arguments,
     design_from_args,
+    mesh_from_args,
     theta_deg,
 )
 from studies.commands._cad_args import add_cad_arguments, cad_body_from_args
@@ -50,14 +50,13 @@ def run(args: argparse.Namespace) -> int:
         check_writable(path, flag="--out")
     if args.cache_dir is not None:
         check_writable(args.cache_dir, flag="--cache-dir", folder=True)
-    settings = MeshSettings(order=args.order, wall_size_mm=args.wall_size, seed=args.seed)
-    if args.mesh_size is not None:
-        settings = dataclasses.replace(settings, size_mm=args.mesh_size)
+    settings = mesh_from_args(args, MeshSettings(order=args.order, seed=args.seed))
     body = cad_body_from_args(args)
     if body is not None:
         return _run_cad(args, body, settings)
     design = design_from_args(args, theta=args.theta)
-    check_mesh_size(design, settings.size_mm, settings.wall_size_mm, args.max_elements)
+    check_mesh_size(design, settings.size_mm, settings.wall_size_mm, args.max_elements,
+                    edge_size_mm=settings.edge_size_mm)
     spa = mesh_design(design, settings, cache_dir=args.cache_dir)
     paths = _write(spa, args.out)
     print(f"design {design.content_hash()[:12]}  theta {design.theta_deg:g} deg")

@@ -1,11 +1,12 @@
 """``spatwin mesh-convergence``: is the mesh fine enough? One curve on a series of meshes.
 
-Solves the same actuator 0 -> p_max on each mesh of ``--meshes`` (``SIZE`` or
-``SIZE:WALL`` in mm, as ``--mesh-size`` / ``--wall-size`` of ``spatwin fea``), coarse to fine,
+Solves the same actuator 0 -> p_max on each mesh of ``--meshes`` (``SIZE``, ``SIZE:WALL`` or
+``SIZE:WALL:EDGE`` in mm, as ``--mesh-size`` / ``--wall-size`` / ``--edge-size`` of ``spatwin
+fea``), coarse to fine,
 and reports how much the tip travel changes from mesh to mesh at every pressure level and,
 with three or more meshes in the asymptotic range, each mesh's estimated error against the
 extrapolated limit (`fea.convergence`). The element size the analysis uses is the smallest
-nominal one of a mesh (the wall size where given: the walls are what a series refines).
+nominal one of a mesh (the wall or edge size where given: what a series refines).
 
 Every curve is cached by content hash (`fea.curve.response_curve`, ``--cache-dir``): an
 interrupted study resumes where it stopped, and a mesh already solved by ``spatwin
@@ -42,8 +43,11 @@ log = logging.getLogger(__name__)
 DEFAULT_SERIES = "4,4:2.83,4:2"
 
 
-def mesh_list(text: str) -> list[tuple[float, float | None]]:
-    """Meshes ``SIZE[:WALL],...`` (mm, > 0): two or more, of distinct element sizes."""
+Mesh = tuple[float, float | None, float | None]  # (size, wall, edge) mm
+
+
+def mesh_list(text: str) -> list[Mesh]:
+    """Meshes ``SIZE[:WALL[:EDGE]],...`` (mm, > 0): two or more, of distinct element sizes."""
     meshes = []
     for item in text.split(","):
         parts = item.strip().split(":")
@@ -51,38 +55,41 @@ def mesh_list(text: str) -> list[tuple[float, float | None]]:
             values = [positive_float(v) for v in parts]
         except argparse.ArgumentTypeError:
             values = []
-        if len(values) not in (1, 2) or len(parts) != len(values):
+        if len(values) not in (1, 2, 3) or len(parts) != len(values):
             raise argparse.ArgumentTypeError(
-                f"expected meshes SIZE[:WALL] in mm separated by commas (e.g. 8,5.66,4 or "
-                f"4,4:2.83,4:2), got {item.strip()!r} in {text!r}")
-        meshes.append((values[0], values[1] if len(values) == 2 else None))
+                f"expected meshes SIZE[:WALL[:EDGE]] in mm separated by commas (e.g. 8,5.66,4 "
+                f"or 4,4:2.83,4:2 or 4:2:1,4:2:0.7), got {item.strip()!r} in {text!r}")
+        values += [None] * (3 - len(values))
+        meshes.append(tuple(values))
     if len(meshes) < 2:
         raise argparse.ArgumentTypeError(f"a series needs at least two meshes, got {text!r}")
     sizes = [_element_size(m) for m in meshes]
     if len(set(sizes)) != len(sizes):
         raise argparse.ArgumentTypeError(
-            f"two meshes of {text!r} have the same element size (the smaller of SIZE and "
-            "WALL): give each mesh a different one")
+            f"two meshes of {text!r} have the same element size (the smallest of SIZE, WALL "
+            "and EDGE): give each mesh a different one")
     return meshes
 
 
-def _element_size(mesh: tuple[float, float | None]) -> float:
-    return mesh[0] if mesh[1] is None else min(mesh)
+def _element_size(mesh: Mesh) -> float:
+    return min(v for v in mesh if v is not None)
 
 
-def _label(mesh: tuple[float, float | None]) -> str:
-    return f"{mesh[0]:g}" if mesh[1] is None else f"{mesh[0]:g}:{mesh[1]:g}"
+def _label(mesh: Mesh) -> str:
+    return ":".join(f"{v:g}" for v in mesh if v is not None)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from studies.curve_sweep import DEFAULT_CACHE_DIR
 
     parser.add_argument("--meshes", type=mesh_list, default=DEFAULT_SERIES,
-                        metavar="SIZE[:WALL],...",
+                        metavar="SIZE[:WALL[:EDGE]],...",
                         help="the series, mm: element size, optionally with the cavity walls' "
-                             "(e.g. 8,5.66,4); three or more to judge convergence (default "
-                             f"{DEFAULT_SERIES}: the default mesh and its walls refined twice "
-                             "by sqrt 2, where a thin-walled actuator's error sits)")
+                             "and the cavity edges' (e.g. 8,5.66,4); three or more to judge "
+                             f"convergence (default {DEFAULT_SERIES}: the default mesh and its "
+                             "walls refined twice by sqrt 2, where a thin-walled actuator's "
+                             "error sits; at slanted angles the chambers' sharp corners need "
+                             "an edge series, e.g. 4:2:1.41,4:2:1,4:2:0.7)")
     parser.add_argument("--theta", type=theta_deg, default=None,
                         help="chamber angle, deg (35..145; default: the design's, 90)")
     parser.add_argument("--pmax", type=positive_float, default=None,
@@ -127,14 +134,16 @@ def run(args: argparse.Namespace) -> int:
     material, material_info = load_material(material_spec(args))
     body = cad_body_from_args(args)
     meshes = sorted(args.meshes, key=_element_size, reverse=True)  # coarse to fine
-    settings = [MeshSettings(size_mm=s, wall_size_mm=w, order=args.order) for s, w in meshes]
+    settings = [MeshSettings(size_mm=s, wall_size_mm=w, edge_size_mm=e, order=args.order)
+                for s, w, e in meshes]
     mesh_cache = args.cache_dir / "meshes"  # where `response_curve` looks for them
     if body is None:
         subject = design_from_args(args, theta=args.theta)
         check_pressure(p_max, subject, material, flag="--pmax")
         what = f"theta = {subject.theta_deg:g} deg"
         for m in settings:  # every mesh checked before the first is solved
-            check_mesh_size(subject, m.size_mm, m.wall_size_mm, args.max_elements)
+            check_mesh_size(subject, m.size_mm, m.wall_size_mm, args.max_elements,
+                            edge_size_mm=m.edge_size_mm)
     elif body.kind == "msh":
         raise UsageError(f"--cad {body.path}: a .msh keeps its own elements, so it cannot be "
                          "meshed at the sizes of --meshes; give the STEP or STL it came from")
