@@ -235,7 +235,7 @@ def blocked_force(spa, material: MooneyRivlin, pressures_pa: ArrayLike,
     meta = {
         "design": asdict(design) if design is not None else None,
         "material": material.to_dict(),
-        "mesh": asdict(mesh_settings) if mesh_settings is not None else None,
+        "mesh": mesh_settings.to_dict() if mesh_settings is not None else None,
         "mesh_meta": {k: v for k, v in getattr(spa, "meta", {}).items() if k != "cache_hit"},
         "solver": settings.to_dict(),
         "hold": hold,

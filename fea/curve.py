@@ -215,7 +215,7 @@ def curve_from_result(design, result, material: MooneyRivlin, mesh, solver: Solv
         "key": key,
         "design": asdict(design),
         "material": material.to_dict(),
-        "mesh": asdict(mesh),
+        "mesh": mesh.to_dict(),
         "mesh_meta": {k: v for k, v in (mesh_meta or {}).items() if k != "cache_hit"},
         "solver": solver.to_dict(),
         "stats": {"n_dofs": result.n_dofs, "newton_iterations": result.newton_iterations,

@@ -101,12 +101,17 @@ class MeshSettings:
         wall = self.wall_size_for(design)
         return None if self.edge_size_mm is None or self.edge_size_mm >= wall else self.edge_size_mm
 
-    def content_hash(self) -> str:
-        """Stable SHA-256 hex digest of the settings (``edge_size_mm`` only when set)."""
+    def to_dict(self) -> dict:
+        """The fields as plain data, ``edge_size_mm`` only when set (so files and keys made
+        before it existed read the same)."""
         fields = dataclasses.asdict(self)
         if self.edge_size_mm is None:
             del fields["edge_size_mm"]
-        return fields_hash(type(self).__name__, fields)
+        return fields
+
+    def content_hash(self) -> str:
+        """Stable SHA-256 hex digest of :meth:`to_dict`."""
+        return fields_hash(type(self).__name__, self.to_dict())
 
 
 def cache_key(design: SPADesign, settings: MeshSettings) -> str:
@@ -248,7 +253,6 @@ def cavity_edge_length(tags: SolidTags) -> float:
     return total
 
 
-
 def generate_volume_mesh(tags: SolidTags, settings: MeshSettings,
                          design: SPADesign | None) -> tuple[meshio.Mesh, float]:
     """Mesh the solid in the current gmsh model; ``(mesh in metres, min SICN)``.
@@ -265,15 +269,16 @@ def generate_volume_mesh(tags: SolidTags, settings: MeshSettings,
 def mesh_meta(mesh: meshio.Mesh, min_sicn: float, t0: float, settings: MeshSettings,
               design) -> dict:
     """The metadata every mesh carries: counts, quality, time since ``t0`` (s), versions and
-    the hashes of ``design`` (an `SPADesign` or any body with ``content_hash()``) and settings."""
-    return {
+    the hashes of ``design`` (an `SPADesign` or any body with ``content_hash()``) and settings,
+    and ``edge_size_mm`` where the edges were refined."""
+    edge = settings.edge_size_for(design if isinstance(design, SPADesign) else None)
+    return ({} if edge is None else {"edge_size_mm": edge}) | {
         "n_nodes": int(len(mesh.points)),
         "n_tets": int(len(mesh.cells[0].data)),
         "n_facets": int(len(mesh.cells[1].data)),
         "min_sicn": float(min_sicn),
         "mesh_time_s": time.perf_counter() - t0,
         "wall_size_mm": settings.wall_size_for(design if isinstance(design, SPADesign) else None),
-        "edge_size_mm": settings.edge_size_for(design if isinstance(design, SPADesign) else None),
         "gmsh_version": gmsh.__version__,
         "mesher_version": MESHER_VERSION,
         "design_hash": design.content_hash(),

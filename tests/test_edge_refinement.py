@@ -58,7 +58,7 @@ def _shortest_edges_mm(spa) -> np.ndarray:
 
 def test_elements_at_the_cavity_edges_are_graded_to_the_edge_size(meshes):
     design, plain, edged = meshes
-    assert edged.meta["edge_size_mm"] == 3.0 and plain.meta["edge_size_mm"] is None
+    assert edged.meta["edge_size_mm"] == 3.0 and "edge_size_mm" not in plain.meta
     assert edged.meta["n_tets"] > 2 * plain.meta["n_tets"]
     short_plain, short = _shortest_edges_mm(plain), _shortest_edges_mm(edged)
     assert np.median(short) < 0.8 * np.median(short_plain)

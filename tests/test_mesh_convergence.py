@@ -134,4 +134,5 @@ def test_the_default_series_refines_the_walls():
 
     parser = argparse.ArgumentParser()
     mesh_convergence.add_arguments(parser)
-    assert parser.parse_args(["--out", "o"]).meshes == [(4.0, None), (4.0, 2.83), (4.0, 2.0)]
+    assert parser.parse_args(["--out", "o"]).meshes == [(4.0, None, None), (4.0, 2.83, None),
+                                                        (4.0, 2.0, None)]

@@ -204,7 +204,7 @@ def run(args: argparse.Namespace) -> int:
                              design_ids=design_ids, profile=args.bench_profile)
     meta["sequences"] = {"n_sequences": args.n_sequences, "n_steps": args.n_steps,
                          "seed": args.sequence_seed}
-    meta["fea"] = {"mesh": dataclasses.asdict(mesh), "solver": dataclasses.asdict(solver),
+    meta["fea"] = {"mesh": mesh.to_dict(), "solver": dataclasses.asdict(solver),
                    "curves": {f"{t:g}": getattr(c, "meta", {}) for t, c in sweep.curves.items()}}
     if args.material != "TPU_95A" or design != SPADesign():  # the default's stays bit for bit
         meta["fea"] = {"design": dataclasses.asdict(design), "material": material.to_dict(),
