@@ -24,10 +24,12 @@ if TYPE_CHECKING:
 __all__ = ["DEFAULT_MESH_ERROR", "PROFILES", "bench_profile", "data_note", "fea_line", "header"]
 
 #: The default design's default mesh against finer ones (`spatwin mesh-convergence`,
-#: benchmarks/RESULTS.md "Mesh convergence as a command").
+#: benchmarks/RESULTS.md "Mesh convergence as a command" and "Edge refinement converges the
+#: slanted design").
 DEFAULT_MESH_ERROR = ("within 2 % of every finer mesh at theta = 90 deg (0.2-0.6 MPa), but "
-                      "about 5-7 % from the mesh limit at theta = 35 deg (0.5-0.6 MPa: the tip's "
-                      "direction; sharp chamber corners), and so at 145 deg")
+                      "3.4-6.5 % (0.1-0.6 MPa) from an edge-graded series converged within "
+                      "0.7 % at theta = 35 deg (the tip's direction: the sharp chamber "
+                      "corners), and so at 145 deg")
 
 #: What each bench profile builds into its recordings (the header says it).
 PROFILES = {

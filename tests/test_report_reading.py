@@ -82,7 +82,7 @@ def test_the_header_says_data_profile_and_mode(quick):
     assert "- **Bench profile**: default: the nominal FEA warped the same way" in text
     assert "- **Mode**: QUICK. What quick mode cuts: the fixed ESN" in text
     assert "- **FEA mesh**: 4 mm P2 tetrahedra, the default design's default mesh: within 2 %" \
-        in text and "5-7 % from the mesh limit at theta = 35 deg" in text
+        in text and "3.4-6.5 % (0.1-0.6 MPa) from an edge-graded series" in text
     coarse = header(BENCH, dataclasses.replace(quick, mesh=MeshSettings(size_mm=6.0)))
     assert "- **FEA mesh**: 6 mm P2 tetrahedra; its discretisation error is not measured" in coarse
     hard = header(dict(BENCH, bench_profile="hard"), dataclasses.replace(quick, mode="full"))
