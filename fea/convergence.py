@@ -128,7 +128,8 @@ class MeshConvergence:
         if self.drifting:
             return (f"{finest}; DRIFTING at {levels('drifting')}: the finer meshes keep moving "
                     "the tip the same way without settling into a regular order, so no error "
-                    "is estimated; refine further, or where the error sits.")
+                    "is estimated; refine further, or where the error sits (sharp chamber "
+                    "corners: grade the cavity's edges, SIZE:WALL:EDGE meshes).")
         i = self.converged_mesh(tolerance)
         if self.asymptotic:
             err = self.error.max(axis=1)
