@@ -65,8 +65,8 @@ class MeshSettings:
         re-entrant edges are stress singularities: at theta = 35 deg the chambers' acute
         corners make the tip's direction converge slowly under wall refinement alone, and
         grading toward the edges is what converges (benchmarks/RESULTS.md). None or >= the
-        wall size: no edge refinement. Left out of :meth:`content_hash` when None, so meshes
-        and curves cached before this field existed keep their keys.
+        wall size: no edge refinement. Left out of :meth:`to_dict` and :meth:`content_hash`
+        when None, so meshes, curves and files made before this field existed read the same.
     """
 
     size_mm: float = 4.0
