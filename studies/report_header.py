@@ -28,8 +28,8 @@ __all__ = ["DEFAULT_MESH_ERROR", "PROFILES", "bench_profile", "data_note", "fea_
 #: slanted design").
 DEFAULT_MESH_ERROR = ("within 2 % of every finer mesh at theta = 90 deg (0.2-0.6 MPa), but "
                       "3.4-6.5 % (0.1-0.6 MPa) from an edge-graded series converged within "
-                      "0.7 % at theta = 35 deg (the tip's direction: the sharp chamber "
-                      "corners), and so at 145 deg")
+                      "0.7 % at theta = 35 deg, and 4.0-7.1 % at 145 deg (the tip's direction: "
+                      "the sharp chamber corners)")
 
 #: What each bench profile builds into its recordings (the header says it).
 PROFILES = {
