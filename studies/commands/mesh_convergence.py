@@ -274,7 +274,8 @@ def _plot(path, labels, curves, report, tolerance_pct, what) -> None:
     n = len(labels) if report.asymptotic else len(labels) - 1
     ax3.bar(labels[:n], 100 * value[:n].max(axis=1), color="0.6")
     ax3.axhline(tolerance_pct, color="k", ls="--", lw=1, label=f"{tolerance_pct:g} %")
-    ax3.set(title=title, xlabel="mesh (SIZE[:WALL] mm)", ylabel="largest over the levels (%)")
+    ax3.set(title=title, xlabel="mesh (SIZE[:WALL[:EDGE]] mm)",
+            ylabel="largest over the levels (%)")
     ax3.legend(fontsize=8)
     for ax in (ax1, ax2, ax3):
         ax.grid(True, alpha=0.4)
