@@ -41,8 +41,8 @@ def estimate_n_tets(design: SPADesign, size_mm: float, wall_size_mm: float | Non
     """Estimated tetrahedra of ``design`` meshed at ``size_mm`` (``wall_size_mm`` on the
     cavity walls and ``edge_size_mm`` at the cavity's edges, if finer), from the CAD body
     volume and, with edge refinement, the cavity's edge length (see module doc)."""
-    length = 0.0 if edge_size_mm is None else cavity_edge_length_mm(design)
-    return _n_tets(cad_body_volume_mm3(design), size_mm, wall_size_mm, edge_size_mm, length)
+    return _n_tets(cad_body_volume_mm3(design), size_mm, wall_size_mm, edge_size_mm,
+                   _edge_length_mm(design, size_mm, wall_size_mm, edge_size_mm))
 
 
 def cavity_edge_length_mm(design: SPADesign) -> float:
@@ -55,11 +55,24 @@ def cavity_edge_length_mm(design: SPADesign) -> float:
         return cavity_edge_length(build_solid(design))
 
 
+def _refines(size_mm: float, wall_size_mm: float | None, edge_size_mm: float | None) -> bool:
+    """Whether the edge size is below the wall size (as `MeshSettings.edge_size_for`)."""
+    h = size_mm if wall_size_mm is None else min(size_mm, wall_size_mm)
+    return edge_size_mm is not None and edge_size_mm < h
+
+
+def _edge_length_mm(design: SPADesign, size_mm: float, wall_size_mm: float | None,
+                    edge_size_mm: float | None) -> float:
+    """The cavity's edge length where the edges are refined, else 0 (no gmsh build)."""
+    refined = _refines(size_mm, wall_size_mm, edge_size_mm)
+    return cavity_edge_length_mm(design) if refined else 0.0
+
+
 def _n_tets(volume_mm3: float, size_mm: float, wall_size_mm: float | None,
             edge_size_mm: float | None = None, edge_length_mm: float = 0.0) -> float:
     h = size_mm if wall_size_mm is None else min(size_mm, wall_size_mm)
     n = volume_mm3 / (_TET_VOLUME_PER_H3 * h**3)
-    if edge_size_mm is not None and edge_size_mm < h:
+    if _refines(size_mm, wall_size_mm, edge_size_mm):
         e = edge_size_mm
         per_mm = 2.0 * math.pi / _TET_VOLUME_PER_H3 * (
             1 / (2 * e) - 1 / size_mm + e / (2 * size_mm**2))
@@ -75,10 +88,10 @@ def check_mesh_size(design: SPADesign, size_mm: float, wall_size_mm: float | Non
     ``override`` names the setting that raises the limit (in the message). Returns the
     estimate.
     """
-    length = 0.0 if edge_size_mm is None else cavity_edge_length_mm(design)
-    return check_volume_mesh_size(cad_body_volume_mm3(design), size_mm, wall_size_mm,
-                                  max_elements, override=override, edge_size_mm=edge_size_mm,
-                                  edge_length_mm=length)
+    return check_volume_mesh_size(
+        cad_body_volume_mm3(design), size_mm, wall_size_mm, max_elements, override=override,
+        edge_size_mm=edge_size_mm,
+        edge_length_mm=_edge_length_mm(design, size_mm, wall_size_mm, edge_size_mm))
 
 
 def check_volume_mesh_size(volume_mm3: float, size_mm: float, wall_size_mm: float | None,
@@ -90,7 +103,7 @@ def check_volume_mesh_size(volume_mm3: float, size_mm: float, wall_size_mm: floa
     n = _n_tets(volume_mm3, size_mm, wall_size_mm, edge_size_mm, edge_length_mm)
     if n > max_elements:
         h = size_mm if wall_size_mm is None else min(size_mm, wall_size_mm)
-        if edge_size_mm is not None and edge_size_mm < h:
+        if _refines(size_mm, wall_size_mm, edge_size_mm):
             raise MeshTooLargeError(
                 f"edge size {edge_size_mm:g} mm gives about {n:.3g} tetrahedra, above the "
                 f"limit of {max_elements:,} (meshing and solving would run for a long time and "
