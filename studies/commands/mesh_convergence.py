@@ -2,11 +2,11 @@
 
 Solves the same actuator 0 -> p_max on each mesh of ``--meshes`` (``SIZE``, ``SIZE:WALL`` or
 ``SIZE:WALL:EDGE`` in mm, as ``--mesh-size`` / ``--wall-size`` / ``--edge-size`` of ``spatwin
-fea``), coarse to fine,
-and reports how much the tip travel changes from mesh to mesh at every pressure level and,
-with three or more meshes in the asymptotic range, each mesh's estimated error against the
-extrapolated limit (`fea.convergence`). The element size the analysis uses is the smallest
-nominal one of a mesh (the wall or edge size where given: what a series refines).
+fea``), coarse to fine, and reports how much the tip travel changes from mesh to mesh at
+every pressure level and, with three or more meshes in the asymptotic range, each mesh's
+estimated error against the extrapolated limit (`fea.convergence`). The element size the
+analysis uses is the smallest nominal one of a mesh (the wall or edge size where given: what
+a series refines).
 
 Every curve is cached by content hash (`fea.curve.response_curve`, ``--cache-dir``): an
 interrupted study resumes where it stopped, and a mesh already solved by ``spatwin
