@@ -8,15 +8,19 @@ of the training sequences, exactly as the study's ``ensemble`` option does
 ``calibration="new-group"``: a 5-fold CV by sequence's within-print error, the printed
 angles' print spread against the calibrated dynamic FEA (:mod:`studies.print_spread`) with
 Student's t, and the interpolation error that leaving out each interior printed angle (60,
-120 deg) shows beyond those two, in quadrature per axis, the camera noise of the data's
+120 deg) shows beyond those two, per unit of the gap geometry (theta - a)(b - theta)
+between the printed angles around a test angle (:func:`esn.conformal.gap_geometry`), in
+quadrature per axis, the camera noise of the data's
 metadata removed; :mod:`esn.conformal`). It then predicts the 16 test pressure sequences at
 the 19 angles never printed (40..140 every 5, not 60 or 120) and is scored against the
 bench's noise-free truth there: the share of points inside the interval per axis (the
 acceptance asks 85-95 %) and over the three axes' points together (pooled), the mean width,
 and the mean's RMSE. Beside the kept interval, parts of it are scored from the same
-ensemble: the k-fold term alone, the k-fold and print terms, and the previous sessions' rule
-(the larger of the k-fold and interior factors on ``s + s0``, no print term); ``s + s0`` at
-a test point is recovered from the kept half-width, ``sqrt(half^2 - b^2) / q``.
+ensemble: the k-fold term alone, the k-fold and print terms, and the kept rule as it was
+before the gap geometry (its interpolation factor from the same interior folds, constant
+over the angles); ``s + s0`` at
+a test point is recovered from the kept half-width, ``sqrt((half^2 - b^2) / (q^2 + kappa^2
+G))``.
 
 Budgets are the quick study's (``studies/configs/quick.toml``). The LSTM (protocol A-free,
 64 units, 30 epochs) is wrapped directly by :class:`esn.Ensemble` (the study's ``lstm``
@@ -42,6 +46,7 @@ Prints a Markdown section for benchmarks/RESULTS.md.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
 import logging
 import sys
@@ -51,10 +56,11 @@ from pathlib import Path
 import numpy as np
 from bench_hybrid import REST_ZERO, rest_zero
 
+from esn.conformal import gap_geometry, new_group_scale
 from studies.bench_params import BENCH_PROFILES
 from studies.calibration import rest_zeroed, significant_rest_zero
 from studies.generalisation import THETAS_DEG, GeneralisationConfig
-from studies.print_spread import print_spread
+from studies.print_spread import input_angles_deg, print_spread
 from studies.scoring import AXES, sequences_of
 from studies.shipped import bench_curves
 from studies.study_sources import bench_truth_data, load_experiment
@@ -63,7 +69,7 @@ from studies.surrogates import INTERVAL_LEVEL, ModelEntry, resolve_entry, train_
 #: The study's calibration of an ensemble on the bench's four printed angles.
 KEPT = "new-group"
 #: The parts of the kept interval scored beside it (:func:`coverage_rows`).
-PARTS = ("k-fold alone", "k-fold + print", "previous: max(k-fold, interior)")
+PARTS = ("k-fold alone", "k-fold + print", "before: no gap geometry")
 BAND = (0.85, 0.95)
 
 
@@ -96,7 +102,16 @@ def lstm_ensemble(members: int, noise_mm: float, seed: int, group_sd):
                     noise_sd=noise_mm, group_sd=group_sd, seed=seed)
 
 
-def coverage_rows(name: str, profile: str, ens, Yt, P, lo, hi, train_s: float) -> list[dict]:
+def spread_width(ens, Xt, half: np.ndarray) -> np.ndarray:
+    """``s + s0`` (n, 3) mm at the stacked test points, from the kept half-width (n, 3)."""
+    theta = np.concatenate([np.full(len(x), input_angles_deg([x])[0]) for x in Xt])
+    gap = gap_geometry(ens.group_labels_, theta)[:, None]
+    factor2 = ens.scale_**2 + ens.interpolation_scale_**2 * gap
+    return np.sqrt(np.clip(half**2 - ens.group_half_width_**2, 0.0, None) / factor2)
+
+
+def coverage_rows(name: str, profile: str, ens, Xt, Yt, P, lo, hi, train_s: float
+                  ) -> list[dict]:
     """Per axis: the kept interval's coverage and mean width, the mean's RMSE, the coverage of
     each of :data:`PARTS` from the same ensemble, the kept interval's terms (within-print
     factor, interpolation factor, print half-width b mm) and the pooled coverage over the
@@ -104,11 +119,14 @@ def coverage_rows(name: str, profile: str, ens, Yt, P, lo, hi, train_s: float) -
     y, p, lo, hi = (np.concatenate(a) for a in (Yt, P, lo, hi))
     half, err = (hi - lo) / 2.0, np.abs(y - p)
     cal, b = ens.calibration_, ens.group_half_width_
-    width = np.sqrt(np.clip(half**2 - b**2, 0.0, None)) / ens.scale_  # s + s0
+    width = spread_width(ens, Xt, half)  # s + s0
     q_w = np.asarray(cal["new_group"]["within_scale"])
-    q_old = np.maximum(cal["schemes"]["k-fold"]["scale"], cal["schemes"]["interior"]["scale"])
-    parts = dict(zip(PARTS, (q_w * width, np.hypot(q_w * width, b), q_old * width),
-                     strict=True))
+    _, k_flat, _, _ = new_group_scale(
+        ens.held_out_["k-fold"], dataclasses.replace(ens.held_out_["interior"], gap=None),
+        floor=ens.spread_floor_, level=ens.level, noise_sd=ens.noise_sd,
+        group_sd=ens.group_sd, n_groups=len(ens.group_labels_))
+    parts = dict(zip(PARTS, (q_w * width, np.hypot(q_w * width, b),
+                             np.hypot(np.hypot(q_w, k_flat) * width, b)), strict=True))
     inside = err <= half
     return [{"profile": profile, "model": name, "axis": a, "coverage": inside[:, i].mean(),
              "pooled": inside.mean(), "width_mm": 2.0 * half[:, i].mean(),
@@ -137,13 +155,13 @@ def dump(folder: str, profile: str, name: str, ens, X, Xt, Yt, P, lo, hi) -> Pat
     the test truth must never feed a calibration."""
     y, p, lo, hi = (np.concatenate(a) for a in (Yt, P, lo, hi))
     half, b = (hi - lo) / 2.0, ens.group_half_width_
-    theta = np.array([np.rad2deg(x[0, 1]) for x in X])
-    theta_t = np.array([np.rad2deg(x[0, 1]) for x in Xt])
+    theta = np.array(input_angles_deg(X))
+    theta_t = np.array(input_angles_deg(Xt))
     seq_t = np.concatenate([np.full(len(x), i) for i, x in enumerate(Xt)])
-    out = {"resid_test": y - p, "pred_test": p,
-           "width_test": np.sqrt(np.clip(half**2 - b**2, 0.0, None)) / ens.scale_,
+    out = {"resid_test": y - p, "pred_test": p, "width_test": spread_width(ens, Xt, half),
            "seq_test": seq_t, "theta_test": theta_t[seq_t],
-           "scale": ens.scale_, "b_mm": b, "floor_mm": ens.spread_floor_,
+           "scale": ens.scale_, "kappa": ens.interpolation_scale_, "b_mm": b,
+           "floor_mm": ens.spread_floor_,
            "noise_mm": np.broadcast_to(np.asarray(ens.noise_sd, float), b.shape),
            "group_sd_mm": np.broadcast_to(np.asarray(ens.group_sd, float), b.shape),
            "n_groups": len(set(np.round(theta, 6)))}
@@ -190,7 +208,7 @@ def run_profile(profile: str, args) -> list[dict]:
         (s,) = train_entry(e, X, Y, T, seed=args.seed)
         dt = time.perf_counter() - t0
         P, lo, hi = s.predict_interval(Xt, Tt, Yt)
-        rows += coverage_rows(e.name, profile, s.model, Yt, P, lo, hi, dt)
+        rows += coverage_rows(e.name, profile, s.model, Xt, Yt, P, lo, hi, dt)
         if args.dump:
             dump(args.dump, profile, e.name, s.model, X, Xt, Yt, P, lo, hi)
         logging.info("%s %s: %s", profile, e.name, [f"{r['coverage']:.3f}" for r in rows[-3:]])
@@ -199,10 +217,10 @@ def run_profile(profile: str, args) -> list[dict]:
         t0 = time.perf_counter()
         prints = print_spread(X, Y, T)
         ens = lstm_ensemble(args.lstm_members, noise, args.seed, prints.sd_mm.tolist()).fit(
-            X, Y, times=T, groups=[x[0, 1] for x in X])
+            X, Y, times=T, groups=input_angles_deg(X))
         dt = time.perf_counter() - t0
-        P, lo, hi = ens.predict_interval(Xt, times=Tt)
-        rows += coverage_rows("LSTM-A-free", profile, ens, Yt, P, lo, hi, dt)
+        P, lo, hi = ens.predict_interval(Xt, times=Tt, groups=input_angles_deg(Xt))
+        rows += coverage_rows("LSTM-A-free", profile, ens, Xt, Yt, P, lo, hi, dt)
         if args.dump:
             dump(args.dump, profile, "LSTM-A-free", ens, X, Xt, Yt, P, lo, hi)
     for r in rows:
@@ -261,11 +279,12 @@ def main() -> int:
               + "".join(f"{axes(r, f'coverage {k}', '.3f')} | " for k in PARTS)
               + f"{axes(r, 'rmse_mm', '.3f')} | {r[0]['train_s']:.0f} |")
     print("\nTerms of the kept interval per axis x / y / z: within-print factor q_w, "
-          "interpolation factor kappa (both on s + s0), print half-width b (mm):\n")
+          "interpolation factor kappa (1/deg; both on s + s0, kappa times the square root "
+          "of the gap geometry), print half-width b (mm):\n")
     print("| profile | model | q_w | kappa | b (mm) |\n|---|---|---|---|---|")
     for r in triples:
         print(f"| {r[0]['profile']} | {r[0]['model']} | {axes(r, 'q_within', '.2f')} | "
-              f"{axes(r, 'q_interp', '.2f')} | {axes(r, 'b_mm', '.3f')} |")
+              f"{axes(r, 'q_interp', '.4f')} | {axes(r, 'b_mm', '.3f')} |")
     for p in args.profiles:
         sel = [r for r in triples if r[0]["profile"] == p]
         cells = sum(BAND[0] <= x["coverage"] <= BAND[1] for r in sel for x in r)

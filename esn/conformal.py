@@ -48,14 +48,19 @@ error at a new group (a new print at an unseen angle) is three independent parts
 - the *interpolation* error of a group between trained ones, which neither of those holds. It
   is what the interior folds show beyond the other two: at their held-out steps the part
   ``kappa^2 = Q_level((r^2 - (q_w (s + s0))^2 - (z noise_sd)^2 - (z sqrt(1 + 1 / (n - 1))
-  group_sd)^2) / (s + s0)^2)`` (clipped at 0; ``z`` the normal quantile: the expected
+  group_sd)^2) / ((s + s0)^2 G))`` (clipped at 0; ``z`` the normal quantile: the expected
   spread of the noise and of a held-out group's effect against n - 1 trained ones). It is
   carried in units of the members' spread, which grows with the distance to the trained
-  groups: a held-out interior group leaves a gap twice as wide as a real new one has, and
-  there the members disagree more (the reason for the normalised score, above).
+  groups, and per unit of the *gap geometry* ``G = (g - a)(b - g)`` of the group's label
+  ``g`` between the nearest trained labels ``a < g < b`` (:func:`gap_geometry`): the error
+  of interpolating a smooth response between a and b grows as G, zero at a trained label.
+  A held-out interior group leaves a gap twice as wide as a real new one has (G four times
+  as large at its middle), and the members' spread alone does not grow that much there
+  (benchmarks/RESULTS.md: on the spa-twin bench the interval without G over-covers the
+  angles between the prints).
 
-The half-width is their quadrature sum, ``sqrt((q_w^2 + kappa^2) (s + s0)^2 + b^2)``, exact
-for independent normal parts.
+The half-width is their quadrature sum, ``sqrt((q_w^2 + kappa^2 G) (s + s0)^2 + b^2)``, exact
+for independent normal parts. Without gaps (``HeldOut.gap`` None) G is 1 throughout.
 
 >>> import numpy as np
 >>> rng = np.random.default_rng(0)
@@ -72,10 +77,11 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["SCHEMES", "HeldOut", "combined_scale", "conformal_quantile", "group_half_width",
-           "interior_labels", "new_group_scale", "noise_factor", "scheme_scale", "spread_floor"]
+__all__ = ["SCHEMES", "HeldOut", "combined_scale", "conformal_quantile", "gap_geometry",
+           "group_half_width", "interior_labels", "new_group_scale", "noise_factor",
+           "scheme_scale", "spread_floor"]
 
 #: The fold schemes of the calibration (module docstring).
 SCHEMES = ("k-fold", "groups", "interior")
@@ -96,11 +102,15 @@ class HeldOut:
     sequence : ndarray (n,) of int, optional
         Index of the training sequence each step belongs to (steps of one sequence are
         correlated: the effective number of independent points is nearer the sequences').
+    gap : ndarray (n,), optional
+        Gap geometry (:func:`gap_geometry`) of each step's group against the groups its fold
+        was trained on, in squared label units (interior folds).
     """
 
     residual: NDArray
     spread: NDArray
     sequence: NDArray | None = None
+    gap: NDArray | None = None
 
     def rmse(self) -> NDArray:
         """Root mean square residual (k,)."""
@@ -123,6 +133,23 @@ def interior_labels(groups: Sequence) -> list:
     """The distinct labels strictly between the smallest and the largest (numeric labels)."""
     labels = np.unique(np.asarray(groups, dtype=float))
     return labels[1:-1].tolist()
+
+
+def gap_geometry(trained: Sequence[float], labels: ArrayLike) -> NDArray:
+    """``G = (g - a)(b - g)`` for each label ``g`` between the nearest trained labels ``a <= g
+    <= b`` (0 at a trained label), in squared label units (deg^2 for angles). Outside the
+    trained range, ``(a - g)(b - g)`` of the two nearest trained labels (an extrapolation:
+    G grows as the square of the distance).
+
+    >>> gap_geometry([35, 60, 120, 145], [60, 90, 40, 30]).tolist()
+    [0.0, 900.0, 100.0, 150.0]
+    """
+    t = np.unique(np.asarray(trained, dtype=float))
+    if len(t) < 2:
+        raise ValueError(f"a gap needs at least 2 trained labels, got {t.tolist()}")
+    g = np.asarray(labels, dtype=float)
+    hi = np.clip(np.searchsorted(t, g), 1, len(t) - 1)
+    return np.abs((g - t[hi - 1]) * (t[hi] - g))
 
 
 def spread_floor(spreads: Sequence[NDArray]) -> NDArray:
@@ -189,17 +216,20 @@ def group_half_width(group_sd: float | NDArray, n_groups: int, level: float) -> 
 
 def new_group_scale(kfold: HeldOut, interior: HeldOut, *, floor: NDArray, level: float,
                     noise_sd: float | NDArray, group_sd: float | NDArray, n_groups: int
-                    ) -> tuple[NDArray, NDArray, dict]:
-    """The interval for a new group between trained ones (module docstring): its factor on
-    ``s + s0`` (k,) ``sqrt(q_w^2 + kappa^2)``, its spread-free half-width ``b`` (k,) in the
-    outputs' units, and a summary (``within_scale`` q_w, ``interpolation_scale`` kappa,
-    ``group_half_width`` b, as lists).
+                    ) -> tuple[NDArray, NDArray, NDArray, dict]:
+    """The interval for a new group between trained ones (module docstring): the within-group
+    factor ``q_w`` (k,) and the interpolation factor ``kappa`` (k,) on ``s + s0`` (kappa per
+    unit of gap geometry where ``interior.gap`` is given), the spread-free half-width ``b``
+    (k,) in the outputs' units, and a summary (``within_scale``, ``interpolation_scale``,
+    ``group_half_width``, as lists). The half-width is ``sqrt((q_w^2 + kappa^2 G) (s + s0)^2
+    + b^2)``.
 
     Parameters
     ----------
     kfold, interior : HeldOut
         The k-fold scheme's held-out steps (a new sequence of a trained group) and the
-        interior scheme's (a held-out group between trained ones).
+        interior scheme's (a held-out group between trained ones; with ``gap``, the
+        interpolation term is per unit of gap geometry).
     floor : ndarray (k,)
         ``s0``.
     level : float
@@ -216,10 +246,14 @@ def new_group_scale(kfold: HeldOut, interior: HeldOut, *, floor: NDArray, level:
     b = np.broadcast_to(group_half_width(group_sd, n_groups, level), q_w.shape)
     z = norm.ppf(0.5 + level / 2.0)
     width = interior.spread + floor
+    gap = np.ones(len(width)) if interior.gap is None else np.asarray(interior.gap, float)
+    if np.any(gap <= 0):
+        raise ValueError("every interior held-out step needs a gap geometry > 0 (a group "
+                         "strictly between two trained ones)")
     held_group = np.asarray(group_sd, float) * np.sqrt(1.0 + 1.0 / max(n_groups - 1, 1))
     known = (q_w * width) ** 2 + (z * np.asarray(noise_sd, float)) ** 2 + (z * held_group) ** 2
-    kappa2 = np.clip(conformal_quantile((interior.residual**2 - known) / width**2, level),
-                     0.0, None)
+    kappa2 = np.clip(conformal_quantile((interior.residual**2 - known)
+                                        / (width**2 * gap[:, None]), level), 0.0, None)
     info = {"within_scale": q_w.tolist(), "interpolation_scale": np.sqrt(kappa2).tolist(),
             "group_half_width": b.tolist()}
-    return np.sqrt(q_w**2 + kappa2), np.array(b, dtype=float), info
+    return q_w, np.sqrt(kappa2), np.array(b, dtype=float), info

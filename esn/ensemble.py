@@ -25,9 +25,13 @@ noise-free output (:func:`esn.conformal.noise_factor`).
 at an unseen angle): the k-fold's within-group term, a group-effect term from ``group_sd``
 (the standard deviation of a group's own offset, estimated by the caller from the trained
 groups: Student's t with n - 1 degrees of freedom) and the interpolation term the interior
-folds show beyond those two, in quadrature (:func:`esn.conformal.new_group_scale`)::
+folds show beyond those two, growing with the gap geometry ``G = (g - a)(b - g)`` of the new
+group's label between the trained labels around it, in quadrature
+(:func:`esn.conformal.new_group_scale`, :func:`esn.conformal.gap_geometry`)::
 
-    interval = m -+ sqrt(q^2 (s + s0)^2 + b^2)
+    interval = m -+ sqrt((q^2 + kappa^2 G) (s + s0)^2 + b^2)
+
+so its ``predict_interval`` takes the new sequences' ``groups``.
 
 Any model with ``fit(X_list, Y_list)`` and ``predict(X_list, warmup=...)`` works: ESN,
 PerAxisESN, ARX, WindowedLinear, Standardized, the LSTM (pass ``times``).
@@ -51,7 +55,14 @@ from typing import Any, Self
 
 import numpy as np
 
-from esn.conformal import SCHEMES, HeldOut, combined_scale, interior_labels, new_group_scale
+from esn.conformal import (
+    SCHEMES,
+    HeldOut,
+    combined_scale,
+    gap_geometry,
+    interior_labels,
+    new_group_scale,
+)
 from esn.cv import kfold_sequences
 from esn.estimator import ParamsMixin, check_is_fitted, clone
 from esn.sequences import as_sequences, check_pairs
@@ -136,8 +147,13 @@ class Ensemble(ParamsMixin):
         the members agree everywhere: the interval is then a constant ``q``).
     scale_ : ndarray (n_out,)
         ``q``: conformal factor on ``s + s0`` (noise removed when ``noise_sd`` > 0), the
-        largest of the schemes' (``"new-group"``: the within-group and interpolation
-        factors in quadrature).
+        largest of the schemes' (``"new-group"``: the within-group factor).
+    interpolation_scale_ : ndarray (n_out,)
+        ``kappa``: the interpolation factor on ``s + s0`` per unit of gap geometry (squared
+        group-label units; 0 but for ``"new-group"``).
+    group_labels_ : list of float or None
+        The trained groups' labels that gap geometries are taken against (``"new-group"``),
+        else None.
     group_half_width_ : ndarray (n_out,)
         ``b``: the spread-free half-width of the group effect, in the outputs' units (0 but
         for ``"new-group"`` with ``group_sd`` > 0).
@@ -224,12 +240,16 @@ class Ensemble(ParamsMixin):
         return [(np.flatnonzero(g != lab), np.flatnonzero(g == lab)) for lab in labels]
 
     def _held_out(self, folds: list[tuple[np.ndarray, np.ndarray]], X: Arrays, Y: Arrays,
-                  T: Arrays | None, g: np.ndarray) -> HeldOut:
+                  T: Arrays | None, g: np.ndarray, gaps: bool = False) -> HeldOut:
         """Residuals and spreads of an ensemble of these settings trained without, and
-        predicting, each fold's held-out sequences."""
+        predicting, each fold's held-out sequences; with ``gaps``, each held-out step's gap
+        geometry against its fold's trained labels (numeric)."""
         true_past = getattr(self.estimator, "protocol", None) == "A"
-        resid, spread, seq = [], [], []
+        resid, spread, seq, gap = [], [], [], []
         for train, val in folds:
+            if gaps:
+                gap.append(np.concatenate([np.full(len(X[i]), gap_geometry(
+                    np.asarray(g[train], float), [float(g[i])])[0]) for i in val]))
             members = self._fit_members(_pick(X, train), _pick(Y, train), _pick(T, train),
                                         g[train])
             preds = self._member_predictions(members, _pick(X, val), _pick(T, val), None,
@@ -237,7 +257,8 @@ class Ensemble(ParamsMixin):
             resid.append(np.concatenate(_pick(Y, val)) - preds.mean(axis=0))
             spread.append(preds.std(axis=0))
             seq.append(np.concatenate([np.full(len(X[i]), i) for i in val]))
-        return HeldOut(np.concatenate(resid), np.concatenate(spread), np.concatenate(seq))
+        return HeldOut(np.concatenate(resid), np.concatenate(spread), np.concatenate(seq),
+                       np.concatenate(gap) if gaps else None)
 
     @staticmethod
     def _member_predictions(members: list[Any], X: Arrays, times: Arrays | None,
@@ -279,20 +300,26 @@ class Ensemble(ParamsMixin):
         new_group = self.calibration == _NEW_GROUP
         for scheme in _NEW_GROUP_SCHEMES if new_group else self.calibration.split("+"):
             folds = self._folds(scheme, g)
-            held[scheme] = self._held_out(folds, X, Y, T, g)
+            held[scheme] = self._held_out(folds, X, Y, T, g,
+                                          gaps=new_group and scheme == "interior")
             info[scheme] = {"n_folds": len(folds)}
             if scheme != "k-fold":
                 info[scheme]["held_out_groups"] = [g[val[0]].item() for _, val in folds]
         self.scale_, self.spread_floor_, summary = combined_scale(
             held, level=self.level, noise_sd=self.noise_sd)
         self.group_half_width_ = np.zeros_like(self.scale_)
+        self.interpolation_scale_ = np.zeros_like(self.scale_)
+        self.group_labels_ = None
         extra = {}
         if new_group:
-            n_groups = len(np.unique(g))
-            self.scale_, self.group_half_width_, extra = new_group_scale(
-                held["k-fold"], held["interior"], floor=self.spread_floor_, level=self.level,
-                noise_sd=self.noise_sd, group_sd=self.group_sd, n_groups=n_groups)
-            extra = {"new_group": {**extra, "n_groups": n_groups}}
+            self.group_labels_ = np.unique(np.asarray(g, float)).tolist()
+            n_groups = len(self.group_labels_)
+            self.scale_, self.interpolation_scale_, self.group_half_width_, extra = \
+                new_group_scale(held["k-fold"], held["interior"], floor=self.spread_floor_,
+                                level=self.level, noise_sd=self.noise_sd,
+                                group_sd=self.group_sd, n_groups=n_groups)
+            extra = {"new_group": {**extra, "n_groups": n_groups,
+                                   "group_labels": self.group_labels_}}
         self.calibration_ = {
             "folds": self.calibration, "n_folds": sum(i["n_folds"] for i in info.values()),
             "n_steps": sum(len(h.residual) for h in held.values()),
@@ -303,23 +330,46 @@ class Ensemble(ParamsMixin):
         return self
 
     def predict_interval(self, X_list: np.ndarray | Sequence[np.ndarray], *,
+                         groups: Sequence[float] | None = None,
                          times: Sequence[np.ndarray] | None = None,
                          warmup: Sequence[np.ndarray] | None = None,
                          y_true_past: Sequence[np.ndarray] | None = None
                          ) -> tuple[Arrays, Arrays, Arrays]:
         """Mean, lower and upper bound of the ``level`` interval: three lists of
-        (T_i, n_out) arrays. ``times``, ``warmup`` and ``y_true_past`` go to every member's
-        ``predict`` (given ones only)."""
+        (T_i, n_out) arrays. ``groups``: one label per sequence, needed by a
+        ``"new-group"`` ensemble (its interpolation term grows with the gap to the trained
+        labels). ``times``, ``warmup`` and ``y_true_past`` go to every member's ``predict``
+        (given ones only)."""
         check_is_fitted(self, "members_")
         X = as_sequences(X_list, "X_list", np.float64)
         preds = self._member_predictions(self.members_, X, times, warmup, y_true_past)
         mean = preds.mean(axis=0)
-        half = np.hypot(self.scale_ * (preds.std(axis=0) + self.spread_floor_),
+        factor2 = self.scale_**2 + self.interpolation_scale_**2 * self._gaps(X, groups)[:, None]
+        half = np.hypot(np.sqrt(factor2) * (preds.std(axis=0) + self.spread_floor_),
                         self.group_half_width_)
         cuts = np.cumsum([len(x) for x in X])[:-1]
         return tuple(np.split(a, cuts) for a in (mean, mean - half, mean + half))
 
-    def predict(self, X_list: np.ndarray | Sequence[np.ndarray], **kwargs: Any) -> Arrays:
+    def _gaps(self, X: Arrays, groups: Sequence[float] | None) -> np.ndarray:
+        """Gap geometry of every step of ``X`` (zeros without trained labels to take it
+        against)."""
+        if self.group_labels_ is None:
+            return np.zeros(sum(len(x) for x in X))
+        if groups is None or len(groups) != len(X):
+            raise ValueError(f"this ensemble's interval (calibration {self.calibration!r}) "
+                             f"grows with the gap to the trained groups "
+                             f"{self.group_labels_}: pass groups, one label per sequence "
+                             f"({len(X)})")
+        gap = gap_geometry(self.group_labels_, np.asarray(groups, float))
+        return np.repeat(gap, [len(x) for x in X])
+
+    def predict(self, X_list: np.ndarray | Sequence[np.ndarray], *,
+                times: Sequence[np.ndarray] | None = None,
+                warmup: Sequence[np.ndarray] | None = None,
+                y_true_past: Sequence[np.ndarray] | None = None) -> Arrays:
         """The members' mean, list of (T_i, n_out) arrays (arguments as
-        :meth:`predict_interval`)."""
-        return self.predict_interval(X_list, **kwargs)[0]
+        :meth:`predict_interval`; no groups needed)."""
+        check_is_fitted(self, "members_")
+        X = as_sequences(X_list, "X_list", np.float64)
+        mean = self._member_predictions(self.members_, X, times, warmup, y_true_past).mean(0)
+        return np.split(mean, np.cumsum([len(x) for x in X])[:-1])

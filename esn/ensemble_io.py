@@ -1,8 +1,9 @@
 """Save and load a fitted :class:`esn.Ensemble` as a folder: ``ensemble.json`` + its members.
 
 ``ensemble.json`` holds the format name and version, the ensemble's parameters, its calibration
-(``spread_floor``, ``scale``, ``group_half_width``, ``calibration``; a file without
-``group_half_width``, written before it existed, loads with none) and the members' file
+(``spread_floor``, ``scale``, ``group_half_width``, ``interpolation_scale``,
+``group_labels``, ``calibration``; a file without the group terms, written before they
+existed, loads with none: its interval as it was calibrated) and the members' file
 names; each member is written by ``save_member(model, path_without_suffix) -> file name``
 (default: :func:`save_model` as ``.npz``, an LSTM's own folder) and read back by
 ``load_member(path)`` (default :func:`load_model`). Callers with other member kinds (the
@@ -51,6 +52,8 @@ def save_ensemble(ens: Ensemble, folder: str | Path, *,
         "format": _FORMAT, "version": _VERSION, "params": params, "members": files,
         "spread_floor": ens.spread_floor_.tolist(), "scale": ens.scale_.tolist(),
         "group_half_width": ens.group_half_width_.tolist(),
+        "interpolation_scale": ens.interpolation_scale_.tolist(),
+        "group_labels": ens.group_labels_,
         "calibration": ens.calibration_, "n_inputs": ens.n_inputs_,
         "n_outputs": ens.n_outputs_}, indent=2))
     return folder
@@ -74,9 +77,11 @@ def load_ensemble(folder: str | Path, *,
     ens.members_ = members
     ens.spread_floor_ = np.asarray(meta["spread_floor"], float)
     ens.scale_ = np.asarray(meta["scale"], float)
-    # written before the group term existed: no group term (the interval as it was)
-    ens.group_half_width_ = np.asarray(meta.get("group_half_width", np.zeros_like(ens.scale_)),
-                                       float)
+    # written before the group terms existed: none (the interval as it was calibrated)
+    none = np.zeros_like(ens.scale_)
+    ens.group_half_width_ = np.asarray(meta.get("group_half_width", none), float)
+    ens.interpolation_scale_ = np.asarray(meta.get("interpolation_scale", none), float)
+    ens.group_labels_ = meta.get("group_labels")
     ens.calibration_ = meta["calibration"]
     ens.n_inputs_, ens.n_outputs_ = meta["n_inputs"], meta["n_outputs"]
     return ens

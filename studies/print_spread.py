@@ -103,6 +103,12 @@ def _fit_print(residual: NDArray, u: NDArray) -> tuple[NDArray, float]:
     return sol[:3], float(sol[3])
 
 
+def input_angles_deg(X: Arrays) -> list[float]:
+    """Each sequence's angle (deg, rounded to 1e-6) from its inputs (T_i, >= 2)
+    ``[pressure_mpa, theta_rad, ...]``: the print it belongs to."""
+    return [float(np.round(np.rad2deg(x[0, 1]), 6)) for x in X]
+
+
 def print_spread(X: Arrays, Y: Arrays, T: Arrays, response=None) -> PrintSpread:
     """The prints' effects and a new print's spread (module docstring) from training
     sequences: inputs (T_i, >= 2) ``[pressure_mpa, theta_rad, ...]``, tips (T_i, 3) mm and
@@ -113,7 +119,7 @@ def print_spread(X: Arrays, Y: Arrays, T: Arrays, response=None) -> PrintSpread:
         from studies.hybrid_prior import dynamic_prior
 
         response, _ = dynamic_prior(X, Y, T)
-    theta = np.array([float(np.round(np.rad2deg(x[0, 1]), 6)) for x in X])
+    theta = np.array(input_angles_deg(X))
     tips = response.tip_sequences(theta, [x[:, 0] for x in X], list(T))
     thetas = sorted(set(theta.tolist()))
     if len(thetas) < 2:

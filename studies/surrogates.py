@@ -34,9 +34,10 @@ tip at a new print, calibrated on the training data only (``calibration="new-gro
 5-fold CV by sequence's error, the spread of the printed angles' own offsets and stiffnesses
 against the calibrated dynamic FEA, :mod:`studies.print_spread`, with Student's t over the
 printed angles, and the interpolation error that leaving out each interior printed angle
-shows beyond those, in quadrature per axis; the camera noise ``noise_mm`` removed, taken from
-the data's metadata by :func:`resolve_entry`, which the study applies to every entry before
-training; see :mod:`esn.conformal` and benchmarks/RESULTS.md).
+shows beyond those, growing with the gap ``(theta - a)(b - theta)`` to the printed angles
+``a < theta < b`` around the new one, in quadrature per axis; the camera noise ``noise_mm``
+removed, taken from the data's metadata by :func:`resolve_entry`, which the study applies to
+every entry before training; see :mod:`esn.conformal` and benchmarks/RESULTS.md).
 
 The calling convention (what the scoring uses):
 
@@ -393,7 +394,9 @@ class Surrogate:
         bounds None for a model without an interval); arguments as :meth:`predict`."""
         if not self.has_interval:
             return self.predict(X, times, Y_true), None, None
-        return self.model.predict_interval(self.inputs(X, times))
+        from studies.print_spread import input_angles_deg
+
+        return self.model.predict_interval(self.inputs(X, times), groups=input_angles_deg(X))
 
     def save(self, folder: Path) -> Path:
         """Write the model under ``folder`` (:func:`studies.surrogate_files.save_model_file`:
@@ -487,13 +490,17 @@ def _ensembled(s: Surrogate, X: Arrays, Y: Arrays, spec: EnsembleSpec, seed: int
     effects, :mod:`studies.print_spread`; Student's t over the printed angles) and the
     interpolation error beyond those two that holding out each printed angle strictly
     inside the printed range shows (60 and 120 deg of the bench's four), in units of the
-    members' spread. The end angles are not held out: that is an extrapolation 25 deg past
-    every trained angle, and every angle the study scores lies inside the printed range
-    (benchmarks/RESULTS.md). With fewer than three printed angles there is no interior one:
-    k-fold alone. The settings of ``s`` (its size, mode, lags) were chosen on all the
-    training sequences, the held-out angle's among them."""
+    members' spread and of the gap geometry ``(theta - a)(b - theta)`` between the printed
+    angles around it (:func:`esn.conformal.gap_geometry`: zero at a printed angle, 900 deg^2
+    at 90 deg between 60 and 120). The end angles are not held out: that is an extrapolation
+    25 deg past every trained angle, and every angle the study scores lies inside the
+    printed range (benchmarks/RESULTS.md). With fewer than three printed angles there is no
+    interior one: k-fold alone. The settings of ``s`` (its size, mode, lags) were chosen on
+    all the training sequences, the held-out angle's among them."""
+    from studies.print_spread import input_angles_deg
+
     start = time.perf_counter()
-    groups = [float(np.round(np.rad2deg(x[0, 1]), 6)) for x in X]
+    groups = input_angles_deg(X)
     new_group = len(set(groups)) >= 3
     ens = Ensemble(clone(s.model), members=spec.members, bootstrap=spec.bootstrap,
                    level=INTERVAL_LEVEL, calibration="new-group" if new_group else "k-fold",
@@ -505,6 +512,8 @@ def _ensembled(s: Surrogate, X: Arrays, Y: Arrays, spec: EnsembleSpec, seed: int
                                   "scale": ens.scale_.tolist(),
                                   "spread_floor_mm": ens.spread_floor_.tolist(),
                                   "group_half_width_mm": ens.group_half_width_.tolist(),
+                                  "interpolation_scale_per_deg":
+                                      ens.interpolation_scale_.tolist(),
                                   **({"prints": prints.record()} if new_group else {})})
     return dataclasses.replace(s, model=ens, info=info,
                                train_time_s=s.train_time_s + time.perf_counter() - start)
@@ -514,10 +523,10 @@ def _prints(s: Surrogate, X: Arrays, Y: Arrays, T: Arrays) -> PrintSpread | None
     """The printed angles' print spread (:func:`studies.print_spread.print_spread`) against
     the dynamic prior of ``s`` if it has one, else against one fitted to the recordings; None
     with fewer than three printed angles (no interior one: the ensemble is k-fold only)."""
-    from studies.print_spread import print_spread
+    from studies.print_spread import input_angles_deg, print_spread
     from twin.dynamic import DynamicResponse
 
-    if len({float(np.round(np.rad2deg(x[0, 1]), 6)) for x in X}) < 3:
+    if len(set(input_angles_deg(X))) < 3:
         return None
     prior = getattr(s.model, "prior", None)
     return print_spread(X, Y, T, prior if isinstance(prior, DynamicResponse) else None)

@@ -11,6 +11,7 @@ from esn.conformal import (
     HeldOut,
     combined_scale,
     conformal_quantile,
+    gap_geometry,
     group_half_width,
     interior_labels,
     new_group_scale,
@@ -97,8 +98,9 @@ def test_a_new_groups_interval_holds_90_percent_of_its_points(within, group, int
     n, noise, floor = 4, 0.3, np.full(1, 0.1)
     kfold, interior = _new_group_data(rng, n, within=within, group=group, interp=interp,
                                       noise=noise)
-    q, b, info = new_group_scale(kfold, interior, floor=floor, level=0.9, noise_sd=noise,
-                                 group_sd=group, n_groups=n)
+    q_w, kappa, b, info = new_group_scale(kfold, interior, floor=floor, level=0.9,
+                                          noise_sd=noise, group_sd=group, n_groups=n)
+    q = np.hypot(q_w, kappa)  # no gaps given: G = 1
     # the noise factor is a first-order correction (esn.conformal.noise_factor): a few %
     # high where the noise is as large as the within-group error
     assert info["within_scale"][0] == pytest.approx(1.645 * within, rel=0.1)
@@ -111,8 +113,10 @@ def test_a_new_groups_interval_holds_90_percent_of_its_points(within, group, int
     covered = []
     for _ in range(300):  # new groups, each with its own estimate of the sd
         effects = rng.normal(0.0, group, n)
-        q, b, _ = new_group_scale(kfold, interior, floor=floor, level=0.9, noise_sd=noise,
-                                  group_sd=effects.std(ddof=1), n_groups=n)
+        q_w, kappa, b, _ = new_group_scale(kfold, interior, floor=floor, level=0.9,
+                                           noise_sd=noise, group_sd=effects.std(ddof=1),
+                                           n_groups=n)
+        q = np.hypot(q_w, kappa)
         w = rng.uniform(0.5, 2.0, (100, 1))
         err = (rng.normal(0.0, group) - effects.mean() + rng.normal(0.0, within, w.shape) * w
                + rng.normal(0.0, interp, w.shape) * w)
@@ -120,6 +124,41 @@ def test_a_new_groups_interval_holds_90_percent_of_its_points(within, group, int
     # t on the estimated part and z on the known parts, in quadrature, is exact where either
     # dominates and conservative between (within ~ group: 96 %; Satterthwaite would be exact)
     assert 0.89 <= np.mean(covered) <= 0.97
+
+
+def test_the_gap_geometry_is_zero_at_trained_labels_and_grows_between_and_beyond():
+    trained = [35.0, 60.0, 120.0, 145.0]
+    np.testing.assert_array_equal(gap_geometry(trained, trained), 0.0)
+    assert gap_geometry(trained, [90.0])[0] == 900.0  # the middle of the 60-deg gap
+    assert gap_geometry(trained, [47.5])[0] == 12.5**2
+    assert gap_geometry(trained, [150.0])[0] == 5.0 * 30.0  # beyond: (150-145)(150-120)
+    with pytest.raises(ValueError, match="at least 2 trained labels"):
+        gap_geometry([1.0], [0.5])
+
+
+def test_an_interpolation_error_growing_with_the_gap_is_covered_at_every_gap():
+    """Interpolation error of sd ``c sqrt(G) w`` (w = s + s0): the interior folds see it at
+    their wide gaps (G = 1500 deg^2, a held-out 60 deg between 35 and 120), new groups at
+    narrower ones. Per unit of G the interval holds 90 % at every gap; without G it is
+    calibrated at the folds' gap and over-covers the narrow ones."""
+    rng = np.random.default_rng(1)
+    m, c, floor = 20_000, 0.02, np.full(1, 0.1)
+    w = rng.uniform(0.5, 2.0, (m, 1))
+    kfold = HeldOut(rng.normal(0.0, 0.5, (m, 1)) * w, w - 0.1)
+    g_fold = np.full(m, 1500.0)
+    r = (rng.normal(0.0, 0.5, (m, 1)) + rng.normal(0.0, c, (m, 1)) * np.sqrt(g_fold)[:, None]) * w
+    interior = HeldOut(r, w - 0.1, gap=g_fold)
+    kw = dict(floor=floor, level=0.9, noise_sd=0.0, group_sd=0.0, n_groups=4)
+    q_w, kappa, b, _ = new_group_scale(kfold, interior, **kw)
+    _, k_flat, _, _ = new_group_scale(kfold, HeldOut(r, w - 0.1), **kw)
+    assert kappa[0] == pytest.approx(1.645 * c, rel=0.06)
+    for g in (100.0, 400.0, 900.0):
+        err = (rng.normal(0.0, 0.5, (m, 1)) + rng.normal(0.0, c * np.sqrt(g), (m, 1))) * w
+        assert np.mean(np.abs(err) <= np.sqrt(q_w**2 + kappa**2 * g) * w) == \
+            pytest.approx(0.90, abs=0.01)
+        assert np.mean(np.abs(err) <= np.hypot(q_w, k_flat) * w) > 0.93
+    with pytest.raises(ValueError, match="gap geometry > 0"):
+        new_group_scale(kfold, HeldOut(r, w - 0.1, gap=np.zeros(m)), **kw)
 
 
 @pytest.mark.parametrize("module", ["esn.conformal", "esn.ensemble"])

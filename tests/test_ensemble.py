@@ -1,5 +1,5 @@
 """esn.Ensemble: seeds and resamples of its members, the conformal interval's coverage on a
-known system, the known-noise correction, and saving."""
+known system, the known-noise correction, the new-group interval's gap term, and saving."""
 
 from __future__ import annotations
 
@@ -167,6 +167,54 @@ def test_group_calibration_needs_two_groups_and_one_label_per_sequence():
         Ensemble(ARX(na=1, nb=1), calibration="interior").fit(X, Y, groups=list("aabbcc"))
     with pytest.raises(ValueError, match="one label per sequence"):
         Ensemble(ARX(na=1, nb=1)).fit(X, Y, groups=[0, 1])
+
+
+def _new_group_ensemble():
+    """A new-group ensemble of an ARX on groups 0, 2, ..., 14 (input: the label; offsets drawn
+    per group, so a held-out interior group errs by more than its neighbours' noise; a
+    group_sd of 0.2 against their 1 leaves the interpolation term the rest)."""
+    rng = np.random.default_rng(3)
+    X, Y, _, groups = _groups(np.arange(0.0, 15.0, 2.0), rng)
+    ens = Ensemble(ARX(na=1, nb=1), members=3, calibration="new-group", noise_sd=0.2,
+                   group_sd=0.2, seed=0).fit(X, Y, groups=groups)
+    return ens, X
+
+
+def test_a_new_group_interval_grows_with_the_gap_and_needs_the_groups():
+    ens, X = _new_group_ensemble()
+    assert ens.group_labels_ == list(np.arange(0.0, 15.0, 2.0))
+    assert ens.interpolation_scale_[0] > 0
+    assert ens.calibration_["new_group"]["group_labels"] == ens.group_labels_
+    labels = [4.0, 4.5, 5.0]  # trained, a quarter into the gap, its middle (G = 0, 0.75, 1)
+    new = [np.full((5, 1), g) for g in labels]
+    with pytest.raises(ValueError, match="pass groups, one label per sequence"):
+        ens.predict_interval(new)
+    mean, lo, hi = ens.predict_interval(new, groups=labels)
+    spread = [np.std([m.predict([x])[0] for m in ens.members_], axis=0) + ens.spread_floor_
+              for x in new]
+    for w, g, a, b in zip(spread, (0.0, 0.75, 1.0), lo, hi, strict=True):
+        factor = np.sqrt(ens.scale_**2 + ens.interpolation_scale_**2 * g)
+        np.testing.assert_allclose((b - a) / 2, np.hypot(factor * w, ens.group_half_width_))
+    for a, b in zip(ens.predict(new), mean, strict=True):  # the mean needs no groups
+        np.testing.assert_array_equal(a, b)
+
+
+def test_a_saved_new_group_ensemble_keeps_its_gap_term(tmp_path):
+    ens, _ = _new_group_ensemble()
+    back = load_ensemble(save_ensemble(ens, tmp_path / "ens"))
+    new, groups = [np.full((5, 1), 5.0)], [5.0]
+    np.testing.assert_array_equal(back.predict_interval(new, groups=groups)[2][0],
+                                  ens.predict_interval(new, groups=groups)[2][0])
+    meta_path = tmp_path / "ens" / "ensemble.json"
+    import json
+
+    meta = json.loads(meta_path.read_text())
+    for key in ("interpolation_scale", "group_labels"):  # a file from before the gap term
+        del meta[key]
+    meta_path.write_text(json.dumps(meta))
+    old = load_ensemble(tmp_path / "ens")
+    assert old.group_labels_ is None and not np.any(old.interpolation_scale_)
+    old.predict_interval(new)  # no groups needed: its interval as calibrated then
 
 
 def test_saved_and_loaded_ensemble_predicts_the_same(tmp_path):
