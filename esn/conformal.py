@@ -79,12 +79,15 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["SCHEMES", "HeldOut", "combined_scale", "conformal_quantile", "gap_geometry",
-           "group_half_width", "interior_labels", "new_group_scale", "noise_factor",
-           "scheme_scale", "spread_floor"]
+__all__ = ["CALIBRATION_REVISION", "SCHEMES", "HeldOut", "combined_scale", "conformal_quantile",
+           "gap_geometry", "group_half_width", "interior_labels", "new_group_scale",
+           "noise_factor", "scheme_scale", "spread_floor"]
 
 #: The fold schemes of the calibration (module docstring).
 SCHEMES = ("k-fold", "groups", "interior")
+#: Revision of the calibration rules: a cache of calibrated ensembles keys on it (2: the
+#: new-group interpolation term per unit of gap geometry).
+CALIBRATION_REVISION = 2
 _FLOOR_SHARE = 0.1  # s0 as a share of the median held-out spread
 _MAD = 1.4826  # median absolute value -> standard deviation of a normal distribution
 

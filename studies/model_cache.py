@@ -2,11 +2,12 @@
 
 A study trains one model per (fold, model entry, seed). Each such job has a key, the SHA-256 of
 its training data (every array's bytes and shape), its model entry (name, kind, every
-parameter), its seed and the package version. The trained models of a job live in
-``CACHE/<key>/`` (``entry.json`` and the model files; an ``esn-tuned`` entry also keeps its
-optuna ``tuning.db``), written as one folder that is swapped in whole (:mod:`studies.atomic`):
-an entry is there complete or not at all. A study killed half-way and run again finds the
-entries of the jobs that finished and trains only the others.
+parameter), its seed and the package version (for an ensemble also the revision of its
+interval's calibration rules, :data:`esn.conformal.CALIBRATION_REVISION`). The trained models
+of a job live in ``CACHE/<key>/`` (``entry.json`` and the model files; an ``esn-tuned`` entry
+also keeps its optuna ``tuning.db``), written as one folder that is swapped in whole
+(:mod:`studies.atomic`): an entry is there complete or not at all. A study killed half-way
+and run again finds the entries of the jobs that finished and trains only the others.
 
 Missing jobs run in local worker processes (:func:`studies.pool.local_pool`, which die with
 the study) when ``workers > 1``, else here one after another. Workers only write the cache;
@@ -80,11 +81,16 @@ class TrainJob:
 
     @property
     def key(self) -> str:
-        """Content hash of (data, model entry, seed, package version)."""
-        spec = json.dumps({"format": _FORMAT, "entry": self.entry.as_dict(), "seed": self.seed,
-                           "data": data_hash(list(self.X), list(self.Y), list(self.T)),
-                           "version": _package_version()},
-                          sort_keys=True, default=list)
+        """Content hash of (data, model entry, seed, package version; for an ensemble also
+        the calibration rules' revision, so that a changed rule recalibrates)."""
+        from esn.conformal import CALIBRATION_REVISION
+
+        spec = {"format": _FORMAT, "entry": self.entry.as_dict(), "seed": self.seed,
+                "data": data_hash(list(self.X), list(self.Y), list(self.T)),
+                "version": _package_version()}
+        if self.entry.ensemble is not None:
+            spec["calibration_revision"] = CALIBRATION_REVISION
+        spec = json.dumps(spec, sort_keys=True, default=list)
         return hashlib.sha256(spec.encode()).hexdigest()[:24]
 
     @property

@@ -77,6 +77,15 @@ def test_the_cache_key_is_the_content_of_data_entry_and_seed():
     assert len({base.key} | {j.key for j in changed}) == 5
 
 
+def test_a_changed_calibration_rule_moves_only_the_ensembles_keys(monkeypatch):
+    X, Y, T = _data()
+    ens = ModelEntry("Lin", "windowed-linear", (("window", 5),), {"members": 2})
+    before = TrainJob("f", LIN, 1, X, Y, T).key, TrainJob("f", ens, 1, X, Y, T).key
+    monkeypatch.setattr("esn.conformal.CALIBRATION_REVISION", 99)
+    after = TrainJob("f", LIN, 1, X, Y, T).key, TrainJob("f", ens, 1, X, Y, T).key
+    assert after[0] == before[0] and after[1] != before[1]
+
+
 def test_a_rerun_trains_only_what_is_missing(tmp_path, caplog):
     X, Y, T = _data()
     jobs = [TrainJob("f", LIN, s, X, Y, T) for s in (1, 2)]
