@@ -9,12 +9,13 @@ top walls, 30 chambers 6 x 18 x 25 mm on an 8 mm pitch (2 mm walls between them)
 3 mm strain-limiting base. Why so long: the bend of these walls grows faster than linearly
 with the pressure (the chamber walls balloon), and the mesh error grows with it (H10's
 16-chamber, 160 mm version needed 1.1 MPa for 90 deg and its tip travel changed 4.4 % under
-wall refinement). 30 chambers reach 90 deg at 0.7 MPa, where the default 4 mm mesh and one
-with 2 mm elements on the walls agree to 0.5 % in tip travel (benchmarks/RESULTS.md, "Large
-bending, mesh-converged"): at theta = 90 and 0.7 MPa the tip turns 92 deg and moves
-x -82 mm, z -190 mm, no inverted element. At theta = 35 and 145 the curves reach 0.7 MPa
-too, but the tip twists (137 deg) instead of bending, and there the two meshes differ by
-3.0 % (not 2 %).
+wall refinement). 30 chambers reach 90 deg at 0.7 MPa: at theta = 90 the tip turns 92 deg
+and moves x -82 mm, z -190 mm, no inverted element, and the default 4 mm mesh is within
+1.6 % of an edge-graded 4:2:1.41 mesh (725k DOFs) at every level. At theta = 35 and 145 the
+tip twists (137 deg) instead of bending; there the chambers' acute edges need graded
+elements: a ``MeshSettings(wall_size_mm=4, edge_size_mm=2)`` mesh is within 0.94 % of a
+4:2:1.41 one, and the default 4 mm mesh is 1.7-5.6 % off (benchmarks/RESULTS.md, "Large
+bending at theta = 35 / 145 mesh-converged on edge-graded meshes").
 
 >>> design_preset("large-bending", theta_deg=60.0).wall_thickness_mm
 1.0
