@@ -11,7 +11,11 @@ interleaved, best of ``--repeat`` (threads: whatever MKL picks, 2 on this machin
 2. the material tangent `fea.terms.mr5_tan_mod` (in place, one temporary) against the
    straightforward formula (outer products, five temporaries), with their largest difference;
 3. PARDISO on that tangent: numerical refactorisation and one solve with MKL's threads, and
-   the first factorisation (ordering included).
+   the first factorisation (ordering included);
+4. the scatter positions of every term's element-matrix entries in the tangent (found once
+   per model, on its first tangent: `fea.assembly._positions`, scipy's per-row element
+   lookup) against one ``searchsorted`` of every entry's (row, column) key over the whole
+   pattern's (before), with whether they are equal.
 
 Prints a Markdown table.
 """
@@ -42,6 +46,40 @@ def _tan_mod_plain(out, mat, det_f, tr_c, sym_inv_c, sym_c, in2_c):
     out[...] = (2.0 * (w1 * d1 + w2 * d2)
                 + 4.0 * (2.0 * c20 * (b1 @ b1t) + c11 * (b1 @ b2t + b2 @ b1t)
                          + 2.0 * c02 * (b2 @ b2t)))
+
+
+def _positions_searchsorted(mtx, rows, cols):
+    """The scatter positions as `fea.assembly` found them before: one ``searchsorted`` of
+    every entry's ``row * n + column`` key over the pattern's sorted keys."""
+    n_r, n_c = rows.shape[1], cols.shape[1]
+    r = np.broadcast_to(rows[:, :, None], (len(rows), n_r, n_c)).ravel().astype(np.int64)
+    c = np.broadcast_to(cols[:, None, :], (len(cols), n_r, n_c)).ravel().astype(np.int64)
+    active = (r >= 0) & (c >= 0)
+    entry_rows = np.repeat(np.arange(mtx.shape[0], dtype=np.int64), np.diff(mtx.indptr))
+    keys = entry_rows * mtx.shape[1] + mtx.indices
+    out = np.full(r.shape, mtx.nnz, dtype=np.int64)
+    out[active] = np.searchsorted(keys, r[active] * mtx.shape[1] + c[active])
+    return out
+
+
+def _term_connectivities(model) -> list:
+    """(rows, columns) DOF arrays (cells, DOFs) of every matrix block the tangent scatters,
+    captured from one tangent evaluation."""
+    import fea.assembly as assembly
+
+    seen, found = [], assembly._positions
+
+    def capture(lookup, rows, cols):
+        seen.append((rows.copy(), cols.copy()))
+        return found(lookup, rows, cols)
+
+    assembly._positions = capture
+    try:
+        model.evaluator.assemble = type(model.evaluator.assemble)()  # no positions cached
+        model.tangent(model.zero_state())
+    finally:
+        assembly._positions = found
+    return seen
 
 
 def main() -> None:
@@ -105,6 +143,17 @@ def main() -> None:
     rows += [("PARDISO LDL^T", "first factorisation (ordering included)", t_first, t_first),
              ("PARDISO LDL^T", "refactorisation", t_f, t_first),
              ("PARDISO LDL^T", "one solve", t_s, t_first)]
+    from fea.assembly import _position_lookup, _positions
+
+    blocks = _term_connectivities(model)
+    lookup = _position_lookup(k)
+    t_keys = best_of(lambda: [_positions_searchsorted(k, r, c) for r, c in blocks], args.repeat)
+    t_rows = best_of(lambda: [_positions(lookup, r, c) for r, c in blocks], args.repeat)
+    same = all(np.array_equal(_positions_searchsorted(k, r, c), _positions(lookup, r, c))
+               for r, c in blocks)
+    rows += [("scatter positions", "one searchsorted over all keys (before)", t_keys, t_keys),
+             (f"scatter positions ({len(blocks)} blocks, equal: {same})",
+              "per-row lookup (now)", t_rows, t_keys)]
     print(f"theta = {args.theta:g} deg, large-bending, default mesh, {model.n_free} DOFs, "
           f"best of {args.repeat}\n")
     print("| step | variant | s | vs first row of its step |")

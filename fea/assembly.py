@@ -10,27 +10,36 @@ the CSR data once per term and then adds a whole block with one ``np.bincount``.
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import NDArray
 
 __all__ = ["CsrScatter"]
 
 
-def _positions(mtx, rows: NDArray, cols: NDArray) -> NDArray:
-    """Index into ``mtx.data`` of entry (rows[e, i], cols[e, j]) for all e, i, j, flattened
-    in that order; ``mtx.nnz`` (a discard slot) where a row or column is constrained (< 0)."""
+def _position_lookup(mtx) -> sp.csr_matrix:
+    """``mtx``'s pattern (its index arrays, shared) with each entry's index into ``mtx.data``
+    plus one as its value: 0 where ``mtx`` has no entry."""
+    dtype = np.int32 if mtx.nnz < np.iinfo(np.int32).max else np.int64
+    return sp.csr_matrix((np.arange(1, mtx.nnz + 1, dtype=dtype), mtx.indices, mtx.indptr),
+                         shape=mtx.shape)
+
+
+def _positions(lookup: sp.csr_matrix, rows: NDArray, cols: NDArray) -> NDArray:
+    """Index into the tangent's data of entry (rows[e, i], cols[e, j]) for all e, i, j,
+    flattened in that order; ``nnz`` (a discard slot) where a row or column is constrained
+    (< 0). ``lookup`` is :func:`_position_lookup` of the tangent: scipy's compiled element
+    lookup searches each entry's own row only (3-5x faster than one ``searchsorted`` over
+    every entry's (row, column) key, which sat on the large-bending preset's first tangent
+    at theta = 90 for 7.5 s of 9.7)."""
     n_r, n_c = rows.shape[1], cols.shape[1]
-    r = np.broadcast_to(rows[:, :, None], (len(rows), n_r, n_c)).ravel().astype(np.int64)
-    c = np.broadcast_to(cols[:, None, :], (len(cols), n_r, n_c)).ravel().astype(np.int64)
+    r = np.repeat(rows, n_c, axis=1).ravel()
+    c = np.tile(cols, (1, n_r)).ravel()
     active = (r >= 0) & (c >= 0)
-    n_cols = mtx.shape[1]
-    entry_rows = np.repeat(np.arange(mtx.shape[0], dtype=np.int64), np.diff(mtx.indptr))
-    csr_keys = entry_rows * n_cols + mtx.indices  # increasing: indices are sorted per row
-    keys = r[active] * n_cols + c[active]
-    pos = np.searchsorted(csr_keys, keys)
-    if np.any(pos >= len(csr_keys)) or np.any(csr_keys[np.minimum(pos, mtx.nnz - 1)] != keys):
+    found = np.asarray(lookup[r[active], c[active]]).ravel().astype(np.int64)
+    if np.any(found == 0):
         raise RuntimeError("an element-matrix entry is outside the tangent's sparsity pattern")
-    out = np.full(r.shape, mtx.nnz, dtype=np.int64)
-    out[active] = pos
+    out = np.full(r.shape, lookup.nnz, dtype=np.int64)
+    out[active] = found - 1
     return out
 
 
@@ -44,6 +53,14 @@ class CsrScatter:
 
     def __init__(self) -> None:
         self._cache: dict[tuple, tuple[NDArray, NDArray, NDArray, NDArray]] = {}
+        self._lookup: tuple[NDArray, NDArray, sp.csr_matrix] | None = None
+
+    def _lookup_of(self, mtx) -> sp.csr_matrix:
+        """:func:`_position_lookup` of ``mtx``, kept while its pattern arrays are the same."""
+        if self._lookup is None or not (self._lookup[0] is mtx.indptr
+                                        and self._lookup[1] is mtx.indices):
+            self._lookup = (mtx.indptr, mtx.indices, _position_lookup(mtx))
+        return self._lookup[2]
 
     def __call__(self, equation, it, term, asm_obj, vals, iels, mode="vector", diff_var=None):
         if mode != "matrix" or isinstance(vals, tuple) or term.arg_derivatives[diff_var.name]:
@@ -56,7 +73,8 @@ class CsrScatter:
         hit = self._cache.get(key)
         if hit is None or not all(a is b or np.array_equal(a, b) for a, b in
                                   zip(hit[:3], (rdc, cdc, iels), strict=True)):
-            hit = (rdc, cdc, np.asarray(iels), _positions(asm_obj, rdc[iels], cdc[iels]))
+            hit = (rdc, cdc, np.asarray(iels),
+                   _positions(self._lookup_of(asm_obj), rdc[iels], cdc[iels]))
             self._cache[key] = hit
         asm_obj.data += np.bincount(hit[3], weights=np.ravel(vals),
                                     minlength=asm_obj.nnz + 1)[:-1]

@@ -8,6 +8,7 @@ import pytest
 import scipy.sparse as sp
 
 from fea import SolverSettings
+from fea.assembly import _position_lookup, _positions
 from fea.linsolvers import PardisoSolver, SuperLUSolver
 from fea.meshdata import mesh_data
 from fea.presets import TPU_95A
@@ -59,6 +60,26 @@ def test_fused_term_equals_mr5_plus_sfepy_bulk_pressure(spa):
         theirs = sum(t.evaluate(mode="weak", diff_var=diff_var)[0] for t in parts
                      if diff_var != "p" or t.name == "dw_tl_bulk_pressure")
         assert _rel(mine, theirs) < 1e-12, diff_var
+
+
+def test_scatter_positions_index_each_entry_and_discard_constrained_ones():
+    rng = np.random.default_rng(0)
+    rows = rng.integers(0, 40, (25, 4))  # 25 "cells" coupling 4 rows with 3 columns each
+    cols = rng.integers(0, 40, (25, 3))
+    r, c = np.repeat(rows, 3, axis=1).ravel(), np.tile(cols, (1, 4)).ravel()
+    extra = rng.integers(0, 40, (2, 200))  # entries no cell couples
+    pattern = sp.csr_matrix((np.ones(len(r) + 200), (np.r_[r, extra[0]], np.r_[c, extra[1]])),
+                            shape=(40, 40))
+    pattern.sort_indices()
+    index = {(i, j): k for k, (i, j) in enumerate(zip(*pattern.nonzero(), strict=True))}
+    rows[3, 1], cols[7, 2] = -1, -5  # constrained DOFs
+    pos = _positions(_position_lookup(pattern), rows, cols).reshape(25, 4, 3)
+    for e, i, j in np.ndindex(pos.shape):
+        free = rows[e, i] >= 0 and cols[e, j] >= 0
+        assert pos[e, i, j] == (index[rows[e, i], cols[e, j]] if free else pattern.nnz)
+    missing = next((i, j) for i in range(40) for j in range(40) if (i, j) not in index)
+    with pytest.raises(RuntimeError, match="outside the tangent's sparsity pattern"):
+        _positions(_position_lookup(pattern), np.array([[missing[0]]]), np.array([[missing[1]]]))
 
 
 def test_scatter_assembly_equals_sfepy_assembly(loaded):
