@@ -39,15 +39,17 @@ _IPARM_TYPE = {11: {10: 13}, -2: {10: 8, 21: 0}}
 _SYMMETRY_TOL = 1e-10
 
 
-def _is_symmetric(a: sp.csr_matrix) -> bool:
-    """Randomised test of ``D a D`` for symmetry, ``D = |diag a|^-1/2``: two products, and an
-    asymmetric part shows up with probability 1. The scaling balances the blocks: unscaled,
-    the u-p coupling (m^2) is ~1e-12 of the stiffness (N/m) and would hide in the round-off."""
+def _is_symmetric(a: sp.csr_matrix, signs: NDArray) -> bool:
+    """Randomised test of ``D diag(signs) a D`` for symmetry, ``D = |diag a|^-1/2``: two
+    products with ``a`` itself (no signed copy), and an asymmetric part shows up with
+    probability 1. The scaling balances the blocks: unscaled, the u-p coupling (m^2) is
+    ~1e-12 of the stiffness (N/m) and would hide in the round-off."""
     d = np.abs(a.diagonal())
     d = 1.0 / np.sqrt(np.where(d > 0, d, 1.0))
     v, w = np.random.default_rng(0).standard_normal((2, a.shape[0]))
-    aw = d * (a @ (d * w))
-    gap = abs(v @ aw - w @ (d * (a @ (d * v))))
+    sd = signs * d
+    aw = sd * (a @ (d * w))
+    gap = abs(v @ aw - w @ (sd * (a @ (d * v))))
     return gap <= _SYMMETRY_TOL * np.linalg.norm(v) * np.linalg.norm(aw)
 
 
@@ -73,7 +75,9 @@ class PardisoSolver:
         self._pattern: tuple[NDArray, NDArray] | None = None
         self._a: sp.csr_matrix | None = None
         self._upper: NDArray | None = None  # upper-triangle entries of the pattern (LDL^T)
+        self._upper_signs: NDArray | None = None  # their rows' signs
         self._upper_indptr: NDArray | None = None
+        self._signs_in: NDArray | None = None  # the row signs the pattern was set up with
         self._signs: NDArray | None = None
         self._lu_only = False
         self.mtype: int | None = None
@@ -94,34 +98,34 @@ class PardisoSolver:
         a.sort_indices()
         n = a.shape[0]
         signs = np.ones(n) if row_signs is None else np.asarray(row_signs, dtype=float)
-        signed = None
-        if not self._lu_only:
-            signed = a.copy()
-            signed.data *= np.repeat(signs, np.diff(a.indptr))
-            if not _is_symmetric(signed):
-                log.info("tangent not symmetric up to row signs: PARDISO LU from now on")
-                self._lu_only = True
+        if not self._lu_only and not _is_symmetric(a, signs):
+            log.info("tangent not symmetric up to row signs: PARDISO LU from now on")
+            self._lu_only = True
         mtype = 11 if self._lu_only else -2
         same = (self._reuse and self.mtype == mtype and self._pattern is not None
                 and np.array_equal(self._pattern[0], a.indptr)
-                and np.array_equal(self._pattern[1], a.indices))
+                and np.array_equal(self._pattern[1], a.indices)
+                and np.array_equal(self._signs_in, signs))
         if not same:
             self._start(mtype)
             self._pattern = (a.indptr.copy(), a.indices.copy())
+            self._signs_in = signs.copy()
             if mtype == -2:
                 rows = np.repeat(np.arange(n), np.diff(a.indptr))
-                self._upper = a.indices >= rows
+                self._upper = np.flatnonzero(a.indices >= rows)
+                self._upper_signs = signs[rows[self._upper]]
                 self._upper_indptr = np.concatenate(
                     [[0], np.cumsum(np.bincount(rows[self._upper], minlength=n))])
         if mtype == -2:
-            m = sp.csr_matrix((signed.data[self._upper], a.indices[self._upper],
+            m = sp.csr_matrix((a.data[self._upper] * self._upper_signs, a.indices[self._upper],
                                self._upper_indptr), shape=a.shape)
+            signs_used = signs
         else:
-            m, signs = a, np.ones(n)
+            m, signs_used = a, np.ones(n)
         self._ps._check_A(m)
         self._ps.set_phase(22 if same else 12)
         self._ps._call_pardiso(m, np.zeros((n, 1)))
-        self._a, self._signs = m, signs
+        self._a, self._signs = m, signs_used
 
     def solve(self, b: NDArray) -> NDArray:
         """Solve with the last factorised matrix; ``b`` (n,) -> (n,)."""
