@@ -5,7 +5,7 @@ the packages share no base class other than ``ValueError``.
 
 from __future__ import annotations
 
-__all__ = ["FEAError", "FitDataError", "LoadRangeError", "MaterialError"]
+__all__ = ["FEAError", "FitDataError", "LoadRangeError", "MaterialError", "MemoryBudgetError"]
 
 
 class FEAError(ValueError):
@@ -22,3 +22,8 @@ class FitDataError(FEAError):
 
 class LoadRangeError(FEAError):
     """A pressure outside the range the material model is valid for."""
+
+
+class MemoryBudgetError(FEAError):
+    """A tangent whose factors need more memory than the machine has available (a mesh too
+    fine for it): refused before the factorisation, where the kernel would kill the process."""

@@ -12,6 +12,12 @@ At θ = 35° on the default mesh (66,899 DOFs, one thread) LDL^T refactorises in
 which three quarters were iterative refinement that did not improve the residual (6.6e-6 vs
 8.9e-6 relative), so refinement is now left to PARDISO only when it perturbed pivots.
 
+Before the first numerical factorisation of a pattern, PARDISO's analysis tells the memory
+the factors will take (``iparm(16) + iparm(17)``); more than the machine has available
+(``MemAvailable``) is refused with :class:`fea.errors.MemoryBudgetError`, one line naming
+both, instead of a process the kernel kills without a word half an hour in (the
+large-bending preset's 950k-DOF mesh peaked at 14 GB).
+
 scipy's SuperLU is the fallback (general LU).
 """
 
@@ -23,6 +29,8 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.sparse.linalg import splu
+
+from fea.errors import MemoryBudgetError
 
 __all__ = ["PardisoSolver", "SuperLUSolver", "make_linear_solver"]
 
@@ -37,6 +45,19 @@ _IPARM = {1: 1, 2: 2, 8: 0, 11: 1, 13: 1}
 _IPARM_TYPE = {11: {10: 13}, -2: {10: 8, 21: 0}}
 #: Relative asymmetry above which a signed matrix is not treated as symmetric.
 _SYMMETRY_TOL = 1e-10
+
+
+def _available_kb() -> int | None:
+    """Memory the machine has available for a new allocation, KB (Linux ``MemAvailable``);
+    None where that is not known."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1])
+    except OSError:
+        pass
+    return None
 
 
 def _is_symmetric(a: sp.csr_matrix, signs: NDArray) -> bool:
@@ -123,9 +144,25 @@ class PardisoSolver:
         else:
             m, signs_used = a, np.ones(n)
         self._ps._check_A(m)
-        self._ps.set_phase(22 if same else 12)
+        if not same:
+            self._ps.set_phase(11)  # analysis: ordering, symbolic factorisation
+            self._ps._call_pardiso(m, np.zeros((n, 1)))
+            self._check_memory(n)
+        self._ps.set_phase(22)
         self._ps._call_pardiso(m, np.zeros((n, 1)))
         self._a, self._signs = m, signs_used
+
+    def _check_memory(self, n: int) -> None:
+        """Refuse (MemoryBudgetError) factors larger than the available memory."""
+        need_kb = int(self._ps.iparm[15]) + int(self._ps.iparm[16])
+        available_kb = _available_kb()
+        if available_kb is not None and need_kb > available_kb:
+            self._ps.free_memory(everything=True)
+            self._pattern = None
+            raise MemoryBudgetError(
+                f"the tangent's factors need {need_kb / 2**20:.1f} GB ({n:,} unknowns, "
+                f"PARDISO's estimate) and {available_kb / 2**20:.1f} GB of memory is available: "
+                f"use a coarser mesh, or free memory")
 
     def solve(self, b: NDArray) -> NDArray:
         """Solve with the last factorised matrix; ``b`` (n,) -> (n,)."""

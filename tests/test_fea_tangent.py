@@ -166,3 +166,25 @@ def test_pardiso_uses_ldlt_when_symmetric_up_to_signs_and_lu_otherwise():
     lu.factorize(skew, signs)
     _assert_solves(x_skew, lu.solve(b))
     solver.release()
+
+
+def test_available_memory_is_read_from_the_kernel():
+    from fea.linsolvers import _available_kb
+
+    kb = _available_kb()
+    assert kb is None or kb > 0
+
+
+def test_pardiso_refuses_factors_larger_than_the_available_memory(monkeypatch):
+    import fea.linsolvers
+    from fea.errors import MemoryBudgetError
+
+    k, signs, x, b = _saddle()
+    monkeypatch.setattr(fea.linsolvers, "_available_kb", lambda: 0)
+    solver = PardisoSolver()
+    with pytest.raises(MemoryBudgetError, match=r"factors need [\d.]+ GB \(48 unknowns"):
+        solver.factorize(k, signs)
+    monkeypatch.setattr(fea.linsolvers, "_available_kb", lambda: None)  # not known: no check
+    solver.factorize(k, signs)
+    _assert_solves(solver.solve(b), x)
+    solver.release()

@@ -136,3 +136,18 @@ def test_the_default_series_refines_the_walls():
     mesh_convergence.add_arguments(parser)
     assert parser.parse_args(["--out", "o"]).meshes == [(4.0, None, None), (4.0, 2.83, None),
                                                         (4.0, 2.0, None)]
+
+
+def test_cli_refuses_factors_larger_than_the_free_memory_in_one_line(tmp_path, capsys,
+                                                                      monkeypatch):
+    import fea.linsolvers
+
+    monkeypatch.setattr(fea.linsolvers, "_available_kb", lambda: 1)
+    argv = ["mesh-convergence", "--meshes", "12,10", "--order", "1", "--pmax", "0.1",
+            "--steps", "1", "--no-progress", "--out", str(tmp_path / "o"),
+            "--cache-dir", str(tmp_path / "c")]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert "mesh 12: the tangent's factors need" in err and "GB of memory is available" in err
+    assert not (tmp_path / "o").exists()

@@ -118,6 +118,7 @@ def run(args: argparse.Namespace) -> int:
     from fea import SolverSettings
     from fea.convergence import mesh_series
     from fea.curve import curve_key, curve_pressures_mpa, response_curve
+    from fea.errors import MemoryBudgetError
     from fea.material_file import load_material
     from fea.pressure_limit import check_pressure
     from geometry import MeshSettings
@@ -168,9 +169,10 @@ def run(args: argparse.Namespace) -> int:
         try:
             curve = response_curve(subject, material, p_max, mesh, solver, args.cache_dir,
                                    step_mpa=step)
-        except RuntimeError as exc:
-            raise SolverFailure(f"mesh {label}: {exc} (the meshes before it are cached in "
-                                f"{args.cache_dir}: a re-run resumes there)") from None
+        except (RuntimeError, MemoryBudgetError) as exc:
+            kind = MemoryBudgetError if isinstance(exc, MemoryBudgetError) else SolverFailure
+            raise kind(f"mesh {label}: {exc} (the meshes before it are cached in "
+                       f"{args.cache_dir}: a re-run resumes there)") from None
         times.append(time.perf_counter() - t0)
         curves.append(curve)
         log.info("mesh %s: %d DOFs, %.0f s", label, curve.meta["stats"]["n_dofs"], times[-1])
