@@ -156,6 +156,8 @@ class PardisoSolver:
         """Refuse (MemoryBudgetError) factors larger than the available memory."""
         need_kb = int(self._ps.iparm[15]) + int(self._ps.iparm[16])
         available_kb = _available_kb()
+        log.debug("PARDISO factors of %d unknowns: %.2f GB (available: %s GB)", n,
+                  need_kb / 2**20, "?" if available_kb is None else f"{available_kb / 2**20:.1f}")
         if available_kb is not None and need_kb > available_kb:
             self._ps.free_memory(everything=True)
             self._pattern = None
