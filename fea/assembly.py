@@ -28,7 +28,7 @@ def _positions(lookup: sp.csr_matrix, rows: NDArray, cols: NDArray) -> NDArray:
     """Index into the tangent's data of entry (rows[e, i], cols[e, j]) for all e, i, j,
     flattened in that order; ``nnz`` (a discard slot) where a row or column is constrained
     (< 0). ``lookup`` is :func:`_position_lookup` of the tangent: scipy's compiled element
-    lookup searches each entry's own row only (3-5x faster than one ``searchsorted`` over
+    lookup searches each entry's own row only (about 3x faster than one ``searchsorted`` over
     every entry's (row, column) key, which sat on the large-bending preset's first tangent
     at theta = 90 for 7.5 s of 9.7)."""
     n_r, n_c = rows.shape[1], cols.shape[1]
