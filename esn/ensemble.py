@@ -248,8 +248,9 @@ class Ensemble(ParamsMixin):
         resid, spread, seq, gap = [], [], [], []
         for train, val in folds:
             if gaps:
-                gap.append(np.concatenate([np.full(len(X[i]), gap_geometry(
-                    np.asarray(g[train], float), [float(g[i])])[0]) for i in val]))
+                gap.append(np.repeat(gap_geometry(np.asarray(g[train], float),
+                                                  np.asarray(g[val], float)),
+                                     [len(X[i]) for i in val]))
             members = self._fit_members(_pick(X, train), _pick(Y, train), _pick(T, train),
                                         g[train])
             preds = self._member_predictions(members, _pick(X, val), _pick(T, val), None,

@@ -159,6 +159,7 @@ def run(args: argparse.Namespace) -> int:
           f"{material_info['name']}: {len(meshes)} meshes ({', '.join(labels)} mm), "
           f"{args.steps} levels to {p_max:g} MPa; curves cached in {args.cache_dir}")
     curves, times, cached = [], [], []
+    resume = f" (the meshes before it are cached in {args.cache_dir}: a re-run resumes there)"
     from tqdm.auto import tqdm
 
     for label, mesh in tqdm(list(zip(labels, settings, strict=True)), desc="meshes",
@@ -169,10 +170,10 @@ def run(args: argparse.Namespace) -> int:
         try:
             curve = response_curve(subject, material, p_max, mesh, solver, args.cache_dir,
                                    step_mpa=step)
-        except (RuntimeError, MemoryBudgetError) as exc:
-            kind = MemoryBudgetError if isinstance(exc, MemoryBudgetError) else SolverFailure
-            raise kind(f"mesh {label}: {exc} (the meshes before it are cached in "
-                       f"{args.cache_dir}: a re-run resumes there)") from None
+        except MemoryBudgetError as exc:
+            raise MemoryBudgetError(f"mesh {label}: {exc}{resume}") from None
+        except RuntimeError as exc:
+            raise SolverFailure(f"mesh {label}: {exc}{resume}") from None
         times.append(time.perf_counter() - t0)
         curves.append(curve)
         log.info("mesh %s: %d DOFs, %.0f s", label, curve.meta["stats"]["n_dofs"], times[-1])
