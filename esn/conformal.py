@@ -29,10 +29,16 @@ baselines: about equal, 1.0-1.7 both; benchmarks/RESULTS.md), so a ``q`` calibra
 held-out groups carries further to new ones.
 
 **Known noise.** With a measurement noise of known standard deviation ``noise_sd`` in the
-held-out targets (a camera's jitter), the residuals hold the model's error and the noise,
-independent, so ``q`` is scaled by ``sqrt(1 - noise_sd**2 / sd_r**2)`` (:func:`noise_factor`;
-``sd_r`` their robust standard deviation, 1.4826 x median absolute residual, blind to tracking
-outliers): the interval is then for the noise-free output.
+held-out targets (a camera's jitter), each residual holds the model's error and the noise,
+independent. The noise is taken out of every held-out step in quadrature before the quantile,
+``q^2 = Q_level((r^2 - (z noise_sd)^2) / (s + s0)^2)`` clipped at 0 (``z`` the normal quantile
+of the level; :func:`scheme_scale`), so that the interval is for the noise-free output. On
+errors proportional to the spread plus white noise this holds the level to within 0.3 points
+for errors from a sixth of the noise to three times it (tests/test_conformal.py). Revisions 1-2
+scaled the quantile of ``|r| / (s + s0)`` by ``sqrt(1 - noise_sd^2 / sd_r^2)`` instead, which
+over-covered by up to 6 points where the noise dominates: divided by the spread, the noise
+weighs most at the steps where the members agree. Without noise, ``q`` is the quantile of
+``|r| / (s + s0)`` itself (the same order statistic).
 
 **A new group** (:func:`new_group_scale`, the ensemble's ``calibration="new-group"``). The
 error at a new group (a new print at an unseen angle) is three independent parts:
@@ -81,13 +87,14 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = ["CALIBRATION_REVISION", "SCHEMES", "HeldOut", "combined_scale", "conformal_quantile",
            "gap_geometry", "group_half_width", "interior_labels", "new_group_scale",
-           "noise_factor", "scheme_scale", "spread_floor"]
+           "scheme_scale", "spread_floor"]
 
 #: The fold schemes of the calibration (module docstring).
 SCHEMES = ("k-fold", "groups", "interior")
 #: Revision of the calibration rules: a cache of calibrated ensembles keys on it (2: the
-#: new-group interpolation term per unit of gap geometry).
-CALIBRATION_REVISION = 2
+#: new-group interpolation term per unit of gap geometry; 3: the known noise taken out of each
+#: held-out step in quadrature, not by a factor on the quantile).
+CALIBRATION_REVISION = 3
 _FLOOR_SHARE = 0.1  # s0 as a share of the median held-out spread
 _MAD = 1.4826  # median absolute value -> standard deviation of a normal distribution
 
@@ -163,41 +170,40 @@ def spread_floor(spreads: Sequence[NDArray]) -> NDArray:
     return np.where(floor > 0, floor, 1.0)
 
 
-def noise_factor(held: HeldOut, noise_sd: float | NDArray) -> NDArray:
-    """``sqrt(1 - noise_sd^2 / sd_r^2)`` per output (k,), clipped to [0, 1]; 1 where
-    ``noise_sd`` is 0 (module docstring)."""
-    sd_r = held.robust_sd()
-    noise = np.broadcast_to(np.asarray(noise_sd, float), sd_r.shape)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        factor = np.sqrt(np.clip(1.0 - noise**2 / sd_r**2, 0.0, 1.0))
-    return np.where(noise > 0, factor, 1.0)
+def _noise_free_quantile(residual: NDArray, width: NDArray | float, level: float,
+                         noise_sd: float | NDArray) -> NDArray:
+    """``sqrt(Q_level((r^2 - (z noise_sd)^2) / width^2))`` per column (k,), clipped at 0
+    (module docstring, "Known noise")."""
+    from scipy.stats import norm
+
+    z = norm.ppf(0.5 + level / 2.0)
+    scores = (residual**2 - (z * np.asarray(noise_sd, float)) ** 2) / np.square(width)
+    return np.sqrt(np.clip(conformal_quantile(scores, level), 0.0, None))
 
 
 def scheme_scale(held: HeldOut, *, floor: NDArray, level: float,
                  noise_sd: float | NDArray) -> NDArray:
-    """``q`` (k,) of one scheme: the conformal quantile of ``|r| / (s + s0)`` times the noise
-    factor."""
-    scores = np.abs(held.residual) / (held.spread + floor)
-    return conformal_quantile(scores, level) * noise_factor(held, noise_sd)
+    """``q`` (k,) of one scheme: the conformal quantile of the normalised score ``|r| / (s +
+    s0)`` with the known noise taken out of each step in quadrature (module docstring)."""
+    return _noise_free_quantile(held.residual, held.spread + floor, level, noise_sd)
 
 
 def combined_scale(held: Mapping[str, HeldOut], *, level: float,
                    noise_sd: float | NDArray) -> tuple[NDArray, NDArray, dict]:
     """``q`` (k,) and ``s0`` (k,) of several schemes (their larger ``q`` per output), and a
-    summary per scheme (``n_steps``, held-out ``rmse`` and robust ``sd``, ``noise_factor``,
-    ``scale`` and ``absolute_scale`` per output, as lists). ``absolute_scale`` is the
-    noise-corrected conformal quantile of ``|r|`` itself, in the outputs' units: the half-width
-    an absolute score would give, kept to compare how each score carries across schemes."""
+    summary per scheme (``n_steps``, held-out ``rmse`` and robust ``sd``, ``scale`` and
+    ``absolute_scale`` per output, as lists). ``absolute_scale`` is the noise-free conformal
+    quantile of ``|r|`` itself, in the outputs' units: the half-width an absolute score would
+    give, kept to compare how each score carries across schemes."""
     floor = spread_floor([h.spread for h in held.values()])
     scales, info = [], {}
     for name, h in held.items():
         q = scheme_scale(h, floor=floor, level=level, noise_sd=noise_sd)
         scales.append(q)
         info[name] = {"n_steps": len(h.residual), "rmse": h.rmse().tolist(),
-                      "sd": h.robust_sd().tolist(),
-                      "noise_factor": noise_factor(h, noise_sd).tolist(), "scale": q.tolist(),
-                      "absolute_scale": (conformal_quantile(np.abs(h.residual), level)
-                                         * noise_factor(h, noise_sd)).tolist()}
+                      "sd": h.robust_sd().tolist(), "scale": q.tolist(),
+                      "absolute_scale": _noise_free_quantile(h.residual, 1.0, level,
+                                                             noise_sd).tolist()}
     return np.max(scales, axis=0), floor, info
 
 

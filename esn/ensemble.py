@@ -18,8 +18,8 @@ held-out step. Schemes: ``"k-fold"`` by sequence (a new sequence of a seen group
 ``"groups"`` (leave one group out: a new group), ``"interior"`` (leave out each group strictly
 inside the range of the numeric group labels: a new group between trained ones), or several
 joined by ``+`` (``"k-fold+interior"``: the larger ``q`` per output). With a known measurement
-noise ``noise_sd`` in the training outputs, ``q`` is shrunk so that the interval is for the
-noise-free output (:func:`esn.conformal.noise_factor`).
+noise ``noise_sd`` in the training outputs, the noise is taken out of every held-out step in
+quadrature, so that the interval is for the noise-free output (:func:`esn.conformal.scheme_scale`).
 
 ``calibration="new-group"`` is the interval for a new group between trained ones (a new print
 at an unseen angle): the k-fold's within-group term, a group-effect term from ``group_sd``
@@ -160,7 +160,7 @@ class Ensemble(ParamsMixin):
     calibration_ : dict
         ``folds`` (the ``calibration``), ``n_folds`` and ``n_steps`` held out (over every
         scheme), and per scheme (``schemes``: name -> dict) its ``n_folds``, ``n_steps``,
-        held-out ``rmse`` and robust ``sd``, ``noise_factor`` and ``scale`` per output
+        held-out ``rmse`` and robust ``sd``, ``scale`` and ``absolute_scale`` per output
         (:func:`esn.conformal.combined_scale`); ``held_out_groups`` of a group scheme;
         with ``"new-group"`` also ``new_group`` (its ``within_scale``,
         ``interpolation_scale``, ``group_half_width`` per output, ``n_groups``).

@@ -1,5 +1,5 @@
-"""esn.conformal: the finite-sample quantile, the noise factor against a known error and
-noise, the interior groups, the larger scale of two schemes, and the new-group interval (its
+"""esn.conformal: the finite-sample quantile, the known noise taken out against a known error
+and noise, the interior groups, the larger scale of two schemes, and the new-group interval (its
 Student-t group term in closed form, its coverage on data drawn from its own model)."""
 
 from __future__ import annotations
@@ -15,7 +15,6 @@ from esn.conformal import (
     group_half_width,
     interior_labels,
     new_group_scale,
-    noise_factor,
     scheme_scale,
 )
 
@@ -31,18 +30,40 @@ def test_interior_labels_leave_out_the_two_ends():
     assert interior_labels([1, 2]) == []
 
 
-def test_the_noise_factor_turns_the_quantile_of_error_plus_noise_into_the_errors():
-    """Error ~ N(0, 0.4), noise ~ N(0, 0.3) independent: the 90 % quantile of |error| is
-    1.645 x 0.4 = 0.658, that of |error + noise| 1.645 x 0.5 = 0.822."""
+def test_the_known_noise_is_taken_out_of_the_quantile_of_error_plus_noise():
+    """Error ~ N(0, 0.4), noise ~ N(0, 0.3) independent, s + s0 = 1: the 90 % quantile of
+    |error| is 1.645 x 0.4 = 0.658, that of |error + noise| 1.645 x 0.5 = 0.822."""
     rng = np.random.default_rng(0)
     n = 200_000
     residual = rng.normal(0.0, 0.4, (n, 1)) + rng.normal(0.0, 0.3, (n, 1))
     held = HeldOut(residual, np.zeros((n, 1)))
-    assert noise_factor(held, 0.3)[0] == pytest.approx(0.8, rel=0.01)
-    q = scheme_scale(held, floor=np.ones(1), level=0.9, noise_sd=0.3)  # s + s0 = 1
+    q = scheme_scale(held, floor=np.ones(1), level=0.9, noise_sd=0.3)
     assert q[0] == pytest.approx(1.645 * 0.4, rel=0.02)
     assert scheme_scale(held, floor=np.ones(1), level=0.9, noise_sd=0.0)[0] == pytest.approx(
         1.645 * 0.5, rel=0.02)
+
+
+@pytest.mark.parametrize("within", [0.05, 0.1, 0.3, 1.0])
+def test_with_white_noise_the_interval_holds_the_noise_free_error_at_every_share(within):
+    """Error ``within w`` in units of a spread w in [0.5, 2] plus white noise of 0.3: the
+    interval ``q w`` holds 90 % of the noise-free error where the noise is 6x the error as
+    where it is a third of it (a factor on the quantile held 0.96 at 0.05, 0.95 at 0.1)."""
+    rng = np.random.default_rng(2)
+    m = 200_000
+    w = rng.uniform(0.5, 2.0, (m, 1))
+    held = HeldOut(rng.normal(0.0, within, (m, 1)) * w + rng.normal(0.0, 0.3, (m, 1)), w - 0.1)
+    q = scheme_scale(held, floor=np.full(1, 0.1), level=0.9, noise_sd=0.3)
+    error = rng.normal(0.0, within, (m, 1)) * w
+    assert np.mean(np.abs(error) <= q * w) == pytest.approx(0.90, abs=0.01)
+
+
+def test_the_noise_free_quantile_without_noise_is_the_plain_order_statistic():
+    rng = np.random.default_rng(3)
+    held = HeldOut(rng.normal(0.0, 1.0, (501, 2)), rng.uniform(0.5, 2.0, (501, 2)))
+    floor = np.full(2, 0.1)
+    np.testing.assert_allclose(  # sqrt of the squared order statistic: equal to round-off
+        scheme_scale(held, floor=floor, level=0.9, noise_sd=0.0),
+        conformal_quantile(np.abs(held.residual) / (held.spread + floor), 0.9), rtol=1e-14)
 
 
 def test_combined_scale_is_the_larger_per_output_with_one_floor():
@@ -101,10 +122,11 @@ def test_a_new_groups_interval_holds_90_percent_of_its_points(within, group, int
     q_w, kappa, b, info = new_group_scale(kfold, interior, floor=floor, level=0.9,
                                           noise_sd=noise, group_sd=group, n_groups=n)
     q = np.hypot(q_w, kappa)  # no gaps given: G = 1
-    # the noise factor is a first-order correction (esn.conformal.noise_factor): a few %
-    # high where the noise is as large as the within-group error
-    assert info["within_scale"][0] == pytest.approx(1.645 * within, rel=0.1)
-    assert info["interpolation_scale"][0] == pytest.approx(1.645 * interp, abs=0.05 + 0.04 * interp)
+    assert info["within_scale"][0] == pytest.approx(1.645 * within, rel=0.03)
+    # kappa^2 is a quantile of differences: with no interpolation error, sampling noise leaves
+    # a small positive square (0.014 here), so compare squares
+    target = (1.645 * interp) ** 2
+    assert info["interpolation_scale"][0] ** 2 == pytest.approx(target, abs=0.02 + 0.1 * target)
     w = rng.uniform(0.5, 2.0, (200_000, 1))
     err = (rng.normal(0.0, group * np.sqrt(1.25), w.shape)
            + rng.normal(0.0, within, w.shape) * w + rng.normal(0.0, interp, w.shape) * w)
