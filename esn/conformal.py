@@ -33,8 +33,8 @@ held-out targets (a camera's jitter), each residual holds the model's error and 
 independent. The noise is taken out of every held-out step in quadrature before the quantile,
 ``q^2 = Q_level((r^2 - (z noise_sd)^2) / (s + s0)^2)`` clipped at 0 (``z`` the normal quantile
 of the level; :func:`scheme_scale`), so that the interval is for the noise-free output. On
-errors proportional to the spread plus white noise this holds the level to within 0.3 points
-for errors from a sixth of the noise to three times it (tests/test_conformal.py). Revisions 1-2
+errors proportional to the spread plus white noise this holds the level to within a point for
+errors from a sixth of the noise to three times it (tests/test_conformal.py). Revisions 1-2
 scaled the quantile of ``|r| / (s + s0)`` by ``sqrt(1 - noise_sd^2 / sd_r^2)`` instead, which
 over-covered by up to 6 points where the noise dominates: divided by the spread, the noise
 weighs most at the steps where the members agree. Without noise, ``q`` is the quantile of
