@@ -26,6 +26,7 @@ from __future__ import annotations
 import logging
 
 import numpy as np
+import psutil
 import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.sparse.linalg import splu
@@ -48,16 +49,12 @@ _SYMMETRY_TOL = 1e-10
 
 
 def _available_kb() -> int | None:
-    """Memory the machine has available for a new allocation, KB (Linux ``MemAvailable``);
-    None where that is not known."""
+    """Memory the machine has available for a new allocation, KB (psutil's ``available``:
+    Linux's ``MemAvailable``); None where psutil cannot tell."""
     try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1])
-    except OSError:
-        pass
-    return None
+        return psutil.virtual_memory().available // 1024
+    except (OSError, RuntimeError):
+        return None
 
 
 def _is_symmetric(a: sp.csr_matrix, signs: NDArray) -> bool:
